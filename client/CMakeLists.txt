@@ -1,0 +1,1 @@
+# client: lands with its own issue (see README.md, Status).

@@ -1,0 +1,51 @@
+// Geometry types of the domain, on Eigen: what the algorithm libraries use in
+// place of the wire messages (proto_convert.h converts between the two).
+//
+// Frame: the mission's world frame W, right-handed, z up, metres, yaw about +z.
+#pragma once
+
+#include <cmath>
+#include <cstddef>
+#include <vector>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+
+namespace predrecon {
+
+// The paper's 4-DoF pose (position and yaw) in the world frame.
+struct Pose4 {
+  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
+  double yaw_rad = 0.0;  // normalised to (-pi, pi]
+};
+
+// Axis-aligned box in the world frame, metres.
+using Bounds3d = Eigen::AlignedBox3d;
+
+// A point set in the world frame: points in metres; normals empty or one
+// unit vector per point.
+struct PointCloud3f {
+  std::vector<Eigen::Vector3f> points_m;
+  std::vector<Eigen::Vector3f> normals;
+
+  std::size_t size() const { return points_m.size(); }
+  bool empty() const { return points_m.empty(); }
+  bool has_normals() const { return !normals.empty(); }
+};
+
+// Maps any finite angle to (-pi, pi]. Non-finite input is returned unchanged
+// (validation rejects it before it gets here).
+inline double NormalizeAngle(double angle_rad) {
+  if (!std::isfinite(angle_rad)) return angle_rad;
+  double a = std::remainder(angle_rad, 2.0 * M_PI);  // in [-pi, pi]
+  if (a <= -M_PI) a += 2.0 * M_PI;
+  return a;
+}
+
+// Smallest absolute difference between two yaw angles, in [0, pi]; the yaw
+// term of the paper's motion cost c_g (Eq. 5).
+inline double YawDistance(double a_rad, double b_rad) {
+  return std::abs(NormalizeAngle(a_rad - b_rad));
+}
+
+}  // namespace predrecon

@@ -1,0 +1,97 @@
+#include "core/recorded_mission.h"
+
+#include <google/protobuf/io/coded_stream.h>
+#include <google/protobuf/io/zero_copy_stream_impl.h>
+#include <google/protobuf/util/delimited_message_util.h>
+
+#include "absl/strings/str_cat.h"
+
+namespace predrecon {
+
+absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> RecordedMissionWriter::Create(
+    const std::string& path, const v1::RecordedMissionHeader& header) {
+  std::unique_ptr<RecordedMissionWriter> writer(new RecordedMissionWriter(path));
+  writer->out_.open(path, std::ios::binary | std::ios::trunc);
+  if (!writer->out_) return absl::NotFoundError(absl::StrCat("cannot create recorded mission ", path));
+  v1::MissionRecord record;
+  *record.mutable_header() = header;
+  if (record.header().format_version() == 0) record.mutable_header()->set_format_version(1);
+  absl::Status status = writer->Write(record);
+  if (!status.ok()) return status;
+  return writer;
+}
+
+absl::Status RecordedMissionWriter::Write(const v1::MissionRecord& record) {
+  if (!out_.is_open()) return absl::FailedPreconditionError(absl::StrCat(path_, ": writer is closed"));
+  if (!google::protobuf::util::SerializeDelimitedToOstream(record, &out_) || !out_.flush()) {
+    return absl::DataLossError(absl::StrCat("write to ", path_, " failed"));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status RecordedMissionWriter::Append(const v1::RecordedPlanningCycle& cycle) {
+  v1::MissionRecord record;
+  *record.mutable_cycle() = cycle;
+  absl::Status status = Write(record);
+  if (status.ok()) ++cycles_;
+  return status;
+}
+
+absl::Status RecordedMissionWriter::Close() {
+  if (!out_.is_open()) return absl::OkStatus();
+  out_.close();
+  if (out_.fail()) return absl::DataLossError(absl::StrCat("closing ", path_, " failed"));
+  return absl::OkStatus();
+}
+
+RecordedMissionWriter::~RecordedMissionWriter() { (void)Close(); }
+
+absl::StatusOr<std::unique_ptr<RecordedMissionReader>> RecordedMissionReader::Open(const std::string& path) {
+  std::unique_ptr<RecordedMissionReader> reader(new RecordedMissionReader());
+  reader->path_ = path;
+  reader->in_.open(path, std::ios::binary);
+  if (!reader->in_) return absl::NotFoundError(absl::StrCat("cannot open recorded mission ", path));
+  reader->stream_ = std::make_unique<google::protobuf::io::IstreamInputStream>(&reader->in_);
+  v1::MissionRecord record;
+  auto got = reader->ReadRecord(&record);
+  if (!got.ok()) return got.status();
+  if (!*got || !record.has_header()) {
+    return absl::DataLossError(absl::StrCat(path, ": not a recorded mission (no header record)"));
+  }
+  if (record.header().format_version() != 1) {
+    return absl::DataLossError(absl::StrCat(path, ": unsupported format_version ", record.header().format_version()));
+  }
+  reader->header_ = record.header();
+  return reader;
+}
+
+RecordedMissionReader::~RecordedMissionReader() = default;
+
+absl::StatusOr<bool> RecordedMissionReader::ReadRecord(v1::MissionRecord* record) {
+  // Distinguish a clean end from a truncated record: peek for at least one byte.
+  const void* data = nullptr;
+  int size = 0;
+  while (size == 0) {
+    if (!stream_->Next(&data, &size)) return false;  // clean end of file
+  }
+  stream_->BackUp(size);
+  bool clean_eof = false;
+  if (!google::protobuf::util::ParseDelimitedFromZeroCopyStream(record, stream_.get(), &clean_eof)) {
+    return absl::DataLossError(absl::StrCat(path_, ": record ", records_, " is truncated or corrupt"));
+  }
+  ++records_;
+  return true;
+}
+
+absl::StatusOr<bool> RecordedMissionReader::Next(v1::RecordedPlanningCycle* cycle) {
+  v1::MissionRecord record;
+  auto got = ReadRecord(&record);
+  if (!got.ok() || !*got) return got;
+  if (!record.has_cycle()) {
+    return absl::DataLossError(absl::StrCat(path_, ": record ", records_ - 1, " is not a planning cycle"));
+  }
+  *cycle = std::move(*record.mutable_cycle());
+  return true;
+}
+
+}  // namespace predrecon

@@ -1,0 +1,69 @@
+// Reading and writing recorded-mission files (format: proto/predrecon/v1/
+// mission.proto and docs/api.md): a header record, then one record per
+// planning cycle, each length-delimited.
+//
+// Thread-safety: a writer or reader is used by one thread at a time.
+#pragma once
+
+#include <cstdint>
+#include <fstream>
+#include <memory>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "predrecon/v1/mission.pb.h"
+
+namespace google::protobuf::io {
+class IstreamInputStream;
+}  // namespace google::protobuf::io
+
+namespace predrecon {
+
+class RecordedMissionWriter {
+ public:
+  // Creates (truncates) `path` and writes the header.
+  static absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> Create(const std::string& path,
+                                                                        const v1::RecordedMissionHeader& header);
+  // Appends one cycle; flushed to the OS so a crash loses at most this record.
+  absl::Status Append(const v1::RecordedPlanningCycle& cycle);
+  absl::Status Close();
+  ~RecordedMissionWriter();
+
+  uint64_t cycles_written() const { return cycles_; }
+
+ private:
+  explicit RecordedMissionWriter(std::string path) : path_(std::move(path)) {}
+  absl::Status Write(const v1::MissionRecord& record);
+
+  std::string path_;
+  std::ofstream out_;
+  uint64_t cycles_ = 0;
+};
+
+class RecordedMissionReader {
+ public:
+  // Opens `path` and reads the header. NOT_FOUND when the file cannot be
+  // opened; DATA_LOSS when it does not start with a valid header record.
+  static absl::StatusOr<std::unique_ptr<RecordedMissionReader>> Open(const std::string& path);
+  ~RecordedMissionReader();
+
+  const v1::RecordedMissionHeader& header() const { return header_; }
+
+  // Reads the next cycle into `cycle`. Returns true on a record, false at the
+  // clean end of the file; DATA_LOSS on a truncated or corrupt record (the
+  // cycles read before it stay valid).
+  absl::StatusOr<bool> Next(v1::RecordedPlanningCycle* cycle);
+
+ private:
+  RecordedMissionReader() = default;
+  absl::StatusOr<bool> ReadRecord(v1::MissionRecord* record);
+
+  std::string path_;
+  std::ifstream in_;
+  std::unique_ptr<google::protobuf::io::IstreamInputStream> stream_;
+  v1::RecordedMissionHeader header_;
+  uint64_t records_ = 0;
+};
+
+}  // namespace predrecon

@@ -1,0 +1,82 @@
+// Encoding and decoding of VoxelMapSnapshot, the map as it travels to the
+// planner (format: docs/api.md, "Map snapshots").
+//
+// The content is a set of blocks of block_size_vox^3 voxels; voxels in no
+// block are unknown. Each block lists its voxel states (x fastest, then y,
+// then z) and one observation count (distinct viewpoints that saw it) per
+// occupied voxel, in the same order. The wire form run-length encodes the
+// states, varint-codes the counts and deflates the lot: free space and
+// unknown space cost almost nothing, so a half-explored 45 x 45 x 23 m map at
+// 0.1 m stays well under 1 MB.
+//
+// Thread-safety: free functions on values; safe to call concurrently.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include <Eigen/Core>
+#include "predrecon/v1/map.pb.h"
+
+namespace predrecon {
+
+// Values of a voxel state; the same numbers as v1::VoxelState.
+enum class VoxelStateCode : uint8_t { kUnknown = 0, kFree = 1, kOccupied = 2 };
+
+struct SnapshotGeometry {
+  Eigen::Vector3d origin_m = Eigen::Vector3d::Zero();  // grid minimum corner, world frame
+  double resolution_m = 0.1;                           // voxel edge, metres
+  Eigen::Vector3i dims_vox = Eigen::Vector3i::Zero();  // grid size in voxels
+  int block_size_vox = 8;                              // block edge in voxels, power of two
+
+  // Blocks along each axis: ceil(dims / block size).
+  Eigen::Vector3i BlockDims() const;
+  int64_t BlockLinearIndex(const Eigen::Vector3i& block) const;
+  int VoxelsPerBlock() const { return block_size_vox * block_size_vox * block_size_vox; }
+};
+
+struct SnapshotBlock {
+  Eigen::Vector3i index = Eigen::Vector3i::Zero();  // block coordinates (voxel / block size)
+  std::vector<uint8_t> states;          // VoxelsPerBlock() values of VoxelStateCode
+  std::vector<uint16_t> observations;   // one per occupied voxel, in voxel order
+};
+
+struct SnapshotContent {
+  SnapshotGeometry geometry;
+  uint64_t map_version = 0;
+  double distinct_view_distance_m = 0.0;
+  double distinct_view_angle_rad = 0.0;
+  // Blocks in ascending BlockLinearIndex, each at most once.
+  std::vector<SnapshotBlock> blocks;
+};
+
+struct SnapshotCodecOptions {
+  // zlib level, 1 (fastest) to 9 (smallest).
+  int compression_level = 3;
+  absl::Status Validate() const;
+};
+
+// Encodes `content`. INVALID_ARGUMENT when the content is inconsistent (bad
+// geometry, blocks out of order or out of range, wrong state counts, occupied
+// voxels outside the grid).
+absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& content,
+                                                    const SnapshotCodecOptions& options = {});
+
+// Checks what can be checked without inflating: version, encoding, geometry,
+// sizes. INVALID_ARGUMENT names the field, prefixed by `field`.
+absl::Status ValidateSnapshotHeader(const v1::VoxelMapSnapshot& snapshot,
+                                    const std::string& field = "map");
+
+// Decodes and fully checks a snapshot (header, CRC, every run and count).
+// INVALID_ARGUMENT naming the field on any inconsistency: a corrupted or
+// truncated snapshot never decodes to a wrong map.
+absl::StatusOr<SnapshotContent> DecodeSnapshot(const v1::VoxelMapSnapshot& snapshot,
+                                               const std::string& field = "map");
+
+// A dense grid view for tests and small maps: index x + dx * (y + dy * z).
+std::vector<uint8_t> ToDenseStates(const SnapshotContent& content);
+
+}  // namespace predrecon

@@ -1,0 +1,271 @@
+#include "core/validation.h"
+
+#include <zlib.h>
+
+#include <cmath>
+#include <cstring>
+
+#include "absl/strings/str_cat.h"
+#include "core/proto_convert.h"
+#include "core/snapshot_codec.h"
+#include "core/status_macros.h"
+
+namespace predrecon {
+namespace {
+
+absl::Status Invalid(const std::string& field, const std::string& what) {
+  return absl::InvalidArgumentError(absl::StrCat(field, ": ", what));
+}
+
+std::string Sub(const std::string& field, const char* name) {
+  return field.empty() ? std::string(name) : absl::StrCat(field, ".", name);
+}
+
+absl::Status ValidatePositive(double v, const std::string& field) {
+  RETURN_IF_ERROR(ValidateFinite(v, field));
+  if (v <= 0) return Invalid(field, absl::StrCat("must be > 0, got ", v));
+  return absl::OkStatus();
+}
+
+absl::Status ValidateNonNegative(double v, const std::string& field) {
+  RETURN_IF_ERROR(ValidateFinite(v, field));
+  if (v < 0) return Invalid(field, absl::StrCat("must be >= 0, got ", v));
+  return absl::OkStatus();
+}
+
+absl::Status ValidateInRange(double v, double lo, double hi, const std::string& field) {
+  RETURN_IF_ERROR(ValidateFinite(v, field));
+  if (v < lo || v > hi) return Invalid(field, absl::StrCat("must be in [", lo, ", ", hi, "], got ", v));
+  return absl::OkStatus();
+}
+
+// Scans packed float32 triples for a non-finite value; returns its point index or -1.
+long FirstNonFinite(const std::string& bytes) {
+  const std::size_t n = bytes.size() / 4;
+  for (std::size_t i = 0; i < n; ++i) {
+    float f;
+    std::memcpy(&f, bytes.data() + 4 * i, 4);  // little-endian host (see proto_convert.cc)
+    if (!std::isfinite(f)) return static_cast<long>(i / 3);
+  }
+  return -1;
+}
+
+}  // namespace
+
+absl::Status ValidateFinite(double value, const std::string& field) {
+  if (!std::isfinite(value)) return Invalid(field, absl::StrCat("must be finite, got ", value));
+  return absl::OkStatus();
+}
+
+absl::Status ValidateVec3(const v1::Vec3& v, const std::string& field) {
+  RETURN_IF_ERROR(ValidateFinite(v.x(), Sub(field, "x")));
+  RETURN_IF_ERROR(ValidateFinite(v.y(), Sub(field, "y")));
+  return ValidateFinite(v.z(), Sub(field, "z"));
+}
+
+absl::Status ValidatePose(const v1::Pose& pose, const std::string& field) {
+  RETURN_IF_ERROR(ValidateVec3(pose.position_m(), Sub(field, "position_m")));
+  return ValidateFinite(pose.yaw_rad(), Sub(field, "yaw_rad"));
+}
+
+absl::Status ValidateBounds(const v1::Bounds& bounds, const std::string& field, bool non_empty) {
+  RETURN_IF_ERROR(ValidateVec3(bounds.min_m(), Sub(field, "min_m")));
+  RETURN_IF_ERROR(ValidateVec3(bounds.max_m(), Sub(field, "max_m")));
+  const Bounds3d b = FromProto(bounds);
+  for (int a = 0; a < 3; ++a) {
+    const bool bad = non_empty ? b.min()[a] >= b.max()[a] : b.min()[a] > b.max()[a];
+    if (bad) {
+      return Invalid(field, absl::StrCat("min_m must be ", non_empty ? "<" : "<=", " max_m on axis ", std::string(1, "xyz"[a]),
+                                         " (", b.min()[a], " vs ", b.max()[a], ")"));
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidatePointCloud(const v1::PointCloud& cloud, const std::string& field,
+                                const PointCloudLimits& limits) {
+  const std::string xyz_field = Sub(field, "xyz_f32le");
+  if (cloud.xyz_f32le().size() % 12 != 0) {
+    return Invalid(xyz_field, absl::StrCat(cloud.xyz_f32le().size(),
+                                           " bytes is not a multiple of 12 (3 x float32 per point)"));
+  }
+  const std::size_t n = PointCount(cloud);
+  if (n < limits.min_points) {
+    return Invalid(xyz_field, n == 0 ? std::string("is empty")
+                                     : absl::StrCat(n, " points, at least ", limits.min_points, " required"));
+  }
+  if (n > limits.max_points) {
+    return Invalid(xyz_field, absl::StrCat(n, " points exceeds the limit of ", limits.max_points));
+  }
+  if (long i = FirstNonFinite(cloud.xyz_f32le()); i >= 0) {
+    return Invalid(xyz_field, absl::StrCat("point ", i, " is not finite"));
+  }
+  if (!cloud.normals_f32le().empty()) {
+    const std::string nf = Sub(field, "normals_f32le");
+    if (cloud.normals_f32le().size() != cloud.xyz_f32le().size()) {
+      return Invalid(nf, absl::StrCat(cloud.normals_f32le().size(), " bytes, expected ",
+                                      cloud.xyz_f32le().size(), " (one normal per point)"));
+    }
+    auto normals = DecodePoints(cloud.normals_f32le(), nf);
+    if (!normals.ok()) return normals.status();
+    for (std::size_t i = 0; i < normals->size(); ++i) {
+      const float len = (*normals)[i].norm();
+      if (!std::isfinite(len) || std::abs(len - 1.0f) > 1e-2f) {
+        return Invalid(nf, absl::StrCat("normal ", i, " is not a unit vector (length ", len, ")"));
+      }
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateId(const std::string& id, const std::string& field, std::size_t max_chars, bool required) {
+  if (id.empty()) {
+    return required ? Invalid(field, "is required") : absl::OkStatus();
+  }
+  if (id.size() > max_chars) return Invalid(field, absl::StrCat("longer than ", max_chars, " characters"));
+  for (char c : id) {
+    if (c < 0x20 || c > 0x7e) return Invalid(field, "must be printable ASCII");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateSnapshot(const v1::VoxelMapSnapshot& snapshot, const std::string& field, bool check_crc) {
+  RETURN_IF_ERROR(ValidateSnapshotHeader(snapshot, field));
+  if (check_crc) {
+    const uint32_t crc = crc32(0L, reinterpret_cast<const Bytef*>(snapshot.payload().data()),
+                               snapshot.payload().size());
+    if (crc != snapshot.payload_crc32()) {
+      return Invalid(Sub(field, "payload"), "corrupted: CRC-32 does not match payload_crc32");
+    }
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidateCameraModel(const v1::CameraModel& camera, const std::string& field) {
+  if (camera.width_px() < 1 || camera.width_px() > 16384) {
+    return Invalid(Sub(field, "width_px"), absl::StrCat("must be in [1, 16384], got ", camera.width_px()));
+  }
+  if (camera.height_px() < 1 || camera.height_px() > 16384) {
+    return Invalid(Sub(field, "height_px"), absl::StrCat("must be in [1, 16384], got ", camera.height_px()));
+  }
+  for (const auto& [value, name] : {std::pair{camera.hfov_rad(), "hfov_rad"}, {camera.vfov_rad(), "vfov_rad"}}) {
+    RETURN_IF_ERROR(ValidateFinite(value, Sub(field, name)));
+    if (value <= 0 || value >= M_PI) {
+      return Invalid(Sub(field, name), absl::StrCat("must be in (0, pi), got ", value));
+    }
+  }
+  RETURN_IF_ERROR(ValidateNonNegative(camera.min_range_m(), Sub(field, "min_range_m")));
+  RETURN_IF_ERROR(ValidateFinite(camera.max_range_m(), Sub(field, "max_range_m")));
+  if (camera.max_range_m() <= camera.min_range_m()) {
+    return Invalid(Sub(field, "max_range_m"), absl::StrCat("must exceed min_range_m (", camera.min_range_m(), ")"));
+  }
+  return ValidateInRange(camera.pitch_rad(), -M_PI / 2, M_PI / 2, Sub(field, "pitch_rad"));
+}
+
+absl::Status ValidateDynamicLimits(const v1::DynamicLimits& limits, const std::string& field) {
+  RETURN_IF_ERROR(ValidatePositive(limits.max_velocity_mps(), Sub(field, "max_velocity_mps")));
+  RETURN_IF_ERROR(ValidatePositive(limits.max_acceleration_mps2(), Sub(field, "max_acceleration_mps2")));
+  return ValidatePositive(limits.max_yaw_rate_radps(), Sub(field, "max_yaw_rate_radps"));
+}
+
+absl::Status ValidateMissionConfig(const v1::MissionConfig& config, const std::string& field) {
+  if (!config.has_capture_camera()) return Invalid(Sub(field, "capture_camera"), "is required");
+  RETURN_IF_ERROR(ValidateCameraModel(config.capture_camera(), Sub(field, "capture_camera")));
+  if (!config.has_depth_camera()) return Invalid(Sub(field, "depth_camera"), "is required");
+  RETURN_IF_ERROR(ValidateCameraModel(config.depth_camera(), Sub(field, "depth_camera")));
+  if (!config.has_limits()) return Invalid(Sub(field, "limits"), "is required");
+  RETURN_IF_ERROR(ValidateDynamicLimits(config.limits(), Sub(field, "limits")));
+  if (!config.has_target_bounds()) return Invalid(Sub(field, "target_bounds"), "is required");
+  RETURN_IF_ERROR(ValidateBounds(config.target_bounds(), Sub(field, "target_bounds"), /*non_empty=*/true));
+  if (config.has_flight_bounds()) {
+    RETURN_IF_ERROR(ValidateBounds(config.flight_bounds(), Sub(field, "flight_bounds"), /*non_empty=*/true));
+    const Bounds3d flight = FromProto(config.flight_bounds());
+    if (!flight.contains(FromProto(config.target_bounds()))) {
+      return Invalid(Sub(field, "flight_bounds"), "must contain target_bounds");
+    }
+  }
+  RETURN_IF_ERROR(ValidateNonNegative(config.safety_margin_m(), Sub(field, "safety_margin_m")));
+  RETURN_IF_ERROR(ValidateNonNegative(config.min_height_m(), Sub(field, "min_height_m")));
+  return ValidateFinite(config.ground_height_m(), Sub(field, "ground_height_m"));
+}
+
+absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string& field) {
+  if (p.has_beta1()) RETURN_IF_ERROR(ValidateNonNegative(p.beta1(), Sub(field, "beta1")));
+  if (p.has_beta2()) RETURN_IF_ERROR(ValidateNonNegative(p.beta2(), Sub(field, "beta2")));
+  if (p.has_alpha1()) RETURN_IF_ERROR(ValidateInRange(p.alpha1(), 0.0, 1.0, Sub(field, "alpha1")));
+  if (p.has_epsilon_d_rad()) {
+    RETURN_IF_ERROR(ValidateInRange(p.epsilon_d_rad(), 0.0, M_PI, Sub(field, "epsilon_d_rad")));
+  }
+  if (p.has_kappa()) RETURN_IF_ERROR(ValidatePositive(p.kappa(), Sub(field, "kappa")));
+  if (p.has_max_global_clusters() && (p.max_global_clusters() < 1 || p.max_global_clusters() > 10000)) {
+    return Invalid(Sub(field, "max_global_clusters"), "must be in [1, 10000]");
+  }
+  if (p.has_cluster_size_m()) RETURN_IF_ERROR(ValidatePositive(p.cluster_size_m(), Sub(field, "cluster_size_m")));
+  if (p.has_cluster_normal_angle_rad()) {
+    RETURN_IF_ERROR(ValidateInRange(p.cluster_normal_angle_rad(), 0.0, M_PI, Sub(field, "cluster_normal_angle_rad")));
+  }
+  if (p.has_view_radius_min_m()) {
+    RETURN_IF_ERROR(ValidatePositive(p.view_radius_min_m(), Sub(field, "view_radius_min_m")));
+  }
+  if (p.has_view_radius_max_m()) {
+    RETURN_IF_ERROR(ValidatePositive(p.view_radius_max_m(), Sub(field, "view_radius_max_m")));
+  }
+  if (p.has_view_radius_min_m() && p.has_view_radius_max_m() && p.view_radius_max_m() < p.view_radius_min_m()) {
+    return Invalid(Sub(field, "view_radius_max_m"), "must be >= view_radius_min_m");
+  }
+  if (p.has_view_fan_angle_rad()) {
+    RETURN_IF_ERROR(ValidateInRange(p.view_fan_angle_rad(), 0.0, M_PI, Sub(field, "view_fan_angle_rad")));
+  }
+  if (p.has_view_height_range_m()) {
+    RETURN_IF_ERROR(ValidateNonNegative(p.view_height_range_m(), Sub(field, "view_height_range_m")));
+  }
+  if (p.has_viewpoints_per_cluster() && (p.viewpoints_per_cluster() < 1 || p.viewpoints_per_cluster() > 10000)) {
+    return Invalid(Sub(field, "viewpoints_per_cluster"), "must be in [1, 10000]");
+  }
+  if (p.has_atsp_time_budget_ms()) {
+    RETURN_IF_ERROR(ValidatePositive(p.atsp_time_budget_ms(), Sub(field, "atsp_time_budget_ms")));
+  }
+  if (p.has_astar_time_budget_ms()) {
+    RETURN_IF_ERROR(ValidatePositive(p.astar_time_budget_ms(), Sub(field, "astar_time_budget_ms")));
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ValidatePredictRequest(const v1::PredictRequest& request, const RequestLimits& limits) {
+  RETURN_IF_ERROR(ValidateId(request.drone_id(), "drone_id", limits.max_id_chars, /*required=*/true));
+  RETURN_IF_ERROR(ValidateId(request.request_id(), "request_id", limits.max_id_chars, /*required=*/false));
+  if (!request.has_partial_surface()) return Invalid("partial_surface", "is required");
+  RETURN_IF_ERROR(ValidatePointCloud(request.partial_surface(), "partial_surface", {1, limits.max_points}));
+  if (request.has_pose()) RETURN_IF_ERROR(ValidatePose(request.pose(), "pose"));
+  return absl::OkStatus();
+}
+
+absl::Status ValidatePlanRequest(const v1::PlanRequest& request, const RequestLimits& limits) {
+  RETURN_IF_ERROR(ValidateId(request.drone_id(), "drone_id", limits.max_id_chars, /*required=*/true));
+  RETURN_IF_ERROR(ValidateId(request.request_id(), "request_id", limits.max_id_chars, /*required=*/false));
+  if (!v1::PlanMode_IsValid(request.mode())) {
+    return Invalid("mode", absl::StrCat("unknown value ", request.mode()));
+  }
+  if (!request.has_map()) return Invalid("map", "is required");
+  RETURN_IF_ERROR(ValidateSnapshot(request.map(), "map"));
+  if (request.has_predicted_surface() && !request.predicted_surface().xyz_f32le().empty()) {
+    RETURN_IF_ERROR(ValidatePointCloud(request.predicted_surface(), "predicted_surface", {1, limits.max_points}));
+  } else if (request.predicted_surface().xyz_f32le().empty() && !request.predicted_surface().normals_f32le().empty()) {
+    return Invalid("predicted_surface.normals_f32le", "given without points");
+  }
+  if (!request.has_pose()) return Invalid("pose", "is required");
+  RETURN_IF_ERROR(ValidatePose(request.pose(), "pose"));
+  RETURN_IF_ERROR(ValidateVec3(request.velocity_mps(), "velocity_mps"));
+  RETURN_IF_ERROR(ValidateVec3(request.acceleration_mps2(), "acceleration_mps2"));
+  RETURN_IF_ERROR(ValidateVec3(request.last_global_direction(), "last_global_direction"));
+  const double dir_norm = FromProto(request.last_global_direction()).norm();
+  if (dir_norm != 0.0 && std::abs(dir_norm - 1.0) > 1e-3) {
+    return Invalid("last_global_direction", absl::StrCat("must be a unit vector or zero, length ", dir_norm));
+  }
+  if (!request.has_config()) return Invalid("config", "is required");
+  RETURN_IF_ERROR(ValidateMissionConfig(request.config(), "config"));
+  RETURN_IF_ERROR(ValidatePlannerParams(request.params(), "params"));
+  return ValidateFinite(request.time_s(), "time_s");
+}
+
+}  // namespace predrecon

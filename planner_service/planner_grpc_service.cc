@@ -1,0 +1,49 @@
+#include "planner_service/planner_grpc_service.h"
+
+#include "absl/time/clock.h"
+#include "core/grpc/grpc_status.h"
+#include "core/proto_convert.h"
+
+namespace predrecon::planner {
+
+grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
+                                  v1::PlanResponse* response) {
+  const absl::Time received = absl::Now();
+  if (absl::Status s = ValidatePlanRequest(*request, limits_); !s.ok()) return ToGrpcStatus(s);
+  const StopCondition stop = StopConditionFor(context);
+  if (absl::Status s = stop.Check("planning"); !s.ok()) return ToGrpcStatus(s);
+
+  PlanInput input;
+  input.drone_id = request->drone_id();
+  input.request_id = request->request_id();
+  const absl::Time decode_start = absl::Now();
+  absl::StatusOr<SnapshotContent> map = DecodeSnapshot(request->map(), "map");
+  if (!map.ok()) return ToGrpcStatus(map.status());
+  input.map = std::move(*map);
+  input.decode_ms = absl::ToDoubleMilliseconds(absl::Now() - decode_start);
+  if (request->has_predicted_surface()) {
+    auto cloud = FromProto(request->predicted_surface(), "predicted_surface");
+    if (!cloud.ok()) return ToGrpcStatus(cloud.status());
+    input.predicted_surface = std::move(*cloud);
+  }
+  input.pose = FromProto(request->pose());
+  input.velocity_mps = FromProto(request->velocity_mps());
+  input.acceleration_mps2 = FromProto(request->acceleration_mps2());
+  input.last_global_direction = FromProto(request->last_global_direction());
+  input.config = request->config();
+  input.params = request->params();
+  input.mode = request->mode();
+  input.time_s = request->time_s();
+
+  absl::StatusOr<v1::PlanResponse> plan = planner_->Plan(input, stop);
+  if (!plan.ok()) return ToGrpcStatus(plan.status());
+  // Never a late answer: past the deadline the client has given up anyway.
+  if (absl::Status s = stop.Check("planning"); !s.ok()) return ToGrpcStatus(s);
+  *response = std::move(*plan);
+  response->set_request_id(request->request_id());
+  response->mutable_timings()->set_decode_ms(input.decode_ms);
+  response->mutable_timings()->set_total_ms(absl::ToDoubleMilliseconds(absl::Now() - received));
+  return grpc::Status::OK;
+}
+
+}  // namespace predrecon::planner

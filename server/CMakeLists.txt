@@ -1,0 +1,9 @@
+# server: predrecon-server and the hosting library the embedded client and the
+# tests reuse.
+add_library(predrecon_server_lib STATIC server.cc health_service.cc)
+target_link_libraries(predrecon_server_lib PUBLIC
+  predrecon_core predrecon_spm_grpc predrecon_planner_grpc gRPC::grpc++ gRPC::grpc++_reflection predrecon_grpc_std
+  absl::strings)
+
+add_executable(predrecon-server main.cc)
+target_link_libraries(predrecon-server PRIVATE predrecon_server_lib absl::flags absl::flags_parse absl::flags_usage absl::flags_usage_internal)

@@ -1,0 +1,169 @@
+#include "server/server.h"
+
+#include <grpcpp/ext/proto_server_reflection_plugin.h>
+#include <grpcpp/grpcpp.h>
+
+#include <fstream>
+#include <sstream>
+
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_split.h"
+#include "absl/strings/strip.h"
+#include "planner_service/planner_grpc_service.h"
+#include "server/health_service.h"
+#include "spm_service/spm_grpc_service.h"
+
+namespace predrecon {
+namespace {
+
+absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) {
+  std::ifstream in(path);
+  if (!in) return absl::InvalidArgumentError(absl::StrCat(flag, ": cannot read ", path));
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+int ToMs(absl::Duration d) { return static_cast<int>(absl::ToInt64Milliseconds(d)); }
+
+}  // namespace
+
+absl::Status ServerOptions::Validate() const {
+  if (listen.empty() || listen.rfind(':') == std::string::npos) {
+    return absl::InvalidArgumentError(absl::StrCat("listen: expected HOST:PORT, got \"", listen, "\""));
+  }
+  if (!enable_spm && !enable_planner) return absl::InvalidArgumentError("services: enable at least one service");
+  if (max_receive_message_bytes < 1024) return absl::InvalidArgumentError("max_receive_message_bytes: must be >= 1024");
+  if (max_send_message_bytes < 1024) return absl::InvalidArgumentError("max_send_message_bytes: must be >= 1024");
+  if (keepalive_time <= absl::ZeroDuration()) return absl::InvalidArgumentError("keepalive_time: must be > 0");
+  if (keepalive_timeout <= absl::ZeroDuration()) return absl::InvalidArgumentError("keepalive_timeout: must be > 0");
+  if (max_threads < 0) return absl::InvalidArgumentError("max_threads: must be >= 0");
+  if (tls_cert_file.empty() != tls_key_file.empty()) {
+    return absl::InvalidArgumentError("tls_cert_file, tls_key_file: give both or neither");
+  }
+  return absl::OkStatus();
+}
+
+absl::Status ParseServiceList(const std::string& list, ServerOptions* options) {
+  options->enable_spm = false;
+  options->enable_planner = false;
+  for (absl::string_view name : absl::StrSplit(list, ',', absl::SkipWhitespace())) {
+    name = absl::StripAsciiWhitespace(name);
+    if (name == "spm") {
+      options->enable_spm = true;
+    } else if (name == "planner") {
+      options->enable_planner = true;
+    } else {
+      return absl::InvalidArgumentError(
+          absl::StrCat("services: unknown service \"", name, "\" (known: spm, planner)"));
+    }
+  }
+  if (!options->enable_spm && !options->enable_planner) {
+    return absl::InvalidArgumentError("services: name at least one of spm, planner");
+  }
+  return absl::OkStatus();
+}
+
+absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const ServerOptions& options,
+                                                                        ServerBackends backends) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  std::unique_ptr<PredreconServer> self(new PredreconServer());
+  self->options_ = options;
+
+  std::shared_ptr<grpc::ServerCredentials> creds = grpc::InsecureServerCredentials();
+  if (!options.tls_cert_file.empty()) {
+    auto cert = ReadFile(options.tls_cert_file, "tls_cert_file");
+    if (!cert.ok()) return cert.status();
+    auto key = ReadFile(options.tls_key_file, "tls_key_file");
+    if (!key.ok()) return key.status();
+    grpc::SslServerCredentialsOptions ssl;
+    ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    creds = grpc::SslServerCredentials(ssl);
+  }
+
+  grpc::EnableDefaultHealthCheckService(false);
+  grpc::reflection::InitProtoReflectionServerBuilderPlugin();
+  grpc::ServerBuilder builder;
+  builder.AddListeningPort(options.listen, creds, &self->port_);
+  builder.SetMaxReceiveMessageSize(options.max_receive_message_bytes);
+  builder.SetMaxSendMessageSize(options.max_send_message_bytes);
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIME_MS, ToMs(options.keepalive_time));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_TIMEOUT_MS, ToMs(options.keepalive_timeout));
+  builder.AddChannelArgument(GRPC_ARG_KEEPALIVE_PERMIT_WITHOUT_CALLS, 1);
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
+                             ToMs(options.min_client_ping_interval));
+  builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+  builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, options.allow_reuseport ? 1 : 0);
+  self->health_ = std::make_unique<HealthService>();
+  builder.RegisterService(self->health_.get());
+  if (options.max_threads > 0) {
+    grpc::ResourceQuota quota("predrecon-server");
+    quota.SetMaxThreads(options.max_threads);
+    builder.SetResourceQuota(quota);
+  }
+
+  if (options.enable_spm) {
+    spm::SurfacePredictor* predictor = backends.predictor;
+    if (predictor == nullptr) {
+      self->fallback_predictor_ = spm::MakeUnavailableSurfacePredictor(
+          "SurfacePrediction: no SPM model in this build yet (the network lands with issue 4)");
+      predictor = self->fallback_predictor_.get();
+    }
+    self->spm_service_ = std::make_unique<spm::SurfacePredictionService>(predictor, options.request_limits);
+    builder.RegisterService(self->spm_service_.get());
+  }
+  if (options.enable_planner) {
+    planner::Planner* planner = backends.planner;
+    if (planner == nullptr) {
+      self->fallback_planner_ = planner::MakeUnavailablePlanner(
+          "Planner: the hierarchical planner is not in this build yet (it lands with issue 5)");
+      planner = self->fallback_planner_.get();
+    }
+    self->planner_service_ = std::make_unique<planner::PlannerService>(planner, options.request_limits);
+    builder.RegisterService(self->planner_service_.get());
+  }
+
+  self->server_ = builder.BuildAndStart();
+  if (!self->server_ || self->port_ == 0) {
+    return absl::UnavailableError(absl::StrCat("listen: cannot bind ", options.listen));
+  }
+  for (const std::string& name : self->service_names()) self->health_->SetServing(name, true);
+  self->health_->SetServing("", true);
+  return self;
+}
+
+PredreconServer::~PredreconServer() { Shutdown(absl::ZeroDuration()); }
+
+std::string PredreconServer::address() const {
+  const std::string host = options_.listen.substr(0, options_.listen.rfind(':'));
+  return absl::StrCat(host, ":", port_);
+}
+
+std::vector<std::string> PredreconServer::service_names() const {
+  std::vector<std::string> names;
+  if (spm_service_) names.emplace_back(kSurfacePredictionServiceName);
+  if (planner_service_) names.emplace_back(kPlannerServiceName);
+  return names;
+}
+
+std::shared_ptr<grpc::Channel> PredreconServer::InProcessChannel() const {
+  grpc::ChannelArguments args;
+  args.SetMaxReceiveMessageSize(options_.max_send_message_bytes);
+  args.SetMaxSendMessageSize(options_.max_receive_message_bytes);
+  return server_->InProcessChannel(args);
+}
+
+void PredreconServer::Shutdown(absl::Duration grace) {
+  if (shut_down_ || !server_) return;
+  shut_down_ = true;
+  // Load balancers and orchestrators see NOT_SERVING before the listener closes.
+  health_->Shutdown();
+  server_->Shutdown(std::chrono::system_clock::now() + absl::ToChronoMilliseconds(grace));
+  server_->Wait();
+}
+
+void PredreconServer::Wait() {
+  if (server_) server_->Wait();
+}
+
+}  // namespace predrecon

@@ -1,0 +1,114 @@
+// Hosting the predrecon.v1 services: one gRPC server with either service or
+// both, standard health checking (grpc.health.v1, one status per service),
+// server reflection, message-size limits, keepalive, optional TLS and a
+// graceful shutdown (health NOT_SERVING first, stop accepting, drain
+// in-flight calls within a grace period, cancel the rest).
+//
+// Thread-safety: Start, port, address and InProcessChannel may be called from
+// any thread; call Shutdown once (the destructor calls it if needed).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "absl/status/statusor.h"
+#include "absl/time/time.h"
+#include "core/validation.h"
+
+namespace grpc {
+class Channel;
+class Server;
+}  // namespace grpc
+
+namespace predrecon {
+namespace spm {
+class SurfacePredictor;
+class SurfacePredictionService;
+}  // namespace spm
+namespace planner {
+class Planner;
+class PlannerService;
+}  // namespace planner
+
+// The names the health service reports and reflection lists.
+inline constexpr char kSurfacePredictionServiceName[] = "predrecon.v1.SurfacePrediction";
+inline constexpr char kPlannerServiceName[] = "predrecon.v1.Planner";
+
+struct ServerOptions {
+  // HOST:PORT to listen on; port 0 picks a free one (see PredreconServer::port).
+  std::string listen = "0.0.0.0:50051";
+  bool enable_spm = true;
+  bool enable_planner = true;
+  // Largest request accepted, bytes (a palace-size map snapshot is < 1 MiB).
+  int max_receive_message_bytes = 64 << 20;
+  int max_send_message_bytes = 64 << 20;
+  // Server-initiated keepalive pings, and how long to wait for the answer.
+  absl::Duration keepalive_time = absl::Seconds(30);
+  absl::Duration keepalive_timeout = absl::Seconds(10);
+  // Shortest interval between client keepalive pings the server tolerates.
+  absl::Duration min_client_ping_interval = absl::Seconds(10);
+  // Largest number of threads serving calls; 0 leaves gRPC's default.
+  int max_threads = 0;
+  // PEM files for TLS; both empty means plaintext (loopback, trusted networks).
+  std::string tls_cert_file;
+  std::string tls_key_file;
+  // Let other processes bind the same port (SO_REUSEPORT). Off: a second
+  // server on a busy port is an error, not a silent load split.
+  bool allow_reuseport = false;
+  RequestLimits request_limits;
+
+  absl::Status Validate() const;
+};
+
+// Parses a --services value such as "spm,planner" into the options' flags.
+absl::Status ParseServiceList(const std::string& list, ServerOptions* options);
+
+// Borrowed implementations; null ones are replaced by a predictor or planner
+// that answers UNIMPLEMENTED until its algorithm lands.
+struct ServerBackends {
+  spm::SurfacePredictor* predictor = nullptr;
+  planner::Planner* planner = nullptr;
+};
+
+class HealthService;
+
+class PredreconServer {
+ public:
+  // Builds and starts the server. INVALID_ARGUMENT for bad options,
+  // UNAVAILABLE when the address cannot be bound.
+  static absl::StatusOr<std::unique_ptr<PredreconServer>> Start(const ServerOptions& options,
+                                                                ServerBackends backends = {});
+  ~PredreconServer();
+  PredreconServer(const PredreconServer&) = delete;
+  PredreconServer& operator=(const PredreconServer&) = delete;
+
+  int port() const { return port_; }
+  // The bound address, e.g. "127.0.0.1:43117".
+  std::string address() const;
+  std::vector<std::string> service_names() const;
+  // A channel to this server that skips the network (the embedded client).
+  std::shared_ptr<grpc::Channel> InProcessChannel() const;
+
+  // Health NOT_SERVING for every service, stop accepting calls, let calls in
+  // flight finish for up to `grace`, then cancel what is left. Returns when
+  // the server has stopped. Idempotent.
+  void Shutdown(absl::Duration grace);
+  // Blocks until Shutdown has completed.
+  void Wait();
+
+ private:
+  PredreconServer() = default;
+
+  ServerOptions options_;
+  int port_ = 0;
+  std::unique_ptr<spm::SurfacePredictor> fallback_predictor_;
+  std::unique_ptr<planner::Planner> fallback_planner_;
+  std::unique_ptr<spm::SurfacePredictionService> spm_service_;
+  std::unique_ptr<planner::PlannerService> planner_service_;
+  std::unique_ptr<HealthService> health_;
+  std::unique_ptr<grpc::Server> server_;
+  bool shut_down_ = false;
+};
+
+}  // namespace predrecon

@@ -1,0 +1,1 @@
+# sim: lands with its own issue (see README.md, Status).

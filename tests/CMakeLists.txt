@@ -1,0 +1,25 @@
+# Tests mirror the source tree: tests/<component>/<module>_test.cc.
+add_library(predrecon_test_support STATIC support/requests.cc)
+target_link_libraries(predrecon_test_support PUBLIC predrecon_core)
+
+# predrecon_add_test(<name> <source> <libraries...>)
+function(predrecon_add_test name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE ${ARGN} predrecon_test_support GTest::gtest GTest::gtest_main GTest::gmock)
+  set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+endfunction()
+
+predrecon_add_test(proto_convert_test core/proto_convert_test.cc predrecon_core)
+predrecon_add_test(validation_test core/validation_test.cc predrecon_core)
+predrecon_add_test(snapshot_codec_test core/snapshot_codec_test.cc predrecon_core)
+predrecon_add_test(recorded_mission_test core/recorded_mission_test.cc predrecon_core)
+predrecon_add_test(mission_config_test core/mission_config_test.cc predrecon_core)
+target_compile_definitions(mission_config_test PRIVATE
+  PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+
+predrecon_add_test(server_test server/server_test.cc predrecon_server_lib predrecon_grpc_std)
+predrecon_add_test(server_process_test server/server_process_test.cc predrecon_grpc_std predrecon_grpc)
+add_dependencies(server_process_test predrecon-server)
+target_compile_definitions(server_process_test PRIVATE
+  PREDRECON_SERVER_BIN="$<TARGET_FILE:predrecon-server>")

@@ -1,0 +1,110 @@
+#include "core/recorded_mission.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "tests/support/requests.h"
+
+namespace predrecon {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string TempPath(const std::string& name) {
+  return (std::filesystem::path(::testing::TempDir()) / name).string();
+}
+
+v1::RecordedMissionHeader Header() {
+  v1::RecordedMissionHeader h;
+  h.set_drone_id("drone-1");
+  h.set_scene("palace");
+  h.set_method("ours");
+  *h.mutable_config() = testing::ValidPlanRequest().config();
+  return h;
+}
+
+v1::RecordedPlanningCycle Cycle(int i) {
+  v1::RecordedPlanningCycle c;
+  c.set_cycle(i);
+  c.set_time_s(0.5 * i);
+  c.mutable_true_pose()->mutable_position_m()->set_x(i);
+  *c.mutable_plan_request() = testing::ValidPlanRequest();
+  c.mutable_plan_request()->set_request_id("cycle-" + std::to_string(i));
+  *c.mutable_predict_request() = testing::ValidPredictRequest();
+  c.set_plan_latency_ms(12.5);
+  return c;
+}
+
+TEST(RecordedMissionTest, WriteThenReadBack) {
+  const std::string path = TempPath("round_trip.prmission");
+  {
+    auto writer = RecordedMissionWriter::Create(path, Header());
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    for (int i = 0; i < 5; ++i) ASSERT_TRUE((*writer)->Append(Cycle(i)).ok());
+    EXPECT_EQ((*writer)->cycles_written(), 5u);
+    ASSERT_TRUE((*writer)->Close().ok());
+  }
+  auto reader = RecordedMissionReader::Open(path);
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  EXPECT_EQ((*reader)->header().scene(), "palace");
+  EXPECT_EQ((*reader)->header().format_version(), 1u);
+  v1::RecordedPlanningCycle cycle;
+  for (int i = 0; i < 5; ++i) {
+    auto got = (*reader)->Next(&cycle);
+    ASSERT_TRUE(got.ok()) << got.status();
+    ASSERT_TRUE(*got);
+    EXPECT_EQ(cycle.SerializeAsString(), Cycle(i).SerializeAsString());
+  }
+  auto end = (*reader)->Next(&cycle);
+  ASSERT_TRUE(end.ok());
+  EXPECT_FALSE(*end);
+}
+
+TEST(RecordedMissionTest, TruncatedLastRecordIsReportedAndEarlierOnesKept) {
+  const std::string path = TempPath("truncated.prmission");
+  {
+    auto writer = RecordedMissionWriter::Create(path, Header());
+    ASSERT_TRUE(writer.ok());
+    ASSERT_TRUE((*writer)->Append(Cycle(0)).ok());
+    ASSERT_TRUE((*writer)->Append(Cycle(1)).ok());
+  }
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 10);
+  auto reader = RecordedMissionReader::Open(path);
+  ASSERT_TRUE(reader.ok());
+  v1::RecordedPlanningCycle cycle;
+  auto first = (*reader)->Next(&cycle);
+  ASSERT_TRUE(first.ok() && *first);
+  EXPECT_EQ(cycle.cycle(), 0u);
+  auto second = (*reader)->Next(&cycle);
+  ASSERT_FALSE(second.ok());
+  EXPECT_EQ(second.status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_THAT(second.status().message(), HasSubstr("record 2"));
+}
+
+TEST(RecordedMissionTest, NotARecordingIsRejected) {
+  const std::string path = TempPath("garbage.prmission");
+  {
+    std::ofstream out(path, std::ios::binary);
+    out << "this is not a recorded mission at all";
+  }
+  auto reader = RecordedMissionReader::Open(path);
+  ASSERT_FALSE(reader.ok());
+  EXPECT_EQ(reader.status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_EQ(RecordedMissionReader::Open(TempPath("missing.prmission")).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
+TEST(RecordedMissionTest, EmptyFileHasNoHeader) {
+  const std::string path = TempPath("empty.prmission");
+  { std::ofstream out(path, std::ios::binary); }
+  auto reader = RecordedMissionReader::Open(path);
+  ASSERT_FALSE(reader.ok());
+  EXPECT_THAT(reader.status().message(), HasSubstr("no header"));
+}
+
+}  // namespace
+}  // namespace predrecon

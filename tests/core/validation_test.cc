@@ -1,0 +1,259 @@
+#include "core/validation.h"
+
+#include <cmath>
+#include <cstring>
+#include <limits>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "core/proto_convert.h"
+#include "tests/support/requests.h"
+
+namespace predrecon {
+namespace {
+
+using ::testing::HasSubstr;
+using ::testing::StartsWith;
+using testing::ValidPlanRequest;
+using testing::ValidPredictRequest;
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
+
+// Expects INVALID_ARGUMENT whose message starts with `field` and ":".
+void ExpectInvalid(const absl::Status& status, const std::string& field) {
+  EXPECT_EQ(status.code(), absl::StatusCode::kInvalidArgument) << status;
+  EXPECT_THAT(std::string(status.message()), StartsWith(field + ":")) << status;
+}
+
+void SetFloat(std::string* bytes, std::size_t index, float value) {
+  std::memcpy(bytes->data() + 4 * index, &value, 4);
+}
+
+TEST(ValidationTest, ValidRequestsPass) {
+  EXPECT_TRUE(ValidatePredictRequest(ValidPredictRequest()).ok()) << ValidatePredictRequest(ValidPredictRequest());
+  EXPECT_TRUE(ValidatePlanRequest(ValidPlanRequest()).ok()) << ValidatePlanRequest(ValidPlanRequest());
+}
+
+TEST(ValidationTest, NaNAndInfAnywhereAreNamed) {
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_pose()->mutable_position_m()->set_y(kNaN);
+    ExpectInvalid(ValidatePlanRequest(r), "pose.position_m.y");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_pose()->set_yaw_rad(kInf);
+    ExpectInvalid(ValidatePlanRequest(r), "pose.yaw_rad");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_velocity_mps()->set_z(-kInf);
+    ExpectInvalid(ValidatePlanRequest(r), "velocity_mps.z");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_config()->mutable_target_bounds()->mutable_max_m()->set_x(kNaN);
+    ExpectInvalid(ValidatePlanRequest(r), "config.target_bounds.max_m.x");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_config()->mutable_capture_camera()->set_hfov_rad(kNaN);
+    ExpectInvalid(ValidatePlanRequest(r), "config.capture_camera.hfov_rad");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_params()->set_beta2(kInf);
+    ExpectInvalid(ValidatePlanRequest(r), "params.beta2");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.set_time_s(kNaN);
+    ExpectInvalid(ValidatePlanRequest(r), "time_s");
+  }
+  {
+    auto r = ValidPlanRequest();
+    r.mutable_map()->mutable_origin_m()->set_x(kNaN);
+    ExpectInvalid(ValidatePlanRequest(r), "map.origin_m");
+  }
+}
+
+TEST(ValidationTest, NaNInsidePointBytes) {
+  auto r = ValidPredictRequest();
+  SetFloat(r.mutable_partial_surface()->mutable_xyz_f32le(), 3 * 5 + 1, std::nanf(""));
+  const absl::Status s = ValidatePredictRequest(r);
+  ExpectInvalid(s, "partial_surface.xyz_f32le");
+  EXPECT_THAT(s.message(), HasSubstr("point 5"));
+
+  auto p = ValidPlanRequest();
+  SetFloat(p.mutable_predicted_surface()->mutable_xyz_f32le(), 0, std::numeric_limits<float>::infinity());
+  ExpectInvalid(ValidatePlanRequest(p), "predicted_surface.xyz_f32le");
+}
+
+TEST(ValidationTest, NormalsMustBeUnitAndOnePerPoint) {
+  auto r = ValidPlanRequest();
+  SetFloat(r.mutable_predicted_surface()->mutable_normals_f32le(), 2, 3.0f);
+  ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.normals_f32le");
+  r = ValidPlanRequest();
+  r.mutable_predicted_surface()->mutable_normals_f32le()->resize(12);
+  ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.normals_f32le");
+}
+
+TEST(ValidationTest, EmptyAndOversizedClouds) {
+  auto r = ValidPredictRequest();
+  r.mutable_partial_surface()->clear_xyz_f32le();
+  ExpectInvalid(ValidatePredictRequest(r), "partial_surface.xyz_f32le");
+  r.clear_partial_surface();
+  ExpectInvalid(ValidatePredictRequest(r), "partial_surface");
+
+  RequestLimits limits;
+  limits.max_points = 10;
+  r = ValidPredictRequest();  // 64 points
+  const absl::Status s = ValidatePredictRequest(r, limits);
+  ExpectInvalid(s, "partial_surface.xyz_f32le");
+  EXPECT_THAT(s.message(), HasSubstr("exceeds"));
+}
+
+TEST(ValidationTest, ByteLengthNotMultipleOf12) {
+  auto r = ValidPredictRequest();
+  r.mutable_partial_surface()->mutable_xyz_f32le()->append("abcd");
+  ExpectInvalid(ValidatePredictRequest(r), "partial_surface.xyz_f32le");
+  auto p = ValidPlanRequest();
+  p.mutable_predicted_surface()->mutable_xyz_f32le()->pop_back();
+  ExpectInvalid(ValidatePlanRequest(p), "predicted_surface.xyz_f32le");
+}
+
+TEST(ValidationTest, ResolutionMustBePositive) {
+  for (double res : {0.0, -0.1, kNaN}) {
+    auto r = ValidPlanRequest();
+    r.mutable_map()->set_resolution_m(res);
+    ExpectInvalid(ValidatePlanRequest(r), "map.resolution_m");
+  }
+}
+
+TEST(ValidationTest, DimensionsOutOfRange) {
+  auto r = ValidPlanRequest();
+  r.mutable_map()->set_dim_x_vox(0);
+  ExpectInvalid(ValidatePlanRequest(r), "map.dim_x_vox");
+  r = ValidPlanRequest();
+  r.mutable_map()->set_dim_z_vox(100000);
+  ExpectInvalid(ValidatePlanRequest(r), "map.dim_z_vox");
+  r = ValidPlanRequest();
+  r.mutable_map()->set_dim_x_vox(4096);
+  r.mutable_map()->set_dim_y_vox(4096);
+  r.mutable_map()->set_dim_z_vox(4096);  // 2^36 voxels
+  ExpectInvalid(ValidatePlanRequest(r), "map");
+  r = ValidPlanRequest();
+  r.mutable_map()->set_block_size_vox(6);
+  ExpectInvalid(ValidatePlanRequest(r), "map.block_size_vox");
+}
+
+TEST(ValidationTest, CorruptedSnapshot) {
+  auto r = ValidPlanRequest();
+  (*r.mutable_map()->mutable_payload())[3] ^= 0x5a;
+  const absl::Status s = ValidatePlanRequest(r);
+  ExpectInvalid(s, "map.payload");
+  EXPECT_THAT(s.message(), HasSubstr("corrupted"));
+  r = ValidPlanRequest();
+  r.mutable_map()->set_format_version(99);
+  ExpectInvalid(ValidatePlanRequest(r), "map.format_version");
+  r = ValidPlanRequest();
+  r.mutable_map()->clear_payload();
+  ExpectInvalid(ValidatePlanRequest(r), "map.payload");
+  r = ValidPlanRequest();
+  r.clear_map();
+  ExpectInvalid(ValidatePlanRequest(r), "map");
+}
+
+TEST(ValidationTest, UnknownEnumValues) {
+  auto r = ValidPlanRequest();
+  r.set_mode(static_cast<v1::PlanMode>(42));
+  ExpectInvalid(ValidatePlanRequest(r), "mode");
+  r = ValidPlanRequest();
+  r.mutable_map()->set_encoding(static_cast<v1::SnapshotEncoding>(7));
+  ExpectInvalid(ValidatePlanRequest(r), "map.encoding");
+  r = ValidPlanRequest();
+  r.mutable_map()->set_encoding(v1::SNAPSHOT_ENCODING_UNSPECIFIED);
+  ExpectInvalid(ValidatePlanRequest(r), "map.encoding");
+}
+
+TEST(ValidationTest, IdsAreRequiredAndBounded) {
+  auto r = ValidPlanRequest();
+  r.clear_drone_id();
+  ExpectInvalid(ValidatePlanRequest(r), "drone_id");
+  r = ValidPlanRequest();
+  r.set_request_id(std::string(200, 'x'));
+  ExpectInvalid(ValidatePlanRequest(r), "request_id");
+  auto p = ValidPredictRequest();
+  p.set_drone_id(std::string("bad\nid"));
+  ExpectInvalid(ValidatePredictRequest(p), "drone_id");
+}
+
+TEST(ValidationTest, MissionConfigRanges) {
+  auto r = ValidPlanRequest();
+  r.mutable_config()->mutable_capture_camera()->set_width_px(0);
+  ExpectInvalid(ValidatePlanRequest(r), "config.capture_camera.width_px");
+  r = ValidPlanRequest();
+  r.mutable_config()->mutable_depth_camera()->set_max_range_m(0.1);
+  ExpectInvalid(ValidatePlanRequest(r), "config.depth_camera.max_range_m");
+  r = ValidPlanRequest();
+  r.mutable_config()->mutable_limits()->set_max_velocity_mps(0);
+  ExpectInvalid(ValidatePlanRequest(r), "config.limits.max_velocity_mps");
+  r = ValidPlanRequest();
+  r.mutable_config()->mutable_target_bounds()->mutable_min_m()->set_z(20);
+  ExpectInvalid(ValidatePlanRequest(r), "config.target_bounds");
+  r = ValidPlanRequest();
+  r.mutable_config()->mutable_flight_bounds()->mutable_max_m()->set_z(5);
+  ExpectInvalid(ValidatePlanRequest(r), "config.flight_bounds");
+  r = ValidPlanRequest();
+  r.mutable_config()->clear_limits();
+  ExpectInvalid(ValidatePlanRequest(r), "config.limits");
+  r = ValidPlanRequest();
+  r.clear_config();
+  ExpectInvalid(ValidatePlanRequest(r), "config");
+}
+
+TEST(ValidationTest, ParamOverridesInRange) {
+  auto r = ValidPlanRequest();
+  r.mutable_params()->set_alpha1(1.5);
+  ExpectInvalid(ValidatePlanRequest(r), "params.alpha1");
+  r = ValidPlanRequest();
+  r.mutable_params()->set_kappa(0);
+  ExpectInvalid(ValidatePlanRequest(r), "params.kappa");
+  r = ValidPlanRequest();
+  r.mutable_params()->set_view_radius_min_m(5);
+  r.mutable_params()->set_view_radius_max_m(4);
+  ExpectInvalid(ValidatePlanRequest(r), "params.view_radius_max_m");
+  r = ValidPlanRequest();
+  r.mutable_params()->set_max_global_clusters(0);
+  ExpectInvalid(ValidatePlanRequest(r), "params.max_global_clusters");
+}
+
+TEST(ValidationTest, RequiredPoseAndDirection) {
+  auto r = ValidPlanRequest();
+  r.clear_pose();
+  ExpectInvalid(ValidatePlanRequest(r), "pose");
+  r = ValidPlanRequest();
+  r.mutable_last_global_direction()->set_y(1.0);  // length sqrt(2)
+  ExpectInvalid(ValidatePlanRequest(r), "last_global_direction");
+  r = ValidPlanRequest();
+  r.clear_last_global_direction();  // zero: no previous plan
+  EXPECT_TRUE(ValidatePlanRequest(r).ok());
+}
+
+TEST(ValidationTest, ExplorationNeedsNoPrediction) {
+  auto r = ValidPlanRequest();
+  r.clear_predicted_surface();
+  r.set_mode(v1::PLAN_MODE_EXPLORATION);
+  EXPECT_TRUE(ValidatePlanRequest(r).ok()) << ValidatePlanRequest(r);
+}
+
+TEST(ValidationTest, YawIsNormalisedAfterValidation) {
+  const auto r = ValidPlanRequest();  // yaw 4.0 rad
+  ASSERT_TRUE(ValidatePlanRequest(r).ok());
+  EXPECT_NEAR(FromProto(r.pose()).yaw_rad, 4.0 - 2 * M_PI, 1e-12);
+}
+
+}  // namespace
+}  // namespace predrecon

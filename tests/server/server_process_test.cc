@@ -1,0 +1,160 @@
+// predrecon-server as a process: start-up line, health and reflection to a
+// standard client, garbage input, SIGTERM -> exit 0, flag errors.
+#include <arpa/inet.h>
+#include <fcntl.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/socket.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <regex>
+#include <string>
+#include <thread>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "tests/support/grpc_probe.h"
+
+namespace predrecon {
+namespace {
+
+using ::testing::Contains;
+using ::testing::HasSubstr;
+using Serving = grpc::health::v1::HealthCheckResponse;
+
+struct Child {
+  pid_t pid = -1;
+  int out = -1;  // stdout and stderr
+};
+
+Child Spawn(const std::vector<std::string>& args) {
+  int pipefd[2];
+  EXPECT_EQ(pipe(pipefd), 0);
+  Child child;
+  child.pid = fork();
+  if (child.pid == 0) {
+    dup2(pipefd[1], 1);
+    dup2(pipefd[1], 2);
+    close(pipefd[0]);
+    std::vector<char*> argv;
+    std::string bin = PREDRECON_SERVER_BIN;
+    argv.push_back(bin.data());
+    std::vector<std::string> copy = args;
+    for (auto& a : copy) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    execv(bin.c_str(), argv.data());
+    _exit(127);
+  }
+  close(pipefd[1]);
+  child.out = pipefd[0];
+  return child;
+}
+
+// Reads from the child until `pattern` matches the output so far or the time runs out.
+std::string ReadUntil(int fd, const std::regex& pattern, std::chrono::seconds timeout, std::smatch* match) {
+  static thread_local std::string text;
+  text.clear();
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  char buf[512];
+  while (std::chrono::steady_clock::now() < end) {
+    if (std::regex_search(text, *match, pattern)) return text;
+    pollfd p{fd, POLLIN, 0};
+    if (poll(&p, 1, 100) <= 0) continue;
+    const ssize_t n = read(fd, buf, sizeof(buf));
+    if (n <= 0) break;
+    text.append(buf, n);
+  }
+  std::regex_search(text, *match, pattern);
+  return text;
+}
+
+// Waits for the child to exit; returns its exit code, or -1 on a timeout or signal.
+int WaitExit(pid_t pid, std::chrono::seconds timeout) {
+  const auto end = std::chrono::steady_clock::now() + timeout;
+  while (std::chrono::steady_clock::now() < end) {
+    int status = 0;
+    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  kill(pid, SIGKILL);
+  waitpid(pid, nullptr, 0);
+  return -1;
+}
+
+std::string DrainOutput(int fd) {
+  std::string text;
+  char buf[512];
+  ssize_t n;
+  fcntl(fd, F_SETFL, O_NONBLOCK);
+  while ((n = read(fd, buf, sizeof(buf))) > 0) text.append(buf, n);
+  return text;
+}
+
+TEST(ServerProcessTest, ServesHealthAndReflectionAndExitsZeroOnSigterm) {
+  Child child = Spawn({"--listen=127.0.0.1:0", "--services=spm,planner", "--grace_period_s=2"});
+  std::smatch m;
+  const std::string out = ReadUntil(child.out, std::regex("listening on 127\\.0\\.0\\.1:(\\d+)"),
+                                    std::chrono::seconds(20), &m);
+  ASSERT_FALSE(m.empty()) << out;
+  const std::string address = "127.0.0.1:" + m[1].str();
+  auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
+  EXPECT_EQ(testing::HealthStatus(channel, "predrecon.v1.SurfacePrediction"), Serving::SERVING);
+  EXPECT_EQ(testing::HealthStatus(channel, "predrecon.v1.Planner"), Serving::SERVING);
+  const auto names = testing::ReflectedServices(channel);
+  EXPECT_THAT(names, Contains("predrecon.v1.SurfacePrediction"));
+  EXPECT_THAT(names, Contains("predrecon.v1.Planner"));
+
+  // Garbage on the wire does not take the process down.
+  int fd = socket(AF_INET, SOCK_STREAM, 0);
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(std::stoi(m[1].str()));
+  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
+  ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+  const std::string junk(8192, '\xa5');
+  (void)!write(fd, junk.data(), junk.size());
+  close(fd);
+  EXPECT_EQ(testing::HealthStatus(channel, "predrecon.v1.Planner"), Serving::SERVING);
+
+  ASSERT_EQ(kill(child.pid, SIGTERM), 0);
+  EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(15)), 0);
+  EXPECT_THAT(DrainOutput(child.out), HasSubstr("stopped"));
+  close(child.out);
+}
+
+TEST(ServerProcessTest, SigintAlsoStopsCleanly) {
+  Child child = Spawn({"--listen=127.0.0.1:0", "--services=planner"});
+  std::smatch m;
+  const std::string out = ReadUntil(child.out, std::regex("listening on .* services=predrecon.v1.Planner\\n"),
+                                    std::chrono::seconds(20), &m);
+  ASSERT_FALSE(m.empty()) << out;
+  kill(child.pid, SIGINT);
+  EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(15)), 0);
+  close(child.out);
+}
+
+TEST(ServerProcessTest, BadFlagsExitNonZeroWithAMessage) {
+  Child child = Spawn({"--services=spm,teleporter"});
+  std::smatch m;
+  const std::string out = ReadUntil(child.out, std::regex("teleporter"), std::chrono::seconds(10), &m);
+  EXPECT_FALSE(m.empty()) << out;
+  EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(10)), 2);
+  close(child.out);
+}
+
+TEST(ServerProcessTest, HelpDescribesTheFlags) {
+  Child child = Spawn({"--help"});
+  std::smatch m;
+  const std::string out = ReadUntil(child.out, std::regex("grace_period_s"), std::chrono::seconds(10), &m);
+  EXPECT_FALSE(m.empty()) << out;
+  EXPECT_THAT(out, HasSubstr("--listen"));
+  WaitExit(child.pid, std::chrono::seconds(10));
+  close(child.out);
+}
+
+}  // namespace
+}  // namespace predrecon

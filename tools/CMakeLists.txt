@@ -1,0 +1,1 @@
+# tools: lands with its own issue (see README.md, Status).
