@@ -23,3 +23,8 @@ predrecon_add_test(server_process_test server/server_process_test.cc predrecon_g
 add_dependencies(server_process_test predrecon-server)
 target_compile_definitions(server_process_test PRIVATE
   PREDRECON_SERVER_BIN="$<TARGET_FILE:predrecon-server>")
+
+# `make mission`'s script against this build.
+add_test(NAME mission_script_smoke COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/mission.sh ${CMAKE_BINARY_DIR})
+set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "stopped cleanly on SIGTERM")
