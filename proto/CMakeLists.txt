@@ -54,7 +54,8 @@ add_library(predrecon_grpc STATIC ${grpc_srcs})
 target_link_libraries(predrecon_grpc PUBLIC predrecon_proto gRPC::grpc++)
 target_compile_options(predrecon_grpc PRIVATE -w)
 
-# Clients of the standard gRPC health and reflection services (protos from
+# The standard gRPC health service (our server implements it) and reflection
+# client headers (protos from
 # Debian's grpc-proto), so tests speak to the server as any standard tool does.
 # Health is compiled here. Reflection's messages and stubs are already compiled
 # into libgrpc++_reflection (registered as src/proto/grpc/...); compiling them
