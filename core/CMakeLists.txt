@@ -5,7 +5,8 @@ add_library(predrecon_core STATIC
   validation.cc
   snapshot_codec.cc
   mission_config.cc
-  recorded_mission.cc)
+  recorded_mission.cc
+  camera.cc)
 target_include_directories(predrecon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_core PUBLIC
   predrecon_proto Eigen3::Eigen absl::status absl::statusor absl::strings absl::time

@@ -11,6 +11,7 @@ function(predrecon_add_test name source)
 endfunction()
 
 predrecon_add_test(proto_convert_test core/proto_convert_test.cc predrecon_core)
+predrecon_add_test(camera_test core/camera_test.cc predrecon_core)
 predrecon_add_test(validation_test core/validation_test.cc predrecon_core)
 predrecon_add_test(snapshot_codec_test core/snapshot_codec_test.cc predrecon_core)
 predrecon_add_test(recorded_mission_test core/recorded_mission_test.cc predrecon_core)
@@ -28,3 +29,5 @@ target_compile_definitions(server_process_test PRIVATE
 add_test(NAME mission_script_smoke COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/mission.sh ${CMAKE_BINARY_DIR})
 set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT 120
   PASS_REGULAR_EXPRESSION "stopped cleanly on SIGTERM")
+
+add_subdirectory(sim)
