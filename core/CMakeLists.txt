@@ -16,3 +16,8 @@ target_link_libraries(predrecon_core PUBLIC
 # call); the algorithm libraries do not link it.
 add_library(predrecon_core_grpc INTERFACE)
 target_link_libraries(predrecon_core_grpc INTERFACE predrecon_core gRPC::grpc++)
+
+# Command-line set-up for executables.
+add_library(predrecon_cli STATIC cli.cc)
+target_include_directories(predrecon_cli PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(predrecon_cli PUBLIC absl::flags absl::flags_parse absl::flags_usage absl::strings)

@@ -6,4 +6,4 @@ target_link_libraries(predrecon_server_lib PUBLIC
   absl::strings)
 
 add_executable(predrecon-server main.cc)
-target_link_libraries(predrecon-server PRIVATE predrecon_server_lib absl::flags absl::flags_parse absl::flags_usage)
+target_link_libraries(predrecon-server PRIVATE predrecon_server_lib predrecon_cli)

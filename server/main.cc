@@ -12,11 +12,8 @@
 #include <iostream>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
-#include "absl/flags/usage.h"
-#include "absl/flags/usage_config.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_join.h"
+#include "core/cli.h"
 #include "server/server.h"
 
 ABSL_FLAG(std::string, listen, "0.0.0.0:50051", "HOST:PORT to listen on; port 0 picks a free port");
@@ -32,16 +29,13 @@ ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain for TLS (with --tls_
 ABSL_FLAG(std::string, tls_key, "", "PEM private key for TLS (with --tls_cert)");
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage(
+  predrecon::ParseCommandLine(
+      argc, argv,
       "Hosts the predrecon.v1 SurfacePrediction and Planner services over gRPC.\n"
       "Usage: predrecon-server [--services=spm,planner] [--listen=HOST:PORT] [flags]\n"
       "Health: grpc.health.v1.Health, one status per service; reflection enabled.\n"
-      "Stops gracefully on SIGINT/SIGTERM (exit 0).");
-  absl::FlagsUsageConfig usage;
-  usage.contains_help_flags = [](absl::string_view file) { return absl::EndsWith(file, "server/main.cc"); };
-  usage.contains_helpshort_flags = usage.contains_help_flags;
-  absl::SetFlagsUsageConfig(usage);
-  absl::ParseCommandLine(argc, argv);
+      "Stops gracefully on SIGINT/SIGTERM (exit 0).",
+      "server/main.cc");
 
   predrecon::ServerOptions options;
   options.listen = absl::GetFlag(FLAGS_listen);

@@ -12,11 +12,8 @@
 #include <iostream>
 
 #include "absl/flags/flag.h"
-#include "absl/flags/parse.h"
-#include "absl/flags/usage.h"
-#include "absl/flags/usage_config.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_split.h"
+#include "core/cli.h"
 #include "grpc/health/v1/health.grpc.pb.h"
 #include "src/proto/grpc/reflection/v1alpha/reflection.grpc.pb.h"
 
@@ -54,13 +51,10 @@ bool ListServices(const std::shared_ptr<grpc::Channel>& channel, std::vector<std
 }  // namespace
 
 int main(int argc, char** argv) {
-  absl::SetProgramUsageMessage("Checks a predrecon-server's health and lists its services.\n"
-                               "Usage: predrecon-probe --target=HOST:PORT [--service=NAME,...] [--list]");
-  absl::FlagsUsageConfig usage;
-  usage.contains_help_flags = [](absl::string_view file) { return absl::EndsWith(file, "probe_main.cc"); };
-  usage.contains_helpshort_flags = usage.contains_help_flags;
-  absl::SetFlagsUsageConfig(usage);
-  absl::ParseCommandLine(argc, argv);
+  predrecon::ParseCommandLine(argc, argv,
+                              "Checks a predrecon-server's health and lists its services.\n"
+                              "Usage: predrecon-probe --target=HOST:PORT [--service=NAME,...] [--list]",
+                              "tools/probe_main.cc");
 
   auto channel = grpc::CreateChannel(absl::GetFlag(FLAGS_target), grpc::InsecureChannelCredentials());
   if (!channel->WaitForConnected(Deadline())) {
