@@ -6,10 +6,13 @@ add_library(predrecon_core STATIC
   snapshot_codec.cc
   mission_config.cc
   recorded_mission.cc
-  camera.cc)
+  camera.cc
+  voxel_map.cc
+  depth_integrator.cc
+  esdf.cc)
 target_include_directories(predrecon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_core PUBLIC
-  predrecon_proto Eigen3::Eigen absl::status absl::statusor absl::strings absl::time
+  predrecon_proto Eigen3::Eigen absl::flat_hash_map absl::status absl::statusor absl::strings absl::time
   PRIVATE ZLIB::ZLIB)
 
 # Glue for the thin gRPC adapters only (status mapping, stop conditions from a
@@ -21,3 +24,11 @@ target_link_libraries(predrecon_core_grpc INTERFACE predrecon_core gRPC::grpc++)
 add_library(predrecon_cli STATIC cli.cc)
 target_include_directories(predrecon_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_cli PUBLIC absl::flags absl::flags_parse absl::flags_usage absl::strings)
+
+# Point-cloud files through PCL's I/O; a library of its own so that only what
+# writes or reads files links PCL.
+find_package(PCL 1.13 REQUIRED COMPONENTS common io)
+add_library(predrecon_pcl_io STATIC point_cloud_io.cc)
+target_link_libraries(predrecon_pcl_io PUBLIC predrecon_core PRIVATE ${PCL_LIBRARIES})
+target_include_directories(predrecon_pcl_io SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(predrecon_pcl_io PRIVATE ${PCL_DEFINITIONS})

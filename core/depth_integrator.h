@@ -1,0 +1,60 @@
+// Integrates depth frames into a VoxelMap by ray casting (after OctoMap's
+// insertPointCloud, with the same semantics): every voxel a ray passes
+// before its end point gets one miss, every end-point voxel one hit, each
+// voxel at most once per frame and a hit winning over a miss. Rays without
+// a return (depth 0) and rays longer than max_ray_length_m carve free space
+// up to max_ray_length_m and mark no hit. Rays are clipped to the map.
+// Hit voxels record the camera position as a viewpoint (distinct-viewpoint
+// bookkeeping, VoxelMap::AddObservation).
+//
+// Thread-safety: one integration at a time per map.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "core/camera.h"
+#include "core/voxel_map.h"
+
+namespace predrecon {
+
+struct DepthIntegratorOptions {
+  double max_ray_length_m = 10.5;  // the reference's ray length
+  // Integrate every pixel_stride-th pixel along rows and columns (1 = all).
+  int pixel_stride = 1;
+  absl::Status Validate() const;
+};
+
+// What one integration changed, for the ESDF and for callers that track
+// the surface.
+struct IntegrationResult {
+  int64_t rays = 0;
+  int64_t voxels_updated = 0;
+  std::vector<Eigen::Vector3i> newly_occupied;  // became occupied
+  std::vector<Eigen::Vector3i> newly_freed;     // were occupied, are not any more
+  double seconds = 0.0;
+};
+
+class DepthIntegrator {
+ public:
+  explicit DepthIntegrator(DepthIntegratorOptions options = {}) : options_(options) {}
+
+  // Integrates one frame. `frame.depth_m` must hold width * height values
+  // (INVALID_ARGUMENT otherwise); non-finite or negative depths count as no return.
+  absl::Status Integrate(const DepthFrame& frame, VoxelMap* map, IntegrationResult* result = nullptr);
+
+  // The same for a point cloud in the world frame seen from `origin_m`
+  // (OctoMap's insertPointCloud(cloud, origin, max_range)).
+  absl::Status IntegratePoints(const std::vector<Eigen::Vector3f>& points_m, const Eigen::Vector3d& origin_m,
+                               VoxelMap* map, IntegrationResult* result = nullptr);
+
+ private:
+  absl::Status IntegrateRays(const Eigen::Vector3d& origin_m, VoxelMap* map, IntegrationResult* result);
+
+  DepthIntegratorOptions options_;
+  std::vector<Eigen::Vector3d> ends_;   // scratch: ray end points of the frame
+  std::vector<uint8_t> end_is_hit_;
+};
+
+}  // namespace predrecon

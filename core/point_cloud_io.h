@@ -1,0 +1,24 @@
+// Point clouds to and from files (PLY and PCD through PCL's I/O), and the
+// down-sampling of a map's surface to the SPM's N_C points.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "core/geometry.h"
+
+namespace predrecon {
+
+// Binary PLY / PCD with x, y, z (and normal_x/y/z when the cloud has normals).
+absl::Status WritePly(const std::string& path, const PointCloud3f& cloud);
+absl::Status WritePcd(const std::string& path, const PointCloud3f& cloud);
+// Reads x, y, z (and normals when present) from a .ply or .pcd file.
+absl::StatusOr<PointCloud3f> ReadPointCloud(const std::string& path);
+
+// Exactly min(n, size) points chosen uniformly without replacement,
+// deterministic from `seed`, in their original order (normals follow).
+PointCloud3f Downsample(const PointCloud3f& cloud, std::size_t n, uint64_t seed = 0);
+
+}  // namespace predrecon
