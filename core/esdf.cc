@@ -17,10 +17,11 @@ constexpr float kInf = std::numeric_limits<float>::infinity();
 // -1), and the links of the list of voxels that share a closest obstacle.
 struct Esdf::Block {
   std::vector<float> dist;
-  std::vector<int64_t> closest;
-  std::vector<int64_t> head;  // for obstacle voxels: first voxel whose closest it is
-  std::vector<int64_t> prev;
-  std::vector<int64_t> next;
+  // Linear voxel indices (the map has < 2^31 voxels, see Create).
+  std::vector<int32_t> closest;
+  std::vector<int32_t> head;  // for obstacle voxels: first voxel whose closest it is
+  std::vector<int32_t> prev;
+  std::vector<int32_t> next;
 };
 
 absl::Status EsdfOptions::Validate() const {
@@ -78,14 +79,14 @@ void Esdf::Unlink(int64_t voxel, Block* block, int i) {
   const int64_t p = block->prev[i], n = block->next[i];
   if (p >= 0) {
     Block* pb = GetBlock(p, false);
-    pb->next[map_->VoxelInBlock(map_->FromLinear(p))] = n;
+    pb->next[map_->VoxelInBlock(map_->FromLinear(p))] = static_cast<int32_t>(n);
   } else {
     Block* ob = GetBlock(owner, false);
-    ob->head[map_->VoxelInBlock(map_->FromLinear(owner))] = n;
+    ob->head[map_->VoxelInBlock(map_->FromLinear(owner))] = static_cast<int32_t>(n);
   }
   if (n >= 0) {
     Block* nb = GetBlock(n, false);
-    nb->prev[map_->VoxelInBlock(map_->FromLinear(n))] = p;
+    nb->prev[map_->VoxelInBlock(map_->FromLinear(n))] = static_cast<int32_t>(p);
   }
   block->prev[i] = block->next[i] = -1;
   block->closest[i] = -1;
@@ -97,14 +98,14 @@ void Esdf::SetClosest(int64_t voxel, int64_t obstacle, float dist_vox) {
   if (b->closest[i] != obstacle) {
     Unlink(voxel, b, i);
     Block* ob = GetBlock(obstacle, true);
-    int64_t& head = ob->head[map_->VoxelInBlock(map_->FromLinear(obstacle))];
+    int32_t& head = ob->head[map_->VoxelInBlock(map_->FromLinear(obstacle))];
     // Re-fetch b: GetBlock(obstacle) may have grown blocks_, but blocks are
     // heap-allocated, so b stays valid.
-    b->closest[i] = obstacle;
+    b->closest[i] = static_cast<int32_t>(obstacle);
     b->prev[i] = -1;
     b->next[i] = head;
-    if (head >= 0) GetBlock(head, false)->prev[map_->VoxelInBlock(map_->FromLinear(head))] = voxel;
-    head = voxel;
+    if (head >= 0) GetBlock(head, false)->prev[map_->VoxelInBlock(map_->FromLinear(head))] = static_cast<int32_t>(voxel);
+    head = static_cast<int32_t>(voxel);
   }
   b->dist[i] = dist_vox;
 }
