@@ -12,7 +12,7 @@ add_library(predrecon_core STATIC
   esdf.cc)
 target_include_directories(predrecon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_core PUBLIC
-  predrecon_proto Eigen3::Eigen absl::flat_hash_map absl::status absl::statusor absl::strings absl::time
+  predrecon_proto Eigen3::Eigen absl::flat_hash_map absl::synchronization absl::status absl::statusor absl::strings absl::time
   PRIVATE ZLIB::ZLIB)
 
 # Glue for the thin gRPC adapters only (status mapping, stop conditions from a

@@ -7,6 +7,10 @@
 // Hit voxels record the camera position as a viewpoint (distinct-viewpoint
 // bookkeeping, VoxelMap::AddObservation).
 //
+// The free-space pass runs on several threads: a voxel is claimed for the
+// frame by an atomic exchange of its stamp, so each voxel still gets exactly
+// one update and the map is the same whatever the thread count.
+//
 // Thread-safety: one integration at a time per map.
 #pragma once
 
@@ -23,6 +27,9 @@ struct DepthIntegratorOptions {
   double max_ray_length_m = 10.5;  // the reference's ray length
   // Integrate every pixel_stride-th pixel along rows and columns (1 = all).
   int pixel_stride = 1;
+  // Threads for the free-space pass; 0: one per core (at most 8). The result
+  // does not depend on it.
+  int num_threads = 0;
   absl::Status Validate() const;
 };
 
@@ -31,9 +38,12 @@ struct DepthIntegratorOptions {
 struct IntegrationResult {
   int64_t rays = 0;
   int64_t voxels_updated = 0;
+  int64_t voxel_visits = 0;  // voxels the rays walked through (with repeats)
   std::vector<Eigen::Vector3i> newly_occupied;  // became occupied
   std::vector<Eigen::Vector3i> newly_freed;     // were occupied, are not any more
-  double seconds = 0.0;
+  double seconds = 0.0;        // the whole integration
+  double hit_seconds = 0.0;    // end points and viewpoint bookkeeping
+  double free_seconds = 0.0;   // free-space carving
 };
 
 class DepthIntegrator {

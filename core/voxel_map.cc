@@ -13,7 +13,7 @@
 namespace predrecon {
 namespace {
 
-constexpr int64_t kMaxBlockSlots = int64_t{1} << 26;
+constexpr int64_t kMaxBlockSlots = int64_t{1} << 24;
 
 float Logit(double p) { return static_cast<float>(std::log(p / (1.0 - p))); }
 
@@ -81,6 +81,8 @@ absl::StatusOr<VoxelMap> VoxelMap::Create(const VoxelMapOptions& options) {
                                                    " x ", map.dims_vox_.z(), " voxels is too large"));
   }
   map.block_table_.assign(slots, -1);
+  map.blocks_.reserve(slots);  // never reallocates: concurrent readers stay valid
+  map.allocation_mu_ = std::make_unique<absl::Mutex>();
   map.l_hit_ = Logit(options.p_hit);
   map.l_miss_ = Logit(options.p_miss);
   map.l_min_ = Logit(options.p_clamp_min);
@@ -100,20 +102,32 @@ const VoxelMap::Block* VoxelMap::FindBlock(const Eigen::Vector3i& v) const {
   return index < 0 ? nullptr : blocks_[index].get();
 }
 
+VoxelMap::Block* VoxelMap::AllocateBlockLocked(int64_t slot) {
+  const int n = options_.block_size_vox * options_.block_size_vox * options_.block_size_vox;
+  auto block = std::make_unique<Block>();
+  block->log_odds.assign(n, 0.0f);
+  block->state.assign(n, static_cast<uint8_t>(VoxelState::kUnknown));
+  block->stamp.assign(n, 0);
+  Block* raw = block.get();
+  const auto index = static_cast<int32_t>(blocks_.size());
+  blocks_.push_back(std::move(block));
+  block_slots_.push_back(slot);
+  __atomic_store_n(&block_table_[slot], index, __ATOMIC_RELEASE);
+  return raw;
+}
+
 VoxelMap::Block* VoxelMap::GetOrAllocateBlock(const Eigen::Vector3i& v) {
   const int64_t slot = BlockSlot(v);
-  int32_t& index = block_table_[slot];
-  if (index < 0) {
-    const int n = options_.block_size_vox * options_.block_size_vox * options_.block_size_vox;
-    auto block = std::make_unique<Block>();
-    block->log_odds.assign(n, 0.0f);
-    block->state.assign(n, static_cast<uint8_t>(VoxelState::kUnknown));
-    block->stamp.assign(n, 0);
-    index = static_cast<int32_t>(blocks_.size());
-    blocks_.push_back(std::move(block));
-    block_slots_.push_back(slot);
-  }
-  return blocks_[index].get();
+  const int32_t index = block_table_[slot];
+  return index >= 0 ? blocks_[index].get() : AllocateBlockLocked(slot);
+}
+
+VoxelMap::Block* VoxelMap::GetOrAllocateBlockConcurrent(int64_t slot) {
+  int32_t index = __atomic_load_n(&block_table_[slot], __ATOMIC_ACQUIRE);
+  if (index >= 0) return blocks_[index].get();
+  absl::MutexLock lock(allocation_mu_.get());
+  index = __atomic_load_n(&block_table_[slot], __ATOMIC_ACQUIRE);
+  return index >= 0 ? blocks_[index].get() : AllocateBlockLocked(slot);
 }
 
 VoxelState VoxelMap::State(const Eigen::Vector3i& v) const {

@@ -22,6 +22,7 @@
 #include <vector>
 
 #include "absl/status/status.h"
+#include "absl/synchronization/mutex.h"
 #include "absl/status/statusor.h"
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -59,7 +60,7 @@ using VoxelState = VoxelStateCode;
 class VoxelMap {
  public:
   // INVALID_ARGUMENT for bad options (the field named) or a map too large
-  // for the block table (more than 2^26 possible blocks).
+  // for the block table (more than 2^24 possible blocks).
   static absl::StatusOr<VoxelMap> Create(const VoxelMapOptions& options);
   VoxelMap(VoxelMap&&) noexcept;
   VoxelMap& operator=(VoxelMap&&) noexcept;
@@ -142,6 +143,9 @@ class VoxelMap {
  private:
   VoxelMap() = default;
   Block* GetOrAllocateBlock(const Eigen::Vector3i& v);
+  // The same, safe to call from several threads at once (integrators).
+  Block* GetOrAllocateBlockConcurrent(int64_t slot);
+  Block* AllocateBlockLocked(int64_t slot);
   int VoxelInBlock(const Eigen::Vector3i& v) const {
     const int m = options_.block_size_vox - 1;
     const int s = block_shift_;
@@ -161,7 +165,8 @@ class VoxelMap {
   int block_shift_ = 3;
   float l_hit_ = 0, l_miss_ = 0, l_min_ = 0, l_max_ = 0, l_occ_ = 0;
   std::vector<int32_t> block_table_;            // slot -> index into blocks_, -1 if none
-  std::vector<std::unique_ptr<Block>> blocks_;  // allocation order
+  std::vector<std::unique_ptr<Block>> blocks_;  // allocation order; capacity = slots, never reallocated
+  std::unique_ptr<absl::Mutex> allocation_mu_;
   std::vector<int64_t> block_slots_;            // slot of each block in blocks_
   std::unique_ptr<struct ViewTable> views_;
   int64_t occupied_count_ = 0;
