@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <vector>
 
 #include "absl/status/status.h"
@@ -24,6 +25,19 @@
 namespace predrecon {
 
 struct DepthIntegratorOptions {
+  // How a depth frame's free space is found. Both give the same map (see
+  // depth_integrator_test.cc); the sweep is several times faster.
+  enum class Method {
+    // Per voxel of the view frustum: is there a pixel whose ray passes all the
+    // way through it? Rays near the camera overlap heavily (a frame walks
+    // ~40 M voxels but updates ~0.3 M), so asking once per voxel saves the
+    // repeats. A max-pyramid over the ray lengths rejects what lies behind
+    // surfaces at once.
+    kFrustumSweep,
+    // Per ray, a 3-D DDA walk (OctoMap's way): the plain reference.
+    kRayWalk,
+  };
+  Method method = Method::kFrustumSweep;
   double max_ray_length_m = 10.5;  // the reference's ray length
   // Integrate every pixel_stride-th pixel along rows and columns (1 = all).
   int pixel_stride = 1;
@@ -48,22 +62,34 @@ struct IntegrationResult {
 
 class DepthIntegrator {
  public:
-  explicit DepthIntegrator(DepthIntegratorOptions options = {}) : options_(options) {}
+  explicit DepthIntegrator(DepthIntegratorOptions options = {});
+  ~DepthIntegrator();
+  DepthIntegrator(DepthIntegrator&&) noexcept;
+  DepthIntegrator& operator=(DepthIntegrator&&) noexcept;
 
   // Integrates one frame. `frame.depth_m` must hold width * height values
   // (INVALID_ARGUMENT otherwise); non-finite or negative depths count as no return.
   absl::Status Integrate(const DepthFrame& frame, VoxelMap* map, IntegrationResult* result = nullptr);
 
   // The same for a point cloud in the world frame seen from `origin_m`
-  // (OctoMap's insertPointCloud(cloud, origin, max_range)).
+  // (OctoMap's insertPointCloud(cloud, origin, max_range)); always walks rays.
   absl::Status IntegratePoints(const std::vector<Eigen::Vector3f>& points_m, const Eigen::Vector3d& origin_m,
                                VoxelMap* map, IntegrationResult* result = nullptr);
 
  private:
-  absl::Status IntegrateRays(const Eigen::Vector3d& origin_m, VoxelMap* map, IntegrationResult* result);
+  struct Sweep;  // per-pixel rays of a frame, for Method::kFrustumSweep
+  struct FreeResult {  // what one thread of the free-space pass did
+    int64_t updated = 0, occupied_delta = 0, steps = 0;
+    std::vector<Eigen::Vector3i> freed;
+  };
+  void SweepFreeSpace(const Sweep& sweep, const Eigen::Vector3d& origin_m, int threads, VoxelMap* map, uint32_t now,
+                      std::vector<FreeResult>* partial);
+  absl::Status IntegrateRays(const Eigen::Vector3d& origin_m, VoxelMap* map, IntegrationResult* result,
+                             const Sweep* sweep = nullptr);
 
   DepthIntegratorOptions options_;
   std::vector<Eigen::Vector3d> ends_;   // scratch: ray end points of the frame
+  std::unique_ptr<Sweep> sweep_;        // scratch of the frustum sweep
   std::vector<uint8_t> end_is_hit_;
 };
 

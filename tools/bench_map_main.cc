@@ -106,8 +106,9 @@ int main(int argc, char** argv) {
 
   VoxelMapOptions map_options;  // the paper's 45 x 45 x 23 m map at 0.1 m
   auto map = VoxelMap::Create(map_options);
-  auto map1 = VoxelMap::Create(map_options);  // the same frames, integrated on one thread
-  if (!map.ok() || !map1.ok()) return 1;
+  auto map1 = VoxelMap::Create(map_options);      // the same frames, integrated on one thread
+  auto map_walk = VoxelMap::Create(map_options);  // and by the plain ray walk
+  if (!map.ok() || !map1.ok() || !map_walk.ok()) return 1;
   auto esdf = Esdf::Create(&*map).value();
   DepthIntegratorOptions multi;
   multi.num_threads = absl::GetFlag(FLAGS_threads);
@@ -115,6 +116,10 @@ int main(int argc, char** argv) {
   DepthIntegratorOptions single;
   single.num_threads = 1;
   DepthIntegrator integrator1(single);
+  DepthIntegratorOptions walk_options;
+  walk_options.method = DepthIntegratorOptions::Method::kRayWalk;
+  walk_options.num_threads = 1;
+  DepthIntegrator walker(walk_options);
   const int threads = multi.num_threads > 0 ? multi.num_threads
                                             : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
   octomap::OcTree tree(map_options.resolution_m);
@@ -125,7 +130,7 @@ int main(int argc, char** argv) {
   tree.setOccupancyThres(map_options.p_occupied);
   const double max_range = DepthIntegratorOptions().max_ray_length_m;
 
-  std::vector<double> depth_ms, ours_ms, ours1_ms, octo_ms, esdf_ms, hit_ms, free_ms;
+  std::vector<double> depth_ms, ours_ms, ours1_ms, walk_ms, octo_ms, esdf_ms, hit_ms, free_ms;
   int64_t rays = 0, visits = 0, updated = 0;
   for (int f = 0; f < n; ++f) {
     const Eigen::Isometry3d T_W_C = CameraPoseInWorld(poses[f]);
@@ -151,11 +156,15 @@ int main(int argc, char** argv) {
     }
     const Eigen::Vector3d o = T_W_C.translation();
     IntegrationResult result;
+    IntegrationResult walk_result;
     t0 = Clock::now();
-    if (!integrator1.IntegratePoints(points, o, &*map1).ok()) return 1;
+    if (!walker.IntegratePoints(points, o, &*map_walk, &walk_result).ok()) return 1;
+    walk_ms.push_back(Ms(t0, Clock::now()));
+    t0 = Clock::now();
+    if (!integrator1.Integrate(*frame, &*map1).ok()) return 1;
     ours1_ms.push_back(Ms(t0, Clock::now()));
     t0 = Clock::now();
-    if (!integrator.IntegratePoints(points, o, &*map, &result).ok()) return 1;
+    if (!integrator.Integrate(*frame, &*map, &result).ok()) return 1;
     t1 = Clock::now();
     esdf->Update(result.newly_occupied, result.newly_freed);
     auto t2 = Clock::now();
@@ -165,7 +174,7 @@ int main(int argc, char** argv) {
     esdf_ms.push_back(Ms(t1, t2));
     octo_ms.push_back(Ms(t2, t3));
     rays += result.rays;
-    visits += result.voxel_visits;
+    visits += walk_result.voxel_visits;
     updated += result.voxels_updated;
     hit_ms.push_back(result.hit_seconds * 1e3);
     free_ms.push_back(result.free_seconds * 1e3);
@@ -246,7 +255,24 @@ int main(int argc, char** argv) {
     if (!image.ok()) return 1;
   }
 
-  const double ours = Median(ours_ms), ours1 = Median(ours1_ms), octo = Median(octo_ms);
+  const double ours = Median(ours_ms), ours1 = Median(ours1_ms), octo = Median(octo_ms), walk = Median(walk_ms);
+  // The sweep against the ray walk, over the voxels either knows.
+  int64_t walk_known = 0, walk_differ = 0;
+  {
+    const SnapshotContent a = map1->ToSnapshotContent();
+    for (const SnapshotBlock& block : a.blocks) {
+      const Eigen::Vector3i base = block.index * a.geometry.block_size_vox;
+      const int bs = a.geometry.block_size_vox;
+      for (int i = 0; i < bs * bs * bs; ++i) {
+        const Eigen::Vector3i v = base + Eigen::Vector3i(i % bs, (i / bs) % bs, i / (bs * bs));
+        if (!map1->InMap(v)) continue;
+        const VoxelState sa = map1->State(v), sb = map_walk->State(v);
+        if (sa == VoxelState::kUnknown && sb == VoxelState::kUnknown) continue;
+        ++walk_known;
+        walk_differ += sa != sb;
+      }
+    }
+  }
   std::ostringstream md;
   md << absl::StrFormat("Scene `%s`: %d timed depth frames (640 x 480, %ld rays each) %.2f m apart on an orbit 7 m "
                         "outside the building at 4 m height, then %zu untimed frames %.1f m apart for the rest of the "
@@ -254,11 +280,15 @@ int main(int argc, char** argv) {
                         scene->name, n, static_cast<long>(rays / n), spacing, survey.size(),
                         absl::GetFlag(FLAGS_survey_spacing_m), map_options.resolution_m);
   md << "| measurement | median | note |\n|---|---|---|\n";
-  md << absl::StrFormat("| depth frame integration, ours, 1 thread | %.1f ms | %.1f M voxel visits and %.2f M updates "
-                        "a frame |\n",
-                        ours1, visits / 1e6 / n, updated / 1e6 / n);
-  md << absl::StrFormat("| depth frame integration, ours, %d threads | %.1f ms | the same map as 1 thread: %s |\n",
+  md << absl::StrFormat("| depth frame integration, ours (frustum sweep), 1 thread | %.1f ms | %.2f M voxel updates a "
+                        "frame |\n",
+                        ours1, updated / 1e6 / n);
+  md << absl::StrFormat("| depth frame integration, ours (frustum sweep), %d threads | %.1f ms | the same map as 1 "
+                        "thread: %s |\n",
                         threads, ours, same_maps ? "yes" : "NO");
+  md << absl::StrFormat("| depth frame integration, ours (ray walk, the reference), 1 thread | %.1f ms | %.1f M voxel "
+                        "visits a frame; differs from the sweep in %ld of %ld voxels |\n",
+                        walk, visits / 1e6 / n, static_cast<long>(walk_differ), static_cast<long>(walk_known));
   md << absl::StrFormat("| depth frame integration, OctoMap 1.9 insertPointCloud | %.1f ms | same rays, same run |\n",
                         octo);
   auto ratio = [&](const std::vector<double>& a) {
