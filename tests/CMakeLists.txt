@@ -35,3 +35,4 @@ set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT 120
   PASS_REGULAR_EXPRESSION "stopped cleanly on SIGTERM")
 
 add_subdirectory(sim)
+add_subdirectory(planner_service)

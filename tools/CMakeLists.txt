@@ -13,3 +13,7 @@ target_link_libraries(predrecon-bench-map PRIVATE predrecon_core predrecon_sim p
 # predrecon-scene: list, render and export simulator scenes; time the cameras.
 add_executable(predrecon-scene scene_main.cc)
 target_link_libraries(predrecon-scene PRIVATE predrecon_sim predrecon_cli absl::strings)
+
+# ATSP solver benchmark: TSPLIB and planner-like instances against baselines.
+add_executable(predrecon-bench-atsp bench_atsp_main.cc)
+target_link_libraries(predrecon-bench-atsp PRIVATE predrecon_atsp predrecon_cli absl::str_format absl::strings)

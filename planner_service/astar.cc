@@ -1,0 +1,178 @@
+#include "planner_service/astar.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <queue>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/strings/str_cat.h"
+
+namespace predrecon::planner {
+
+absl::Status PathOptions::Validate() const {
+  if (!(clearance_m >= 0) || !std::isfinite(clearance_m)) {
+    return absl::InvalidArgumentError("clearance_m: must be finite and >= 0");
+  }
+  if (grid_step_vox < 1 || grid_step_vox > 16) return absl::InvalidArgumentError("grid_step_vox: must be in [1, 16]");
+  if (!(time_budget_ms > 0)) return absl::InvalidArgumentError("time_budget_ms: must be > 0");
+  if (max_expansions < 1) return absl::InvalidArgumentError("max_expansions: must be >= 1");
+  return absl::OkStatus();
+}
+
+const char* PathStatusName(PathStatus status) {
+  switch (status) {
+    case PathStatus::kStraight: return "straight";
+    case PathStatus::kFound: return "found";
+    case PathStatus::kNoPath: return "no path";
+    case PathStatus::kOutOfBudget: return "out of budget";
+    case PathStatus::kStartBlocked: return "start blocked";
+    case PathStatus::kGoalBlocked: return "goal blocked";
+  }
+  return "?";
+}
+
+PathFinder::PathFinder(const VoxelMap* map, const Esdf* esdf, PathOptions options)
+    : map_(map), esdf_(esdf), options_(options) {}
+
+bool PathFinder::Traversable(const Eigen::Vector3d& p_m) const {
+  const Eigen::Vector3i v = map_->VoxelIndex(p_m);
+  if (!map_->InMap(v)) return false;
+  const VoxelState s = map_->State(v);
+  if (s == VoxelState::kOccupied) return false;
+  if (s == VoxelState::kUnknown && !options_.unknown_is_free) return false;
+  return options_.clearance_m <= 0 || esdf_->VoxelDistance(v) >= options_.clearance_m;
+}
+
+bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const {
+  const double len = (b_m - a_m).norm();
+  const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * map_->resolution()))));
+  for (int i = 0; i <= steps; ++i) {
+    if (!Traversable(a_m + (b_m - a_m) * (static_cast<double>(i) / steps))) return false;
+  }
+  return true;
+}
+
+PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vector3d& goal_m,
+                                const StopCondition& stop) const {
+  PathResult result;
+  result.length_m = std::numeric_limits<double>::infinity();
+  if (!Traversable(start_m)) {
+    result.status = PathStatus::kStartBlocked;
+    return result;
+  }
+  if (!Traversable(goal_m)) {
+    result.status = PathStatus::kGoalBlocked;
+    return result;
+  }
+  if (SegmentFree(start_m, goal_m)) {
+    result.status = PathStatus::kStraight;
+    result.waypoints_m = {start_m, goal_m};
+    result.length_m = (goal_m - start_m).norm();
+    return result;
+  }
+
+  // A* on a grid of `step` voxels anchored at the start.
+  const double step = options_.grid_step_vox * map_->resolution();
+  auto to_point = [&](const Eigen::Vector3i& g) { return start_m + g.cast<double>() * step; };
+  const Eigen::Vector3i goal_cell = ((goal_m - start_m) / step).array().round().cast<int>();
+  struct Key {
+    int64_t operator()(const Eigen::Vector3i& g) const {
+      return (int64_t{g.x() + 32768} << 32) | (int64_t{g.y() + 32768} << 16) | int64_t{g.z() + 32768};
+    }
+  } key;
+  struct Node {
+    double g = 0;
+    int64_t parent = -1;
+    bool closed = false;
+    Eigen::Vector3i cell;
+  };
+  absl::flat_hash_map<int64_t, Node> nodes;
+  using Entry = std::pair<double, int64_t>;  // f, key
+  std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
+  const Eigen::Vector3i origin(0, 0, 0);
+  nodes[key(origin)] = Node{0.0, -1, false, origin};
+  open.push({(goal_m - start_m).norm(), key(origin)});
+  const auto t0 = std::chrono::steady_clock::now();
+  const auto budget = std::chrono::duration<double, std::milli>(options_.time_budget_ms);
+  static const std::vector<Eigen::Vector3i> kNeighbours = [] {
+    std::vector<Eigen::Vector3i> n;
+    for (int z = -1; z <= 1; ++z)
+      for (int y = -1; y <= 1; ++y)
+        for (int x = -1; x <= 1; ++x)
+          if (x || y || z) n.emplace_back(x, y, z);
+    return n;
+  }();
+
+  int64_t reached = -1;
+  while (!open.empty()) {
+    const auto [f, k] = open.top();
+    open.pop();
+    Node& node = nodes[k];
+    if (node.closed) continue;
+    node.closed = true;
+    ++result.expansions;
+    const Eigen::Vector3d p = to_point(node.cell);
+    // The goal is reached when it is within a cell and in sight.
+    if ((node.cell - goal_cell).cwiseAbs().maxCoeff() <= 1 && SegmentFree(p, goal_m)) {
+      reached = k;
+      break;
+    }
+    if ((result.expansions & 255) == 0 &&
+        (std::chrono::steady_clock::now() - t0 > budget || stop.ShouldStop())) {
+      result.status = PathStatus::kOutOfBudget;
+      return result;
+    }
+    if (result.expansions >= options_.max_expansions) {
+      result.status = PathStatus::kOutOfBudget;
+      return result;
+    }
+    const double g = node.g;
+    const Eigen::Vector3i cell = node.cell;
+    for (const Eigen::Vector3i& d : kNeighbours) {
+      const Eigen::Vector3i nc = cell + d;
+      const Eigen::Vector3d np = to_point(nc);
+      if (!Traversable(np)) continue;
+      // Diagonal moves must not cut a blocked corner: check the segment at
+      // full resolution when the step is coarse.
+      if (options_.grid_step_vox > 1 && !SegmentFree(p, np)) continue;
+      const double ng = g + d.cast<double>().norm() * step;
+      const int64_t nk = key(nc);
+      auto it = nodes.find(nk);
+      if (it == nodes.end()) {
+        it = nodes.emplace(nk, Node{std::numeric_limits<double>::infinity(), -1, false, nc}).first;
+      }
+      if (it->second.closed || ng >= it->second.g) continue;
+      it->second.g = ng;
+      it->second.parent = k;
+      open.push({ng + (goal_m - np).norm(), nk});
+    }
+  }
+  if (reached < 0) {
+    result.status = PathStatus::kNoPath;
+    return result;
+  }
+  std::vector<Eigen::Vector3d> raw = {goal_m};
+  for (int64_t k = reached; k >= 0; k = nodes[k].parent) raw.push_back(to_point(nodes[k].cell));
+  raw.back() = start_m;  // the origin cell is the start itself
+  std::reverse(raw.begin(), raw.end());
+  // String pulling: keep a waypoint only where the straight line to a later one is blocked.
+  std::vector<Eigen::Vector3d> pulled = {raw.front()};
+  std::size_t i = 0;
+  while (i + 1 < raw.size()) {
+    std::size_t j = raw.size() - 1;
+    while (j > i + 1 && !SegmentFree(raw[i], raw[j])) --j;
+    pulled.push_back(raw[j]);
+    i = j;
+  }
+  result.status = PathStatus::kFound;
+  result.waypoints_m = std::move(pulled);
+  result.length_m = 0;
+  for (std::size_t w = 1; w < result.waypoints_m.size(); ++w) {
+    result.length_m += (result.waypoints_m[w] - result.waypoints_m[w - 1]).norm();
+  }
+  return result;
+}
+
+}  // namespace predrecon::planner

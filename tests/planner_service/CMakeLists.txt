@@ -1,0 +1,13 @@
+# Tests of planner_service/ (tests/planner_service/<module>_test.cc), with
+# predrecon_add_test from tests/CMakeLists.txt.
+
+# The TSPLIB instances live beside the repository, in shared/data/tsplib; the
+# tests that need them skip when it is absent.
+set(PREDRECON_TSPLIB_DIR "${PROJECT_SOURCE_DIR}/../shared/data/tsplib")
+
+predrecon_add_test(atsp_test atsp_test.cc predrecon_atsp)
+target_compile_definitions(atsp_test PRIVATE PREDRECON_TSPLIB_DIR="${PREDRECON_TSPLIB_DIR}")
+
+predrecon_add_test(tsplib_test tsplib_test.cc predrecon_atsp)
+target_compile_definitions(tsplib_test PRIVATE PREDRECON_TSPLIB_DIR="${PREDRECON_TSPLIB_DIR}")
+predrecon_add_test(astar_test astar_test.cc predrecon_planner)
