@@ -11,3 +11,4 @@ target_compile_definitions(atsp_test PRIVATE PREDRECON_TSPLIB_DIR="${PREDRECON_T
 predrecon_add_test(tsplib_test tsplib_test.cc predrecon_atsp)
 target_compile_definitions(tsplib_test PRIVATE PREDRECON_TSPLIB_DIR="${PREDRECON_TSPLIB_DIR}")
 predrecon_add_test(astar_test astar_test.cc predrecon_planner)
+predrecon_add_test(uncovered_test uncovered_test.cc predrecon_planner)

@@ -1,0 +1,78 @@
+#include "planner_service/uncovered.h"
+
+#include <gtest/gtest.h>
+
+#include "core/depth_integrator.h"
+
+namespace predrecon::planner {
+namespace {
+
+DepthFrame WallFrame(const Eigen::Vector3d& position, double wall_x) {
+  DepthFrame f;
+  f.camera = PinholeCamera::FromFov(64, 48, M_PI / 3, 46.8 * M_PI / 180, 0.25, 11.0);
+  Pose4 pose;
+  pose.position_m = position;
+  f.T_W_C = CameraPoseInWorld(pose);
+  f.depth_m.assign(f.camera.pixel_count(), static_cast<float>(wall_x - position.x()));
+  return f;
+}
+
+std::vector<Eigen::Vector3f> Plane(float x, float y0, float y1, float z0, float z1) {
+  std::vector<Eigen::Vector3f> pts;
+  for (float y = y0; y <= y1; y += 0.1f)
+    for (float z = z0; z <= z1; z += 0.1f) pts.emplace_back(x, y, z);
+  return pts;
+}
+
+TEST(UncoveredTest, ObservedOnceIsUncoveredTwiceIsCoveredPredictionFillsTheRest) {
+  VoxelMapOptions o;
+  o.bounds_m = Bounds3d(Eigen::Vector3d(-1, -6, 0), Eigen::Vector3d(9, 6, 5));
+  auto map = VoxelMap::Create(o).value();
+  DepthIntegrator integrator;
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(WallFrame({0.05, 0.05, 2.05}, 5.05), &map).ok());
+  const UncoveredSurface once = ExtractUncoveredSurface(map, PointCloud3f(), UncoveredOptions());
+  EXPECT_GT(once.observed_points, 1000);
+  EXPECT_EQ(once.covered_surface_voxels, 0);
+  EXPECT_EQ(once.predicted_points, 0);
+  for (const auto& p : once.points) EXPECT_GT(p.normal.dot(Eigen::Vector3f(-1, 0, 0)), 0.9f);
+
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(WallFrame({0.05, 2.05, 2.05}, 5.05), &map).ok());
+  PointCloud3f prediction;
+  auto add = [&](const std::vector<Eigen::Vector3f>& pts) {
+    prediction.points_m.insert(prediction.points_m.end(), pts.begin(), pts.end());
+  };
+  const auto on_wall = Plane(5.05f, -0.5f, 0.5f, 1.5f, 2.5f);   // observed already
+  const auto behind = Plane(7.05f, -1.0f, 1.0f, 1.0f, 3.0f);    // unknown space: to cover
+  const auto in_free = Plane(2.05f, -0.5f, 0.5f, 1.5f, 2.5f);   // known free: wrong prediction
+  const auto ground = Plane(7.05f, -1.0f, 1.0f, 0.0f, 0.1f);    // below the ground margin
+  add(on_wall);
+  add(behind);
+  add(in_free);
+  add(ground);
+  const UncoveredSurface both = ExtractUncoveredSurface(map, prediction, UncoveredOptions());
+  EXPECT_GT(both.covered_surface_voxels, 500);  // seen from both viewpoints
+  EXPECT_LT(both.observed_points, once.observed_points);
+  int64_t behind_kept = 0;
+  for (const auto& p : both.points) {
+    if (!p.predicted) continue;
+    EXPECT_NEAR(p.position_m.x(), 7.05f, 1e-4f) << "only the unseen plane is left to cover";
+    EXPECT_GE(p.position_m.z(), 0.15f);
+    EXPECT_GT(p.normal.dot(Eigen::Vector3f(1, 0, 0)), 0.9f) << "away from the prediction's interior";
+    ++behind_kept;
+  }
+  EXPECT_EQ(behind_kept, both.predicted_points);
+  EXPECT_GE(both.predicted_points, static_cast<int64_t>(behind.size()) - 25);  // minus its lowest rows
+}
+
+TEST(UncoveredTest, NormalsOfASphereFaceOutward) {
+  std::vector<Eigen::Vector3f> pts;
+  for (int i = 0; i < 2000; ++i) {
+    const double t = std::acos(1 - 2 * (i + 0.5) / 2000), ph = M_PI * (1 + std::sqrt(5.0)) * i;
+    pts.emplace_back(3 * std::sin(t) * std::cos(ph), 3 * std::sin(t) * std::sin(ph), 3 * std::cos(t));
+  }
+  const auto normals = EstimateNormals(pts, 0.6, Eigen::Vector3f::Zero());
+  for (std::size_t i = 0; i < pts.size(); ++i) EXPECT_GT(normals[i].dot(pts[i].normalized()), 0.95f);
+}
+
+}  // namespace
+}  // namespace predrecon::planner
