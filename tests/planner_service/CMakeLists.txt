@@ -13,3 +13,4 @@ target_compile_definitions(tsplib_test PRIVATE PREDRECON_TSPLIB_DIR="${PREDRECON
 predrecon_add_test(astar_test astar_test.cc predrecon_planner)
 predrecon_add_test(uncovered_test uncovered_test.cc predrecon_planner)
 predrecon_add_test(clustering_test clustering_test.cc predrecon_planner)
+predrecon_add_test(viewpoints_test viewpoints_test.cc predrecon_planner)

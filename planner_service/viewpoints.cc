@@ -1,0 +1,110 @@
+#include "planner_service/viewpoints.h"
+
+#include <algorithm>
+#include <cmath>
+
+namespace predrecon::planner {
+
+absl::Status ViewpointOptions::Validate() const {
+  if (!(radius_min_m > 0 && radius_max_m >= radius_min_m)) {
+    return absl::InvalidArgumentError("radius_min_m, radius_max_m: need 0 < min <= max");
+  }
+  if (!(fan_half_angle_rad >= 0 && fan_half_angle_rad <= M_PI)) {
+    return absl::InvalidArgumentError("fan_half_angle_rad: must be in [0, pi]");
+  }
+  if (!(height_max_m >= height_min_m)) return absl::InvalidArgumentError("height_max_m: must be >= height_min_m");
+  if (radius_samples < 1 || angle_samples < 1 || height_samples < 1) {
+    return absl::InvalidArgumentError("radius_samples, angle_samples, height_samples: must be >= 1");
+  }
+  if (!(clearance_m >= 0) || !(occlusion_tolerance_m >= 0)) {
+    return absl::InvalidArgumentError("clearance_m, occlusion_tolerance_m: must be >= 0");
+  }
+  return absl::OkStatus();
+}
+
+ViewpointSampler::ViewpointSampler(const VoxelMap* map, const Esdf* esdf, PinholeCamera camera, double pitch_rad,
+                                   ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal)
+    : map_(map),
+      esdf_(esdf),
+      camera_(camera),
+      pitch_rad_(pitch_rad),
+      options_(options),
+      internal_(std::move(internal)) {}
+
+bool ViewpointSampler::Admissible(const Eigen::Vector3d& p) const {
+  if (!options_.flight_bounds_m.contains(p) || p.z() < options_.min_height_m) return false;
+  if (!map_->InMap(p) || map_->State(p) == VoxelState::kOccupied) return false;
+  if (esdf_->VoxelDistance(map_->VoxelIndex(p)) < options_.clearance_m) return false;
+  return !(internal_ && internal_(p));
+}
+
+bool ViewpointSampler::LineOfSight(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const {
+  const Eigen::Vector3d d = to - from;
+  const double len = d.norm();
+  const double stop = len - options_.occlusion_tolerance_m;
+  const double step = 0.5 * map_->resolution();
+  for (double t = step; t < stop; t += step) {
+    const Eigen::Vector3d p = from + d * (t / len);
+    if (map_->State(p) == VoxelState::kOccupied) return false;
+    if (internal_ && internal_(p)) return false;
+  }
+  return true;
+}
+
+bool ViewpointSampler::Visible(const Pose4& v, const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const {
+  const Eigen::Vector3d p_C = T_C_W * point.cast<double>();
+  Eigen::Vector2d uv;
+  if (!camera_.Project(p_C, &uv)) return false;  // outside the frustum (the reference counted these as visible)
+  const double range = p_C.norm();
+  if (range < camera_.min_range_m || range > camera_.max_range_m) return false;
+  return LineOfSight(v.position_m, point.cast<double>());
+}
+
+double ViewpointSampler::VisibilityRatio(const Pose4& v, const std::vector<Eigen::Vector3f>& points) const {
+  if (points.empty()) return 0.0;
+  const Eigen::Isometry3d T_C_W = CameraPoseInWorld(v, pitch_rad_).inverse();
+  int visible = 0;
+  for (const Eigen::Vector3f& p : points) visible += Visible(v, T_C_W, p);
+  return static_cast<double>(visible) / points.size();
+}
+
+std::vector<ScoredViewpoint> ViewpointSampler::Sample(const SurfaceClusterInfo& cluster,
+                                                      const std::vector<Eigen::Vector3f>& points) const {
+  std::vector<ScoredViewpoint> out;
+  const Eigen::Vector3d c = cluster.centroid_m.cast<double>();
+  Eigen::Vector3d n = cluster.normal.cast<double>();
+  Eigen::Vector2d horizontal(n.x(), n.y());
+  // A roof (normal near vertical) is seen from all around: the fan becomes a full circle.
+  const bool roof = horizontal.norm() < 0.5;
+  const double fan = roof ? M_PI : options_.fan_half_angle_rad;
+  const double base = horizontal.norm() > 1e-6 ? std::atan2(horizontal.y(), horizontal.x()) : 0.0;
+  auto lerp = [](double a, double b, int i, int n) { return n == 1 ? 0.5 * (a + b) : a + (b - a) * i / (n - 1); };
+  const int angles = roof ? std::max(options_.angle_samples, 8) : options_.angle_samples;
+  for (int ir = 0; ir < options_.radius_samples; ++ir) {
+    const double r = lerp(options_.radius_min_m, options_.radius_max_m, ir, options_.radius_samples);
+    for (int ia = 0; ia < angles; ++ia) {
+      const double phi = roof ? base + 2 * M_PI * ia / angles : base + lerp(-fan, fan, ia, angles);
+      for (int ih = 0; ih < options_.height_samples; ++ih) {
+        // Roof clusters are looked at from above.
+        const double dz = roof ? lerp(1.0, options_.height_max_m, ih, options_.height_samples)
+                               : lerp(options_.height_min_m, options_.height_max_m, ih, options_.height_samples);
+        const Eigen::Vector3d p = c + Eigen::Vector3d(std::cos(phi), std::sin(phi), 0.0) * r + Eigen::Vector3d(0, 0, dz);
+        if (!Admissible(p)) continue;
+        Pose4 v;
+        v.position_m = p;
+        v.yaw_rad = std::atan2(c.y() - p.y(), c.x() - p.x());  // centre the cluster
+        out.push_back({v, VisibilityRatio(v, points)});
+      }
+    }
+  }
+  const double ideal = 0.5 * (options_.radius_min_m + options_.radius_max_m);
+  std::stable_sort(out.begin(), out.end(), [&](const ScoredViewpoint& a, const ScoredViewpoint& b) {
+    if (a.visibility_ratio != b.visibility_ratio) return a.visibility_ratio > b.visibility_ratio;
+    const double da = std::abs((a.pose.position_m - c).head<2>().norm() - ideal);
+    const double db = std::abs((b.pose.position_m - c).head<2>().norm() - ideal);
+    return da < db;
+  });
+  return out;
+}
+
+}  // namespace predrecon::planner

@@ -1,0 +1,80 @@
+// Coverage viewpoints for surface clusters (Section V-A of the paper): dual
+// sampling of 4-DoF viewpoints in a fan-shaped cylinder around each
+// cluster's normal, and the surface visibility ratio r(v, s) of Eq. (4):
+// the share of the cluster's points that a viewpoint sees, inside the
+// capture camera's frustum and range and not occluded by the map.
+//
+// Thread-safety: pure functions over borrowed, read-only map and ESDF.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <vector>
+
+#include "absl/status/status.h"
+#include "core/camera.h"
+#include "core/esdf.h"
+#include "core/voxel_map.h"
+#include "planner_service/clustering.h"
+
+namespace predrecon::planner {
+
+struct ViewpointOptions {
+  // The fan-shaped cylinder: distance from the cluster centroid along the
+  // horizontal part of its normal, the fan's half-angle about it, and the
+  // height band above/below the centroid.
+  double radius_min_m = 3.5;
+  double radius_max_m = 6.5;
+  double fan_half_angle_rad = 45.0 * M_PI / 180.0;
+  double height_min_m = -2.0;
+  double height_max_m = 4.0;
+  // Samples per dimension: radius x angle x height (dual sampling: each
+  // position then takes the yaw that centres the cluster).
+  int radius_samples = 3;
+  int angle_samples = 5;
+  int height_samples = 4;
+  // Where a viewpoint may be.
+  double clearance_m = 0.8;
+  double min_height_m = 1.0;
+  Bounds3d flight_bounds_m = Bounds3d(Eigen::Vector3d(-22.5, -22.5, 0.0), Eigen::Vector3d(22.5, 22.5, 23.0));
+  // Surface points within this distance of the end of a sight line do not
+  // occlude it (the point's own voxel and its neighbours).
+  double occlusion_tolerance_m = 0.25;
+  absl::Status Validate() const;
+};
+
+struct ScoredViewpoint {
+  Pose4 pose;
+  double visibility_ratio = 0.0;  // r(v, s) in [0, 1]
+};
+
+class ViewpointSampler {
+ public:
+  // Borrows everything; `camera` is the capture camera, mounted with `pitch_rad`.
+  // `internal` (optional) is the internal space S_I: no viewpoint inside it, and
+  // sight lines through it are blocked.
+  ViewpointSampler(const VoxelMap* map, const Esdf* esdf, PinholeCamera camera, double pitch_rad,
+                   ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal = {});
+
+  // Whether a drone may be at `p` (in bounds, high enough, free with clearance, not in S_I).
+  bool Admissible(const Eigen::Vector3d& p) const;
+  // r(v, s): the visible share of `points`.
+  double VisibilityRatio(const Pose4& v, const std::vector<Eigen::Vector3f>& points) const;
+  bool Visible(const Pose4& v, const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const;
+
+  // Samples the cluster's fan-shaped cylinder and returns the admissible
+  // viewpoints, best visibility first (ties by distance to the ideal radius).
+  std::vector<ScoredViewpoint> Sample(const SurfaceClusterInfo& cluster, const std::vector<Eigen::Vector3f>& points) const;
+
+ private:
+  bool LineOfSight(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const;
+
+  const VoxelMap* map_;
+  const Esdf* esdf_;
+  PinholeCamera camera_;
+  double pitch_rad_;
+  ViewpointOptions options_;
+  std::function<bool(const Eigen::Vector3d&)> internal_;
+};
+
+}  // namespace predrecon::planner
