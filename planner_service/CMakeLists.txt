@@ -1,7 +1,7 @@
 # planner_service: the hierarchical planner. predrecon_planner is the
 # algorithm side (no gRPC); predrecon_planner_grpc is the thin Planner adapter.
-add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc)
-target_link_libraries(predrecon_planner PUBLIC predrecon_core)
+add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc)
+target_link_libraries(predrecon_planner PUBLIC predrecon_core predrecon_atsp)
 
 add_library(predrecon_planner_grpc STATIC planner_grpc_service.cc)
 target_link_libraries(predrecon_planner_grpc PUBLIC predrecon_planner predrecon_grpc predrecon_core_grpc)

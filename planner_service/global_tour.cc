@@ -1,0 +1,86 @@
+#include "planner_service/global_tour.h"
+
+#include <chrono>
+#include <cmath>
+
+namespace predrecon::planner {
+
+absl::Status GlobalTourOptions::Validate() const {
+  if (!(beta1 >= 0) || !(beta2 >= 0)) return absl::InvalidArgumentError("beta1, beta2: must be >= 0");
+  if (!(v_max_mps > 0)) return absl::InvalidArgumentError("v_max_mps: must be > 0");
+  if (!(yaw_rate_radps > 0)) return absl::InvalidArgumentError("yaw_rate_radps: must be > 0");
+  if (!(unreachable_cost_s > 0)) return absl::InvalidArgumentError("unreachable_cost_s: must be > 0");
+  return atsp.Validate();
+}
+
+double MotionCost(double path_length_m, double yaw_a_rad, double yaw_b_rad, const GlobalTourOptions& options) {
+  return path_length_m / options.v_max_mps + YawDistance(yaw_a_rad, yaw_b_rad) / options.yaw_rate_radps;
+}
+
+double ConsistencyCost(const Eigen::Vector3d& current_m, const Eigen::Vector3d& viewpoint_m,
+                       const Eigen::Vector3d& last_direction) {
+  const Eigen::Vector3d d = viewpoint_m - current_m;
+  if (last_direction.squaredNorm() < 1e-12 || d.squaredNorm() < 1e-12) return 0.0;
+  return std::acos(std::clamp(d.normalized().dot(last_direction.normalized()), -1.0, 1.0));
+}
+
+absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vector3d& last_direction,
+                                          const std::vector<Pose4>& viewpoints, const PathFinder& paths,
+                                          const GlobalTourOptions& options, const StopCondition& stop) {
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  const auto t0 = std::chrono::steady_clock::now();
+  GlobalTour tour;
+  const int n = static_cast<int>(viewpoints.size()) + 1;
+  std::vector<Pose4> nodes = {current};
+  nodes.insert(nodes.end(), viewpoints.begin(), viewpoints.end());
+  // Path lengths are symmetric: one query per pair.
+  Eigen::MatrixXd length = Eigen::MatrixXd::Zero(n, n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      const Eigen::Vector3d &a = nodes[i].position_m, &b = nodes[j].position_m;
+      double l = (b - a).norm();
+      if (!paths.SegmentFree(a, b)) {
+        if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
+        const PathResult r = paths.FindPath(a, b, stop);
+        ++tour.path_queries;
+        if (r.found()) {
+          l = r.length_m;
+        } else {
+          l = -1;  // unreachable
+          ++tour.unreachable_pairs;
+        }
+      }
+      length(i, j) = length(j, i) = l;
+    }
+  }
+  tour.costs = Eigen::MatrixXd::Zero(n, n);
+  for (int k = 0; k < n; ++k) {
+    for (int h = 1; h < n; ++h) {  // column 0 stays 0: the open path ends anywhere
+      if (k == h) continue;
+      const double cg = length(k, h) < 0 ? options.unreachable_cost_s
+                                         : MotionCost(length(k, h), nodes[k].yaw_rad, nodes[h].yaw_rad, options);
+      if (k == 0) {
+        const double gc = options.consistency_cost
+                              ? ConsistencyCost(current.position_m, nodes[h].position_m, last_direction)
+                              : 0.0;
+        tour.costs(k, h) = options.beta1 * cg + options.beta2 * gc;
+      } else {
+        tour.costs(k, h) = cg;
+      }
+    }
+  }
+  const auto t1 = std::chrono::steady_clock::now();
+  tour.cost_matrix_ms = std::chrono::duration<double, std::milli>(t1 - t0).count();
+  AtspOptions atsp = options.atsp;
+  atsp.form = AtspForm::kOpenPath;
+  auto solved = SolveAtsp(tour.costs, atsp, stop);
+  if (!solved.ok()) return solved.status();
+  tour.atsp = solved->summary;
+  for (int node : solved->order) {
+    if (node != 0) tour.order.push_back(node - 1);
+  }
+  tour.atsp_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t1).count();
+  return tour;
+}
+
+}  // namespace predrecon::planner

@@ -1,0 +1,58 @@
+// The global coverage tour (Section V-A of the paper): the motion cost c_g
+// between viewpoints (Eq. 5: A* path length / v_max + yaw change / omega),
+// the global-consistency cost c_GC of the first move (Eq. 7: the angle
+// between the direction to a viewpoint and the last global direction), the
+// matrix Upsilon_G of Eq. (9) with beta1 and beta2 on the start row and free
+// returns to the start, solved as an open ATSP from the current pose.
+//
+// Thread-safety: a pure function over a borrowed, read-only PathFinder.
+#pragma once
+
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "absl/status/statusor.h"
+#include "core/geometry.h"
+#include "core/stop_condition.h"
+#include "planner_service/astar.h"
+#include "planner_service/tsp/atsp.h"
+
+namespace predrecon::planner {
+
+struct GlobalTourOptions {
+  double beta1 = 1.0;            // weight of c_g on the start row
+  double beta2 = 5.0;            // weight of c_GC on the start row
+  double v_max_mps = 0.85;
+  double yaw_rate_radps = 0.5;   // omega
+  bool consistency_cost = true;  // c_GC on (the paper's method) or off (ablation)
+  // Cost of a pair that has no path (keeps the matrix finite; such a move is
+  // taken only when nothing else is left).
+  double unreachable_cost_s = 1e4;
+  AtspOptions atsp;
+  absl::Status Validate() const;
+};
+
+struct GlobalTour {
+  std::vector<int> order;  // viewpoint indices in visiting order (the first is the next best view)
+  Eigen::MatrixXd costs;   // Upsilon_G, (N + 1) x (N + 1), node 0 = the current pose
+  AtspSummary atsp;
+  int path_queries = 0;    // A* searches run (straight segments excluded)
+  int unreachable_pairs = 0;
+  double cost_matrix_ms = 0.0;
+  double atsp_ms = 0.0;
+};
+
+// c_g of Eq. (5) for two poses, given the path length between them.
+double MotionCost(double path_length_m, double yaw_a_rad, double yaw_b_rad, const GlobalTourOptions& options);
+
+// Eq. (7): the angle between (p - current) and the last global direction;
+// 0 when there is no last direction.
+double ConsistencyCost(const Eigen::Vector3d& current_m, const Eigen::Vector3d& viewpoint_m,
+                       const Eigen::Vector3d& last_direction);
+
+absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vector3d& last_direction,
+                                          const std::vector<Pose4>& viewpoints, const PathFinder& paths,
+                                          const GlobalTourOptions& options, const StopCondition& stop = {});
+
+}  // namespace predrecon::planner
