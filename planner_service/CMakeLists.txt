@@ -17,12 +17,3 @@ add_library(predrecon_atsp STATIC
   tsp/internal/local_search.cc)
 target_link_libraries(predrecon_atsp PUBLIC
   predrecon_core Eigen3::Eigen absl::span absl::status absl::statusor absl::strings absl::time)
-
-# The trajectory stage (planner_service/trajectory/): uniform B-splines, their
-# optimisation (own L-BFGS) and validation against the map. No gRPC.
-add_library(predrecon_trajectory STATIC
-  trajectory/bspline.cc
-  trajectory/optimizer.cc
-  trajectory/internal/lbfgs.cc)
-target_link_libraries(predrecon_trajectory PUBLIC
-  predrecon_planner predrecon_core Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format absl::time)
