@@ -1,6 +1,6 @@
 # planner_service: the hierarchical planner. predrecon_planner is the
 # algorithm side (no gRPC); predrecon_planner_grpc is the thin Planner adapter.
-add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc)
+add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc hierarchical_planner.cc internal_space.cc)
 target_link_libraries(predrecon_planner PUBLIC predrecon_core predrecon_atsp)
 
 add_library(predrecon_planner_grpc STATIC planner_grpc_service.cc)

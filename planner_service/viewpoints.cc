@@ -23,13 +23,15 @@ absl::Status ViewpointOptions::Validate() const {
 }
 
 ViewpointSampler::ViewpointSampler(const VoxelMap* map, const Esdf* esdf, PinholeCamera camera, double pitch_rad,
-                                   ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal)
+                                   ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal,
+                                   std::function<bool(const Eigen::Vector3d&)> occluder)
     : map_(map),
       esdf_(esdf),
       camera_(camera),
       pitch_rad_(pitch_rad),
       options_(options),
-      internal_(std::move(internal)) {}
+      internal_(std::move(internal)),
+      occluder_(std::move(occluder)) {}
 
 bool ViewpointSampler::Admissible(const Eigen::Vector3d& p) const {
   if (!options_.flight_bounds_m.contains(p) || p.z() < options_.min_height_m) return false;
@@ -46,7 +48,7 @@ bool ViewpointSampler::LineOfSight(const Eigen::Vector3d& from, const Eigen::Vec
   for (double t = step; t < stop; t += step) {
     const Eigen::Vector3d p = from + d * (t / len);
     if (map_->State(p) == VoxelState::kOccupied) return false;
-    if (internal_ && internal_(p)) return false;
+    if (occluder_ && occluder_(p)) return false;
   }
   return true;
 }

@@ -51,10 +51,12 @@ struct ScoredViewpoint {
 class ViewpointSampler {
  public:
   // Borrows everything; `camera` is the capture camera, mounted with `pitch_rad`.
-  // `internal` (optional) is the internal space S_I: no viewpoint inside it, and
-  // sight lines through it are blocked.
+  // `internal` (optional) is the internal space S_I: no viewpoint inside it.
+  // `occluder` (optional, cheap: called along every sight line) blocks sight
+  // lines besides the map's occupied voxels, e.g. the predicted surface.
   ViewpointSampler(const VoxelMap* map, const Esdf* esdf, PinholeCamera camera, double pitch_rad,
-                   ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal = {});
+                   ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal = {},
+                   std::function<bool(const Eigen::Vector3d&)> occluder = {});
 
   // Whether a drone may be at `p` (in bounds, high enough, free with clearance, not in S_I).
   bool Admissible(const Eigen::Vector3d& p) const;
@@ -75,6 +77,7 @@ class ViewpointSampler {
   double pitch_rad_;
   ViewpointOptions options_;
   std::function<bool(const Eigen::Vector3d&)> internal_;
+  std::function<bool(const Eigen::Vector3d&)> occluder_;
 };
 
 }  // namespace predrecon::planner

@@ -9,6 +9,7 @@
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_split.h"
 #include "absl/strings/strip.h"
+#include "planner_service/hierarchical_planner.h"
 #include "planner_service/planner_grpc_service.h"
 #include "server/health_service.h"
 #include "spm_service/spm_grpc_service.h"
@@ -115,8 +116,7 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
   if (options.enable_planner) {
     planner::Planner* planner = backends.planner;
     if (planner == nullptr) {
-      self->fallback_planner_ = planner::MakeUnavailablePlanner(
-          "Planner: the hierarchical planner is not in this build yet (it lands with issue 5)");
+      self->fallback_planner_ = planner::MakeHierarchicalPlanner();
       planner = self->fallback_planner_.get();
     }
     self->planner_service_ = std::make_unique<planner::PlannerService>(planner, options.request_limits);

@@ -64,8 +64,9 @@ struct ServerOptions {
 // Parses a --services value such as "spm,planner" into the options' flags.
 absl::Status ParseServiceList(const std::string& list, ServerOptions* options);
 
-// Borrowed implementations; null ones are replaced by a predictor or planner
-// that answers UNIMPLEMENTED until its algorithm lands.
+// Borrowed implementations; a null planner is replaced by the hierarchical
+// planner, a null predictor by one that answers UNIMPLEMENTED until the SPM
+// lands.
 struct ServerBackends {
   spm::SurfacePredictor* predictor = nullptr;
   planner::Planner* planner = nullptr;

@@ -193,7 +193,7 @@ TEST(ServerTest, InvalidRequestsGetInvalidArgumentNamingTheField) {
   EXPECT_THAT(s.error_message(), StartsWith("config.limits.max_yaw_rate_radps:"));
 }
 
-TEST(ServerTest, ServicesWithoutAlgorithmsAnswerUnimplementedHonestly) {
+TEST(ServerTest, PlansWithTheHierarchicalPlannerAndSaysTheSpmIsMissing) {
   auto server = PredreconServer::Start(LoopbackOptions());
   ASSERT_TRUE(server.ok());
   auto channel = Connect(**server);
@@ -201,8 +201,11 @@ TEST(ServerTest, ServicesWithoutAlgorithmsAnswerUnimplementedHonestly) {
   SetDeadline(&c1);
   v1::PlanResponse planned;
   grpc::Status s = v1::Planner::NewStub(channel)->Plan(&c1, ValidPlanRequest(), &planned);
-  EXPECT_EQ(s.error_code(), grpc::StatusCode::UNIMPLEMENTED);
-  EXPECT_THAT(s.error_message(), HasSubstr("planner"));
+  ASSERT_TRUE(s.ok()) << s.error_message();
+  EXPECT_EQ(planned.request_id(), "req-2");
+  EXPECT_NE(planned.status(), v1::PLAN_STATUS_UNSPECIFIED);
+  EXPECT_FALSE(planned.message().empty());
+  EXPECT_GT(planned.timings().total_ms(), 0.0);
   grpc::ClientContext c2;
   SetDeadline(&c2);
   v1::ModelInfo info;
@@ -300,8 +303,7 @@ TEST(ServerTest, SurvivesGarbage) {
   grpc::ClientContext ok_ctx;
   SetDeadline(&ok_ctx);
   v1::PlanResponse planned;
-  EXPECT_EQ(v1::Planner::NewStub(channel)->Plan(&ok_ctx, ValidPlanRequest(), &planned).error_code(),
-            grpc::StatusCode::UNIMPLEMENTED);
+  EXPECT_TRUE(v1::Planner::NewStub(channel)->Plan(&ok_ctx, ValidPlanRequest(), &planned).ok());
 }
 
 TEST(ServerTest, DeadlineIsHonoured) {

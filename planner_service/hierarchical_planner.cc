@@ -1,0 +1,275 @@
+#include "planner_service/hierarchical_planner.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+#include "core/camera.h"
+#include "core/esdf.h"
+#include "core/proto_convert.h"
+#include "core/voxel_map.h"
+#include "planner_service/astar.h"
+#include "planner_service/clustering.h"
+#include "planner_service/global_tour.h"
+#include "planner_service/internal_space.h"
+#include "planner_service/local_planner.h"
+#include "planner_service/uncovered.h"
+#include "planner_service/viewpoints.h"
+
+namespace predrecon::planner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
+
+// Frontier voxels (free, next to unknown) as "surface" to explore, with the
+// normal pointing into the unknown; one per 4^3-voxel cell, so the frontier
+// of a whole frustum stays a few thousand points.
+std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m) {
+  std::vector<UncoveredPoint> out;
+  absl::flat_hash_set<int64_t> taken;
+  const SnapshotContent content = map.ToSnapshotContent();
+  const int b = content.geometry.block_size_vox;
+  for (const SnapshotBlock& block : content.blocks) {
+    for (int i = 0; i < b * b * b; ++i) {
+      if (block.states[i] != static_cast<uint8_t>(VoxelState::kFree)) continue;
+      const Eigen::Vector3i v = block.index * b + Eigen::Vector3i(i % b, (i / b) % b, i / (b * b));
+      Eigen::Vector3f into_unknown = Eigen::Vector3f::Zero();
+      for (int a = 0; a < 3; ++a)
+        for (int s : {-1, 1}) {
+          const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * s;
+          if (map.InMap(u) && map.State(u) == VoxelState::kUnknown) into_unknown += Eigen::Vector3f::Unit(a) * s;
+        }
+      if (into_unknown.squaredNorm() == 0) continue;
+      const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
+      if (p.z() < ground_m + 0.3) continue;
+      const Eigen::Vector3i cell = v.array() / 4;
+      if (!taken.insert(map.LinearIndex(cell)).second) continue;
+      out.push_back({p, into_unknown.normalized(), false});
+    }
+  }
+  return out;
+}
+
+// Splits a cluster into `parts` sub-clusters along its principal direction
+// (the local planner's cls_1 .. cls_NL), in the order seen from `from`.
+std::vector<SurfaceClusterInfo> Subdivide(const SurfaceClusterInfo& cluster, const std::vector<UncoveredPoint>& points,
+                                          int parts, const Eigen::Vector3f& from) {
+  Eigen::Vector3f axis = cluster.normal.cross(Eigen::Vector3f::UnitZ());
+  if (axis.squaredNorm() < 1e-6f) axis = Eigen::Vector3f::UnitX();
+  axis.normalize();
+  if (axis.dot(cluster.centroid_m - from) < 0) axis = -axis;
+  float lo = 1e30f, hi = -1e30f;
+  for (uint32_t i : cluster.members) {
+    const float t = axis.dot(points[i].position_m - cluster.centroid_m);
+    lo = std::min(lo, t);
+    hi = std::max(hi, t);
+  }
+  std::vector<SurfaceClusterInfo> subs(parts);
+  for (uint32_t i : cluster.members) {
+    const float t = axis.dot(points[i].position_m - cluster.centroid_m);
+    const int k = std::min(parts - 1, static_cast<int>((t - lo) / std::max(1e-6f, hi - lo) * parts));
+    subs[k].members.push_back(i);
+  }
+  std::vector<SurfaceClusterInfo> out;
+  for (SurfaceClusterInfo& s : subs) {
+    if (s.members.empty()) continue;
+    Eigen::Vector3f sum = Eigen::Vector3f::Zero();
+    for (uint32_t i : s.members) sum += points[i].position_m;
+    s.centroid_m = sum / static_cast<float>(s.members.size());
+    s.normal = cluster.normal;
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+class HierarchicalPlanner final : public Planner {
+ public:
+  absl::StatusOr<v1::PlanResponse> Plan(const PlanInput& in, const StopCondition& stop) override {
+    v1::PlanResponse response;
+    auto* timings = response.mutable_timings();
+    const v1::PlannerParams& p = in.params;
+    const v1::MissionConfig& config = in.config;
+
+    // The map and its distance field.
+    auto t = Clock::now();
+    auto map = VoxelMap::FromSnapshotContent(in.map);
+    if (!map.ok()) return map.status();
+    EsdfOptions esdf_options;
+    esdf_options.max_distance_m = std::max(1.0, config.safety_margin_m() + 0.5);
+    auto esdf = Esdf::Create(&*map, esdf_options);
+    if (!esdf.ok()) return esdf.status();
+    (*esdf)->Rebuild();
+    timings->set_decode_ms(in.decode_ms + Ms(t, Clock::now()));
+    if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
+
+    // What is left to cover.
+    t = Clock::now();
+    const bool explore = in.mode == v1::PLAN_MODE_EXPLORATION ||
+                         (in.mode == v1::PLAN_MODE_UNSPECIFIED && in.predicted_surface.empty());
+    UncoveredOptions uncovered_options;
+    uncovered_options.ground_height_m = config.ground_height_m();
+    UncoveredSurface uncovered = ExtractUncoveredSurface(*map, explore ? PointCloud3f() : in.predicted_surface,
+                                                         uncovered_options);
+    if (explore) {
+      std::vector<UncoveredPoint> frontier = Frontier(*map, config.ground_height_m());
+      uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
+    }
+    timings->set_uncovered_ms(Ms(t, Clock::now()));
+    auto* summary = response.mutable_uncovered();
+    summary->set_predicted_points(uncovered.predicted_points);
+    summary->set_observed_points(uncovered.observed_points);
+    summary->set_total_points(uncovered.points.size());
+    summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
+    summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
+    // The internal space S_I of the predicted and observed surface (an
+    // enclosure test; GHPR itself has not landed yet).
+    t = Clock::now();
+    InternalSpace internal;
+    const bool use_internal = !p.has_enable_ghpr() || p.enable_ghpr();
+    if (use_internal && !explore) {
+      std::vector<Eigen::Vector3f> surface = in.predicted_surface.points_m;
+      for (const Eigen::Vector3i& v : map->OccupiedVoxels()) {
+        const Eigen::Vector3f c = map->VoxelCenter(v).cast<float>();
+        if (c.z() > config.ground_height_m() + 0.3) surface.push_back(c);
+      }
+      internal = InternalSpace(surface);
+    }
+    timings->set_ghpr_ms(Ms(t, Clock::now()));
+
+    t = Clock::now();
+    ClusteringOptions cluster_options;
+    if (p.has_cluster_size_m()) cluster_options.max_extent_m = p.cluster_size_m();
+    if (p.has_cluster_normal_angle_rad()) cluster_options.normal_angle_rad = p.cluster_normal_angle_rad();
+    if (explore) {
+      // Frontier points are sparse (one per 0.4 m cell): neighbours lie further apart.
+      cluster_options.neighbour_radius_m = 0.8;
+      cluster_options.min_points = 4;
+      cluster_options.max_clusters = 60;
+    }
+    if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
+    const std::vector<SurfaceClusterInfo> clusters = ClusterSurface(uncovered.points, cluster_options);
+    timings->set_clustering_ms(Ms(t, Clock::now()));
+    if (clusters.empty()) {
+      response.set_status(v1::PLAN_STATUS_COMPLETE);
+      response.set_complete(true);
+      response.set_message(explore ? "nothing left to explore" : "no uncovered surface left");
+      return response;
+    }
+
+    // The best viewpoint of every cluster.
+    t = Clock::now();
+    ViewpointOptions vp;
+    if (p.has_view_radius_min_m()) vp.radius_min_m = p.view_radius_min_m();
+    if (p.has_view_radius_max_m()) vp.radius_max_m = p.view_radius_max_m();
+    if (p.has_view_fan_angle_rad()) vp.fan_half_angle_rad = p.view_fan_angle_rad();
+    if (p.has_view_height_range_m()) {
+      vp.height_min_m = -p.view_height_range_m();
+      vp.height_max_m = p.view_height_range_m();
+    }
+    vp.clearance_m = config.safety_margin_m();
+    vp.min_height_m = config.ground_height_m() + config.min_height_m();
+    if (config.has_flight_bounds()) vp.flight_bounds_m = FromProto(config.flight_bounds());
+    const PinholeCamera camera = PinholeCamera::FromProto(config.capture_camera());
+    std::function<bool(const Eigen::Vector3d&)> inside, occluder;
+    if (!internal.empty()) {
+      inside = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
+      occluder = [&internal](const Eigen::Vector3d& q) { return internal.OnSurface(q); };
+      // The rasterised surface is a few cells thick: a sight line may end inside it.
+      vp.occlusion_tolerance_m = std::max(vp.occlusion_tolerance_m, 2.5 * internal.cell_m());
+    }
+    const ViewpointSampler sampler(&*map, esdf->get(), camera, config.capture_camera().pitch_rad(), vp, inside,
+                                   occluder);
+    std::vector<Pose4> viewpoints;
+    std::vector<int> viewpoint_cluster;
+    std::vector<std::vector<Eigen::Vector3f>> cluster_points(clusters.size());
+    for (std::size_t c = 0; c < clusters.size(); ++c) {
+      for (uint32_t i : clusters[c].members) cluster_points[c].push_back(uncovered.points[i].position_m);
+      const auto views = sampler.Sample(clusters[c], cluster_points[c]);
+      auto* cluster = response.add_clusters();
+      cluster->set_id(c);
+      ToProto(clusters[c].centroid_m.cast<double>(), cluster->mutable_centroid_m());
+      ToProto(clusters[c].normal.cast<double>(), cluster->mutable_normal());
+      cluster->set_points(clusters[c].members.size());
+      if (views.empty() || views.front().visibility_ratio <= 0) continue;
+      viewpoints.push_back(views.front().pose);
+      viewpoint_cluster.push_back(static_cast<int>(c));
+      auto* v = response.add_global_viewpoints();
+      *v->mutable_pose() = ToProto(views.front().pose);
+      v->set_cluster_id(c);
+      v->set_visibility_ratio(views.front().visibility_ratio);
+      if (absl::Status s = stop.Check("viewpoint sampling"); !s.ok()) return s;
+    }
+    timings->set_viewpoints_ms(Ms(t, Clock::now()));
+    if (viewpoints.empty()) {
+      response.set_status(v1::PLAN_STATUS_NO_PATH);
+      response.set_message(absl::StrCat(clusters.size(), " clusters left, none with an admissible viewpoint"));
+      return response;
+    }
+
+    // The global tour.
+    PathOptions path_options;
+    path_options.clearance_m = config.safety_margin_m();
+    path_options.unknown_is_free = true;  // the prediction says where the building is; unknown space is flyable
+    if (p.has_astar_time_budget_ms()) path_options.time_budget_ms = p.astar_time_budget_ms();
+    const PathFinder paths(&*map, esdf->get(), path_options);
+    GlobalTourOptions tour_options;
+    if (p.has_beta1()) tour_options.beta1 = p.beta1();
+    if (p.has_beta2()) tour_options.beta2 = p.beta2();
+    if (p.has_enable_consistency_cost()) tour_options.consistency_cost = p.enable_consistency_cost();
+    tour_options.v_max_mps = config.limits().max_velocity_mps();
+    tour_options.yaw_rate_radps = config.limits().max_yaw_rate_radps();
+    if (p.has_atsp_time_budget_ms()) tour_options.atsp.time_budget = absl::Milliseconds(p.atsp_time_budget_ms());
+    auto tour = PlanGlobalTour(in.pose, in.last_global_direction, viewpoints, paths, tour_options, stop);
+    if (!tour.ok()) return tour.status();
+    timings->set_cost_matrix_ms(tour->cost_matrix_ms);
+    timings->set_atsp_ms(tour->atsp_ms);
+    for (int i : tour->order) response.add_global_tour(i);
+    const int nbv = tour->order.front();
+    const Pose4& next = viewpoints[nbv];
+    ToProto((next.position_m - in.pose.position_m).normalized(), response.mutable_global_direction());
+
+    // The local path to the next best view.
+    t = Clock::now();
+    LocalPlannerOptions local_options;
+    if (p.has_alpha1()) local_options.alpha1 = p.alpha1();
+    if (p.has_epsilon_d_rad()) local_options.epsilon_d_rad = p.epsilon_d_rad();
+    if (p.has_kappa()) local_options.kappa = p.kappa();
+    local_options.motion = tour_options;
+    const bool local_mvs = !p.has_enable_local_mvs() || p.enable_local_mvs();
+    std::vector<Pose4> local = {in.pose, next};
+    if (local_mvs) {
+      const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
+      const std::vector<SurfaceClusterInfo> subs = Subdivide(target, uncovered.points, 3, in.pose.position_m.cast<float>());
+      std::vector<std::vector<Eigen::Vector3f>> sub_points(subs.size());
+      for (std::size_t k = 0; k < subs.size(); ++k)
+        for (uint32_t i : subs[k].members) sub_points[k].push_back(uncovered.points[i].position_m);
+      auto path = PlanLocalPath(in.pose, next, subs, sub_points, sampler, paths, local_options, stop);
+      if (path.ok()) {
+        local = path->poses;
+      } else if (path.status().code() == absl::StatusCode::kDeadlineExceeded ||
+                 path.status().code() == absl::StatusCode::kCancelled) {
+        return path.status();
+      }
+    }
+    for (const Pose4& pose : local) {
+      auto* v = response.add_local_path();
+      *v->mutable_pose() = ToProto(pose);
+    }
+    timings->set_local_ms(Ms(t, Clock::now()));
+
+    response.set_status(v1::PLAN_STATUS_OK);
+    response.set_message(absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(), " uncovered points in ",
+                                      clusters.size(), " clusters, ", viewpoints.size(), " viewpoints; ",
+                                      "trajectory stage not in this build yet"));
+    return response;
+  }
+};
+
+}  // namespace
+
+std::unique_ptr<Planner> MakeHierarchicalPlanner() { return std::make_unique<HierarchicalPlanner>(); }
+
+}  // namespace predrecon::planner

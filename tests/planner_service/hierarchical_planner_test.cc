@@ -1,0 +1,107 @@
+// The whole planner on a simulated map of the box house: a few depth frames
+// from one side, the ground truth as a (perfect) prediction.
+#include "planner_service/hierarchical_planner.h"
+
+#include <gtest/gtest.h>
+
+#include "core/depth_integrator.h"
+#include "core/mission_config.h"
+#include "sim/building_generator.h"
+#include "sim/ground_truth.h"
+#include "sim/renderer.h"
+
+namespace predrecon::planner {
+namespace {
+
+class HierarchicalPlannerTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    auto scene = sim::BuiltInScene("box_house");
+    ASSERT_TRUE(scene.ok());
+    auto renderer = sim::Renderer::Create(*scene);
+    ASSERT_TRUE(renderer.ok());
+    VoxelMapOptions o;
+    o.bounds_m = Bounds3d(Eigen::Vector3d(-10, -10, 0), Eigen::Vector3d(10, 10, 8));
+    auto map = VoxelMap::Create(o);
+    ASSERT_TRUE(map.ok());
+    DepthIntegrator integrator;
+    const PinholeCamera camera = PinholeCamera::FromFov(160, 120, M_PI / 3, 46.8 * M_PI / 180, 0.25, 11.0);
+    for (int i = 0; i < 4; ++i) {  // a short stretch on the -y side, facing the house
+      Pose4 pose;
+      pose.position_m = {-1.5 + 1.0 * i, -7.0, 2.5};
+      pose.yaw_rad = M_PI / 2;
+      auto frame = renderer->RenderDepth(camera, CameraPoseInWorld(pose));
+      ASSERT_TRUE(frame.ok());
+      for (int k = 0; k < 3; ++k) ASSERT_TRUE(integrator.Integrate(*frame, &*map).ok());
+    }
+    input_.map = map->ToSnapshotContent();
+    sim::SurfaceSamplingOptions s;
+    s.count = 4000;
+    auto truth = sim::SampleExteriorSurface(*renderer, scene->target, s);
+    ASSERT_TRUE(truth.ok());
+    input_.predicted_surface = *truth;
+    input_.drone_id = "d1";
+    input_.pose.position_m = {0.5, -7.0, 2.5};
+    input_.pose.yaw_rad = M_PI / 2;
+    input_.config = DefaultMissionConfig();
+    *input_.config.mutable_target_bounds() = ToProtoBounds(scene->target_bounds);
+    auto* fb = input_.config.mutable_flight_bounds();
+    fb->mutable_min_m()->set_x(-10), fb->mutable_min_m()->set_y(-10), fb->mutable_min_m()->set_z(0);
+    fb->mutable_max_m()->set_x(10), fb->mutable_max_m()->set_y(10), fb->mutable_max_m()->set_z(8);
+    input_.mode = v1::PLAN_MODE_COVERAGE;
+  }
+  static v1::Bounds ToProtoBounds(const Bounds3d& b) {
+    v1::Bounds out;
+    out.mutable_min_m()->set_x(b.min().x()), out.mutable_min_m()->set_y(b.min().y()), out.mutable_min_m()->set_z(b.min().z());
+    out.mutable_max_m()->set_x(b.max().x()), out.mutable_max_m()->set_y(b.max().y()), out.mutable_max_m()->set_z(b.max().z());
+    return out;
+  }
+  PlanInput input_;
+};
+
+TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstView) {
+  auto planner = MakeHierarchicalPlanner();
+  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  EXPECT_GT(plan->uncovered().predicted_points(), 1000u);  // the unseen sides and the roof
+  EXPECT_GE(plan->clusters_size(), 5);
+  ASSERT_GE(plan->global_viewpoints_size(), 5);
+  EXPECT_EQ(plan->global_tour_size(), plan->global_viewpoints_size());
+  // Viewpoints outside the house (its bounds grown by the safety margin), all around it.
+  int sides[4] = {0, 0, 0, 0};
+  for (const auto& v : plan->global_viewpoints()) {
+    const Eigen::Vector3d p(v.pose().position_m().x(), v.pose().position_m().y(), v.pose().position_m().z());
+    const bool inside = std::abs(p.x()) < 3.15 + 0.5 && std::abs(p.y()) < 2.6 + 0.5 && p.z() < 4.9 + 0.5;
+    EXPECT_FALSE(inside) << p.transpose() << " cluster " << v.cluster_id() << " at " << plan->clusters(v.cluster_id()).centroid_m().ShortDebugString() << " n " << plan->clusters(v.cluster_id()).normal().ShortDebugString();
+    sides[(p.x() > 0) * 2 + (p.y() > 0)]++;
+    EXPECT_GT(v.visibility_ratio(), 0.0);
+  }
+  for (int s : sides) EXPECT_GT(s, 0);
+  ASSERT_GE(plan->local_path_size(), 2);
+  const auto& nbv = plan->global_viewpoints(plan->global_tour(0)).pose();
+  EXPECT_EQ(plan->local_path(plan->local_path_size() - 1).pose().position_m().x(), nbv.position_m().x());
+  EXPECT_GT(plan->timings().decode_ms(), 0);
+  EXPECT_GT(plan->timings().viewpoints_ms(), 0);
+}
+
+TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
+  input_.predicted_surface = PointCloud3f();
+  input_.mode = v1::PLAN_MODE_UNSPECIFIED;
+  auto plan = MakeHierarchicalPlanner()->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  EXPECT_EQ(plan->uncovered().predicted_points(), 0u);
+  EXPECT_GT(plan->global_viewpoints_size(), 0);
+}
+
+TEST_F(HierarchicalPlannerTest, AnExpiredDeadlineComesBackQuickly) {
+  const StopCondition expired(absl::Now() - absl::Seconds(1));
+  const absl::Time start = absl::Now();
+  auto plan = MakeHierarchicalPlanner()->Plan(input_, expired);
+  EXPECT_EQ(plan.status().code(), absl::StatusCode::kDeadlineExceeded);
+  EXPECT_LT(absl::Now() - start, absl::Seconds(5));
+}
+
+}  // namespace
+}  // namespace predrecon::planner
