@@ -5,3 +5,14 @@ target_link_libraries(predrecon_spm PUBLIC predrecon_core)
 
 add_library(predrecon_spm_grpc STATIC spm_grpc_service.cc)
 target_link_libraries(predrecon_spm_grpc PUBLIC predrecon_spm predrecon_grpc predrecon_core_grpc)
+
+# The SPM / PCN networks on LibTorch (issue 4). Torch stays in these .cc
+# files and spm_service/internal/ (about 12 s per translation unit).
+find_package(Torch REQUIRED GLOBAL)
+add_library(predrecon_spm_net STATIC network.cc training.cc)
+target_link_libraries(predrecon_spm_net PUBLIC predrecon_core ${TORCH_LIBRARIES} absl::strings absl::status absl::statusor
+  PRIVATE ZLIB::ZLIB)
+
+# SPM training data shards (torch-free).
+add_library(predrecon_spm_data STATIC dataset.cc)
+target_link_libraries(predrecon_spm_data PUBLIC predrecon_core absl::strings absl::status absl::statusor)

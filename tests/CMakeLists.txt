@@ -36,3 +36,4 @@ set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT 120
 
 add_subdirectory(sim)
 add_subdirectory(planner_service)
+add_subdirectory(spm_service)

@@ -17,3 +17,17 @@ target_link_libraries(predrecon-scene PRIVATE predrecon_sim predrecon_cli absl::
 # ATSP solver benchmark: TSPLIB and planner-like instances against baselines.
 add_executable(predrecon-bench-atsp bench_atsp_main.cc)
 target_link_libraries(predrecon-bench-atsp PRIVATE predrecon_atsp predrecon_cli absl::str_format absl::strings)
+
+# SPM: parameters, FLOPs and CPU latency of the networks (issue 4).
+add_executable(predrecon-bench-spm spm_bench_main.cc)
+target_link_libraries(predrecon-bench-spm PRIVATE predrecon_spm_net predrecon_cli absl::strings)
+
+# SPM training data from procedural buildings (issue 4).
+add_executable(predrecon-spm-data spm_data_main.cc)
+target_link_libraries(predrecon-spm-data PRIVATE predrecon_spm_data predrecon_sim predrecon_pcl_io predrecon_core
+  predrecon_cli absl::strings absl::str_format)
+
+# SPM training (issue 4).
+add_executable(predrecon-train-spm spm_train_main.cc)
+target_link_libraries(predrecon-train-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_cli absl::strings
+  absl::str_format)

@@ -1,0 +1,254 @@
+// Tests of the SPM / PCN networks, their weights file and the training
+// losses (spm_service/network.h, internal/training.h). Small point counts
+// keep the suite fast on two cores.
+#include "spm_service/network.h"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+#include <gtest/gtest.h>
+#include <torch/torch.h>
+
+#include "spm_service/internal/torch_network.h"
+#include "spm_service/internal/training.h"
+
+namespace predrecon::spm {
+namespace {
+
+// Points on the surface of an axis-aligned box (size_m, resting on z = 0,
+// centred on x = y = 0); only faces with y <= max_y when one side is wanted.
+PointCloud3f BoxSurface(const Eigen::Vector3f& size_m, int n, uint64_t seed, float max_y = 1e9f) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<float> u(-0.5f, 0.5f);
+  PointCloud3f cloud;
+  while (static_cast<int>(cloud.size()) < n) {
+    Eigen::Vector3f p(u(rng), u(rng), u(rng));
+    const int axis = static_cast<int>(rng() % 3);
+    p[axis] = (rng() % 2) ? 0.5f : -0.5f;
+    p = p.cwiseProduct(size_m);
+    p.z() += 0.5f * size_m.z();
+    if (p.y() <= max_y) cloud.points_m.push_back(p);
+  }
+  return cloud;
+}
+
+NetworkOptions SmallOptions(Architecture arch) {
+  NetworkOptions o;
+  o.architecture = arch;
+  o.coarse_points = 64;
+  o.pcn_coarse_points = 64;
+  return o;
+}
+
+std::unique_ptr<Network> MakeNet(Architecture arch, uint64_t seed = 3) {
+  auto net = Network::Create(SmallOptions(arch), seed);
+  EXPECT_TRUE(net.ok()) << net.status();
+  return std::move(*net);
+}
+
+class NetworkTest : public ::testing::TestWithParam<Architecture> {
+ protected:
+  void SetUp() override { torch::set_num_threads(2); }
+};
+
+TEST(NetworkOptionsTest, DefaultsAreValidAndBadValuesNamed) {
+  EXPECT_TRUE(NetworkOptions().Validate().ok());
+  NetworkOptions o;
+  o.pillar_grid = 30;
+  EXPECT_NE(o.Validate().message().find("pillar_grid"), std::string::npos);
+  o = NetworkOptions();
+  o.point_width = 63;
+  EXPECT_NE(o.Validate().message().find("point_width"), std::string::npos);
+  EXPECT_FALSE(ParseArchitecture("grnet").ok());
+}
+
+TEST(NetworkOptionsTest, DefaultSpmIsSmallAndCheap) {
+  auto spm = Network::Create(NetworkOptions());
+  NetworkOptions pcn_options;
+  pcn_options.architecture = Architecture::kPcn;
+  auto pcn = Network::Create(pcn_options);
+  ASSERT_TRUE(spm.ok() && pcn.ok());
+  // Issue 4: at most a quarter of PCN's parameters; about 1 GFLOP at N_C = 8192 for the CPU target.
+  EXPECT_LE(4 * (*spm)->ParameterCount(), (*pcn)->ParameterCount());
+  EXPECT_LE(2 * (*spm)->ForwardMacs(8192, 8192), 1'000'000'000u);
+}
+
+TEST_P(NetworkTest, OutputShapes) {
+  auto net = MakeNet(GetParam());
+  const PointCloud3f a = BoxSurface({6, 4, 5}, 300, 1, 0.0f), b = BoxSurface({10, 8, 6}, 300, 2, 0.0f);
+  auto out = net->Predict({&a, &b}, 128);
+  ASSERT_TRUE(out.ok()) << out.status();
+  ASSERT_EQ(out->size(), 2u);
+  for (const CompletionResult& r : *out) {
+    EXPECT_EQ(r.fine_m.size(), 128u);
+    EXPECT_EQ(r.coarse_m.size(), 64u);
+    EXPECT_GT(r.scale_m, 0.0);
+    EXPECT_DOUBLE_EQ(r.scale_m, std::max(internal::kMinScaleM, r.extent_m.maxCoeff()));
+  }
+  EXPECT_EQ(PredictedSurface(a, (*out)[0]).size(), 300u + 128u);
+  EXPECT_FALSE(net->Predict({&a}, 100).ok());  // not a multiple of 64
+  PointCloud3f small = BoxSurface({6, 4, 5}, 10, 1);
+  EXPECT_FALSE(net->Predict({&a, &small}, 128).ok());
+  small.points_m[0].x() = std::nanf("");
+  EXPECT_FALSE(net->Predict({&small}, 128).ok());
+}
+
+TEST_P(NetworkTest, PermutationInvariant) {
+  auto net = MakeNet(GetParam());
+  const PointCloud3f a = BoxSurface({8, 6, 5}, 400, 4, 0.5f);
+  PointCloud3f shuffled = a;
+  std::shuffle(shuffled.points_m.begin(), shuffled.points_m.end(), std::mt19937_64(9));
+  auto x = net->Predict({&a}, 128), y = net->Predict({&shuffled}, 128);
+  ASSERT_TRUE(x.ok() && y.ok());
+  for (std::size_t i = 0; i < 128; ++i) {
+    EXPECT_LT(((*x)[0].fine_m.points_m[i] - (*y)[0].fine_m.points_m[i]).norm(), 1e-3f) << i;
+  }
+  EXPECT_NEAR((*x)[0].scale_m, (*y)[0].scale_m, 1e-4);
+}
+
+TEST_P(NetworkTest, TranslationEquivariant) {
+  auto net = MakeNet(GetParam());
+  const PointCloud3f a = BoxSurface({8, 6, 5}, 400, 5, 0.5f);
+  const Eigen::Vector3f shift(12.5f, -7.0f, 3.0f);
+  PointCloud3f moved = a;
+  for (auto& p : moved.points_m) p += shift;
+  auto x = net->Predict({&a}, 128), y = net->Predict({&moved}, 128);
+  ASSERT_TRUE(x.ok() && y.ok());
+  for (std::size_t i = 0; i < 128; ++i) {
+    EXPECT_LT(((*x)[0].fine_m.points_m[i] + shift - (*y)[0].fine_m.points_m[i]).norm(), 2e-3f) << i;
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Architectures, NetworkTest, ::testing::Values(Architecture::kSpm, Architecture::kPcn),
+                         [](const auto& info) { return ArchitectureName(info.param); });
+
+TEST(ChamferTest, MatchesDenseReference) {
+  torch::manual_seed(1);
+  const torch::Tensor a = torch::randn({2, 70, 3}), b = torch::randn({2, 90, 3});
+  const internal::ChamferTerms t = internal::Chamfer(a, b, /*chunk=*/16);
+  const torch::Tensor d = (a.unsqueeze(2) - b.unsqueeze(1)).pow(2).sum(3);  // (2, 70, 90)
+  EXPECT_TRUE(torch::allclose(t.a_to_b_sq, std::get<0>(d.min(2)), 1e-4, 1e-5));
+  EXPECT_TRUE(torch::allclose(t.b_to_a_sq, std::get<0>(d.min(1)), 1e-4, 1e-5));
+  const torch::Tensor l2 = std::get<0>(d.min(2)).mean(1) + std::get<0>(d.min(1)).mean(1);
+  EXPECT_TRUE(torch::allclose(internal::ChamferL2(t), l2, 1e-4, 1e-5));
+}
+
+// Four partial boxes (one side seen) -> their complete surfaces: the loss must fall by a large factor.
+TEST(TrainingTest, TinyOverfitOnFourSamples) {
+  torch::set_num_threads(2);
+  NetworkOptions options = SmallOptions(Architecture::kSpm);
+  options.coarse_points = 128;
+  auto created = Network::Create(options, 7);
+  ASSERT_TRUE(created.ok());
+  std::unique_ptr<Network> network = std::move(*created);
+  internal::CompletionNet& net = internal::TorchModule(*network);
+  std::vector<torch::Tensor> in, gt;
+  const Eigen::Vector3f sizes[4] = {{6, 4, 5}, {12, 8, 6}, {9, 9, 12}, {20, 10, 8}};
+  for (int i = 0; i < 4; ++i) {
+    const PointCloud3f partial = BoxSurface(sizes[i], 256, 10 + i, 0.0f), complete = BoxSurface(sizes[i], 256, 20 + i);
+    in.push_back(internal::CloudsToTensor({&partial})[0]);
+    gt.push_back(internal::CloudsToTensor({&complete})[0]);
+  }
+  const torch::Tensor input = torch::stack(in), target = torch::stack(gt);
+  torch::optim::Adam adam(net->parameters(), torch::optim::AdamOptions(3e-3));
+  net->train();
+  torch::manual_seed(1);
+  double first = 0, last = 0;
+  auto eval_loss = [&] {
+    torch::NoGradGuard no_grad;
+    return internal::Loss(net->Forward(input, 256, false), target, {});
+  };
+  first = eval_loss().total.item<double>();
+  for (int step = 0; step < 100; ++step) {
+    const internal::LossTerms loss = internal::Loss(net->Forward(input, 256, true), target, {});
+    adam.zero_grad();
+    loss.total.backward();
+    adam.step();
+  }
+  const internal::LossTerms end = eval_loss();
+  last = end.total.item<double>();
+  std::printf("coarse %.4f fine %.4f scale %.5f\n", end.coarse.item<double>(), end.fine.item<double>(),
+              end.scale.item<double>());
+  net->eval();
+  // CD-L1 of 128 coarse / 256 fine points against 256 targets has a floor
+  // near 0.1 (point spacing), so a factor of 3 is most of the way there.
+  EXPECT_LT(last, first / 3.0) << "first " << first << " last " << last;
+  std::printf("tiny overfit: loss %.4f -> %.4f in 100 steps\n", first, last);
+}
+
+class WeightsTest : public ::testing::Test {
+ protected:
+  std::string Path(const std::string& name) {
+    return (std::filesystem::temp_directory_path() / ("spm_weights_test_" + std::to_string(::getpid()) + name)).string();
+  }
+  static std::string ReadAll(const std::string& path) {
+    std::ifstream f(path, std::ios::binary);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  }
+  static void WriteAll(const std::string& path, const std::string& data) {
+    std::ofstream(path, std::ios::binary | std::ios::trunc) << data;
+  }
+};
+
+TEST_F(WeightsTest, RoundTripGivesIdenticalOutputs) {
+  for (Architecture arch : {Architecture::kSpm, Architecture::kPcn}) {
+    auto net = MakeNet(arch, 11);
+    const std::string path = Path(ArchitectureName(arch));
+    ASSERT_TRUE(net->Save(path, {"test-model", "7", "line one\nline two"}).ok());
+    auto loaded = Network::Load(path, ArchitectureName(arch));
+    ASSERT_TRUE(loaded.ok()) << loaded.status();
+    EXPECT_EQ((*loaded)->metadata().model_id, "test-model");
+    EXPECT_EQ((*loaded)->metadata().notes, "line one\nline two");
+    EXPECT_EQ((*loaded)->ParameterCount(), net->ParameterCount());
+    const PointCloud3f a = BoxSurface({8, 6, 5}, 200, 3, 0.0f);
+    auto x = net->Predict({&a}, 128), y = (*loaded)->Predict({&a}, 128);
+    ASSERT_TRUE(x.ok() && y.ok());
+    for (std::size_t i = 0; i < 128; ++i) EXPECT_EQ((*x)[0].fine_m.points_m[i], (*y)[0].fine_m.points_m[i]);
+    std::filesystem::remove(path);
+  }
+}
+
+TEST_F(WeightsTest, RejectsCorruptedAndMismatchedFiles) {
+  auto net = MakeNet(Architecture::kSpm);
+  const std::string path = Path("good"), bad = Path("bad");
+  ASSERT_TRUE(net->Save(path).ok());
+  const std::string good = ReadAll(path);
+
+  EXPECT_EQ(Network::Load(path, "pcn").status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(Network::Load(Path("missing")).status().code(), absl::StatusCode::kNotFound);
+
+  std::string data = good;
+  data[0] = 'X';  // magic
+  WriteAll(bad, data);
+  EXPECT_EQ(Network::Load(bad).status().code(), absl::StatusCode::kDataLoss);
+
+  data = good;
+  data[8] = 9;  // format version
+  WriteAll(bad, data);
+  EXPECT_EQ(Network::Load(bad).status().code(), absl::StatusCode::kFailedPrecondition);
+
+  data = good;
+  data[data.size() - 100] ^= 0x5a;  // a tensor byte
+  WriteAll(bad, data);
+  auto corrupted = Network::Load(bad);
+  EXPECT_EQ(corrupted.status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_NE(corrupted.status().message().find("checksum"), std::string::npos) << corrupted.status();
+
+  WriteAll(bad, good.substr(0, good.size() / 2));  // truncated
+  EXPECT_EQ(Network::Load(bad).status().code(), absl::StatusCode::kDataLoss);
+
+  data = good;  // another architecture's hyper-parameters under the same tensors
+  const std::size_t at = data.find("point_width=64");
+  ASSERT_NE(at, std::string::npos);
+  data.replace(at, 14, "point_width=32");
+  WriteAll(bad, data);
+  EXPECT_FALSE(Network::Load(bad).ok());
+  std::filesystem::remove(path);
+  std::filesystem::remove(bad);
+}
+
+}  // namespace
+}  // namespace predrecon::spm
