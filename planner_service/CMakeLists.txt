@@ -1,10 +1,11 @@
 # planner_service: the hierarchical planner. predrecon_planner is the
 # algorithm side (no gRPC); predrecon_planner_grpc is the thin Planner adapter.
-add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc hierarchical_planner.cc internal_space.cc)
+add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc internal_space.cc)
 target_link_libraries(predrecon_planner PUBLIC predrecon_core predrecon_atsp)
 
 add_library(predrecon_planner_grpc STATIC planner_grpc_service.cc)
 target_link_libraries(predrecon_planner_grpc PUBLIC predrecon_planner predrecon_grpc predrecon_core_grpc)
+# (the hierarchical planner is linked by the server, below)
 
 # The ATSP solver of the global tour and its TSPLIB reader (planner_service/tsp/).
 # No gRPC, no Torch.
@@ -17,3 +18,16 @@ add_library(predrecon_atsp STATIC
   tsp/internal/local_search.cc)
 target_link_libraries(predrecon_atsp PUBLIC
   predrecon_core Eigen3::Eigen absl::span absl::status absl::statusor absl::strings absl::time)
+
+# The trajectory stage (planner_service/trajectory/): uniform B-splines, their
+# optimisation (own L-BFGS) and validation against the map. No gRPC.
+add_library(predrecon_trajectory STATIC
+  trajectory/bspline.cc
+  trajectory/optimizer.cc
+  trajectory/internal/lbfgs.cc)
+target_link_libraries(predrecon_trajectory PUBLIC
+  predrecon_planner predrecon_core Eigen3::Eigen absl::status absl::statusor absl::strings absl::str_format absl::time)
+
+# The whole hierarchical planner (all stages above) behind the Planner interface.
+add_library(predrecon_hierarchical_planner STATIC hierarchical_planner.cc)
+target_link_libraries(predrecon_hierarchical_planner PUBLIC predrecon_planner predrecon_trajectory)

@@ -14,6 +14,7 @@
 #include "planner_service/global_tour.h"
 #include "planner_service/internal_space.h"
 #include "planner_service/local_planner.h"
+#include "planner_service/trajectory/optimizer.h"
 #include "planner_service/uncovered.h"
 #include "planner_service/viewpoints.h"
 
@@ -254,16 +255,90 @@ class HierarchicalPlanner final : public Planner {
         return path.status();
       }
     }
+    if (local.size() == 2 && !paths.SegmentFree(in.pose.position_m, next.position_m)) {
+      // No free straight line to the next best view: go by A*'s waypoints,
+      // turning toward the view's yaw along the way.
+      const PathResult route = paths.FindPath(in.pose.position_m, next.position_m, stop);
+      if (route.found() && route.waypoints_m.size() > 2) {
+        local.clear();
+        const double total_yaw = NormalizeAngle(next.yaw_rad - in.pose.yaw_rad);
+        double along = 0.0;
+        for (std::size_t w = 0; w < route.waypoints_m.size(); ++w) {
+          if (w > 0) along += (route.waypoints_m[w] - route.waypoints_m[w - 1]).norm();
+          Pose4 pose;
+          pose.position_m = route.waypoints_m[w];
+          pose.yaw_rad = NormalizeAngle(in.pose.yaw_rad + total_yaw * along / std::max(route.length_m, 1e-9));
+          local.push_back(pose);
+        }
+      }
+    }
     for (const Pose4& pose : local) {
       auto* v = response.add_local_path();
       *v->mutable_pose() = ToProto(pose);
     }
     timings->set_local_ms(Ms(t, Clock::now()));
 
-    response.set_status(v1::PLAN_STATUS_OK);
-    response.set_message(absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(), " uncovered points in ",
-                                      clusters.size(), " clusters, ", viewpoints.size(), " viewpoints; ",
-                                      "trajectory stage not in this build yet"));
+    // The trajectory: a minimum-time B-spline through the local path, checked
+    // against the map and the limits.
+    t = Clock::now();
+    TrajectoryProblem problem;
+    problem.waypoints = local;
+    problem.start.velocity_mps = in.velocity_mps;
+    problem.start.acceleration_mps2 = in.acceleration_mps2;
+    problem.map = &*map;
+    problem.esdf = esdf->get();
+    problem.limits.max_velocity_mps = config.limits().max_velocity_mps();
+    problem.limits.max_acceleration_mps2 = config.limits().max_acceleration_mps2();
+    problem.limits.max_yaw_rate_radps = config.limits().max_yaw_rate_radps();
+    problem.clearance_m = std::min(config.safety_margin_m(), esdf_options.max_distance_m);
+    problem.desired_clearance_m = std::min(std::max(problem.clearance_m, 0.8), esdf_options.max_distance_m);
+    problem.unknown_is_free = true;
+    auto trajectory = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
+    timings->set_trajectory_ms(Ms(t, Clock::now()));
+    if (!trajectory.ok()) return trajectory.status();
+    const TrajectorySummary& ts = trajectory->summary;
+    if (ts.status != TrajectoryStatus::kFailed) {
+      auto* out = response.mutable_trajectory();
+      const SplineTrajectory& spline = trajectory->trajectory;
+      out->set_start_time_s(in.time_s);
+      out->set_duration_s(spline.duration_s());
+      out->set_degree(spline.position.degree());
+      out->set_knot_span_s(spline.knot_span_s());
+      const Eigen::MatrixXd& cp = spline.position.control_points();
+      for (int i = 0; i < cp.cols(); ++i)
+        for (int a = 0; a < 3; ++a) out->add_control_points_m(cp(a, i));
+      out->set_yaw_degree(spline.yaw.degree());
+      const Eigen::MatrixXd& yp = spline.yaw.control_points();
+      for (int i = 0; i < yp.cols(); ++i) out->add_yaw_control_points_rad(yp(0, i));
+      const SampledTrajectory& samples = trajectory->samples;
+      out->set_sample_period_s(samples.period_s);
+      for (std::size_t k = 0; k < samples.positions_m.size(); ++k) {
+        for (int a = 0; a < 3; ++a) {
+          out->add_sample_positions_m(samples.positions_m[k][a]);
+          out->add_sample_velocities_mps(samples.velocities_mps[k][a]);
+        }
+        out->add_sample_yaws_rad(samples.yaws_rad[k]);
+      }
+    }
+    const std::string what = absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(),
+                                          " uncovered points in ", clusters.size(), " clusters, ", viewpoints.size(),
+                                          " viewpoints; trajectory ", TrajectoryStatusName(ts.status), " (",
+                                          ts.duration_s, " s)");
+    switch (ts.status) {
+      case TrajectoryStatus::kOk:
+        response.set_status(v1::PLAN_STATUS_OK);
+        break;
+      case TrajectoryStatus::kInfeasible:
+        response.set_status(v1::PLAN_STATUS_APPROXIMATE);
+        response.set_approximate(true);
+        break;
+      case TrajectoryStatus::kCollision:
+      case TrajectoryStatus::kFailed:
+        response.set_status(v1::PLAN_STATUS_NO_PATH);
+        break;
+    }
+    if (ts.cut_short) response.set_approximate(true);
+    response.set_message(ts.message.empty() ? what : absl::StrCat(what, ": ", ts.message));
     return response;
   }
 };

@@ -45,5 +45,5 @@ if [[ $rc -ne 0 ]]; then
   exit 1
 fi
 echo "[mission] predrecon-server stopped cleanly on SIGTERM (exit 0)."
-echo "[mission] Planner plans (hierarchical planner, trajectory stage pending); SurfacePrediction"
+echo "[mission] Planner plans (the hierarchical planner, GHPR pending); SurfacePrediction"
 echo "[mission] validates requests and answers UNIMPLEMENTED until the SPM lands (issue 4); see README.md, Status."

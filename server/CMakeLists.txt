@@ -2,7 +2,7 @@
 # tests reuse.
 add_library(predrecon_server_lib STATIC server.cc health_service.cc)
 target_link_libraries(predrecon_server_lib PUBLIC
-  predrecon_core predrecon_spm_grpc predrecon_planner_grpc gRPC::grpc++ gRPC::grpc++_reflection predrecon_grpc_std
+  predrecon_core predrecon_spm_grpc predrecon_planner_grpc predrecon_hierarchical_planner gRPC::grpc++ gRPC::grpc++_reflection predrecon_grpc_std
   absl::strings)
 
 add_executable(predrecon-server main.cc)

@@ -83,6 +83,21 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
   EXPECT_EQ(plan->local_path(plan->local_path_size() - 1).pose().position_m().x(), nbv.position_m().x());
   EXPECT_GT(plan->timings().decode_ms(), 0);
   EXPECT_GT(plan->timings().viewpoints_ms(), 0);
+  // A trajectory to the next best view within the limits.
+  const v1::Trajectory& traj = plan->trajectory();
+  EXPECT_GT(traj.duration_s(), 0);
+  EXPECT_EQ(traj.degree(), 3u);
+  EXPECT_EQ(traj.control_points_m_size() % 3, 0);
+  ASSERT_GT(traj.sample_yaws_rad_size(), 3);
+  for (int k = 0; k < traj.sample_yaws_rad_size(); ++k) {
+    const Eigen::Vector3d v(traj.sample_velocities_mps(3 * k), traj.sample_velocities_mps(3 * k + 1),
+                            traj.sample_velocities_mps(3 * k + 2));
+    EXPECT_LE(v.norm(), 0.85 * 1.011);
+  }
+  const int last = traj.sample_yaws_rad_size() - 1;
+  EXPECT_NEAR(traj.sample_positions_m(3 * last), nbv.position_m().x(), 0.05);
+  EXPECT_NEAR(traj.sample_positions_m(3 * last + 1), nbv.position_m().y(), 0.05);
+  EXPECT_GT(plan->timings().trajectory_ms(), 0);
 }
 
 TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
