@@ -2,7 +2,13 @@
 
 #include <zlib.h>
 
+#if defined(__SSE2__) && defined(__GNUC__)
+#include <emmintrin.h>
+#endif
+
+#include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 
 #include "absl/strings/str_cat.h"
@@ -16,12 +22,65 @@ constexpr int kMaxDimVox = 4096;
 constexpr int64_t kMaxVoxels = int64_t{1} << 31;
 constexpr uint32_t kMaxRawPayloadBytes = 1u << 30;
 
-void PutVarint(uint64_t v, std::string* out) {
-  while (v >= 0x80) {
-    out->push_back(static_cast<char>((v & 0x7f) | 0x80));
-    v >>= 7;
+// Appends varints to a string, growing it ahead of the writes: Reserve(k)
+// before writing at most k bytes.
+class VarintWriter {
+ public:
+  explicit VarintWriter(std::size_t expected) { out_.resize(std::max<std::size_t>(expected, 64)); }
+  void Reserve(std::size_t bytes) {
+    if (out_.size() - size_ < bytes) out_.resize(std::max(2 * out_.size(), size_ + bytes));
   }
-  out->push_back(static_cast<char>(v));
+  void Put(uint64_t v) {
+    char* p = out_.data() + size_;
+    while (v >= 0x80) {
+      *p++ = static_cast<char>((v & 0x7f) | 0x80);
+      v >>= 7;
+    }
+    *p++ = static_cast<char>(v);
+    size_ = static_cast<std::size_t>(p - out_.data());
+  }
+  std::size_t size() const { return size_; }
+  std::string Finish() {
+    out_.resize(size_);
+    return std::move(out_);
+  }
+
+ private:
+  std::string out_;
+  std::size_t size_ = 0;
+};
+
+// Bytes of the longest varint of a run word (run <= 32^3, << 2) and of a count.
+constexpr std::size_t kMaxRunVarint = 3;
+constexpr std::size_t kMaxCountVarint = 3;
+
+// The end of the run of bytes equal to states[v] that starts at v (< n).
+inline int RunEnd(const uint8_t* states, int v, int n) {
+  const uint8_t s = states[v];
+  int end = v + 1;
+#if defined(__SSE2__) && defined(__GNUC__)
+  // Sixteen states at a time: the first differing byte is the lowest clear
+  // bit of the equality mask.
+  const __m128i broadcast = _mm_set1_epi8(static_cast<char>(s));
+  for (; end + 16 <= n; end += 16) {
+    const __m128i chunk = _mm_loadu_si128(reinterpret_cast<const __m128i*>(states + end));
+    const unsigned equal = static_cast<unsigned>(_mm_movemask_epi8(_mm_cmpeq_epi8(chunk, broadcast)));
+    if (equal != 0xffffu) return end + __builtin_ctz(~equal);
+  }
+#endif
+#if defined(__BYTE_ORDER__) && __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__
+  // Eight states at a time: the first differing byte is the lowest set byte
+  // of the difference.
+  const uint64_t pattern = 0x0101010101010101ull * s;
+  for (; end + 8 <= n; end += 8) {
+    uint64_t word;
+    std::memcpy(&word, states + end, 8);
+    const uint64_t diff = word ^ pattern;
+    if (diff != 0) return end + (__builtin_ctzll(diff) >> 3);
+  }
+#endif
+  while (end < n && states[end] == s) ++end;
+  return end;
 }
 
 // Reads varints from a byte range; every failure is sticky and reported once.
@@ -29,6 +88,10 @@ class VarintReader {
  public:
   VarintReader(const std::string& data) : p_(data.data()), end_(data.data() + data.size()) {}
   bool Next(uint64_t* v) {
+    if (p_ < end_ && (static_cast<uint8_t>(*p_) & 0x80) == 0) {  // one byte, the common case
+      *v = static_cast<uint8_t>(*p_++);
+      return true;
+    }
     uint64_t result = 0;
     for (int shift = 0; shift < 64 && p_ < end_; shift += 7) {
       const auto byte = static_cast<uint8_t>(*p_++);
@@ -97,8 +160,8 @@ inline bool RunInGrid(const SnapshotGeometry& g, const Eigen::Vector3i& block, i
   return true;
 }
 
-Eigen::Vector3i BlockFromLinear(const SnapshotGeometry& g, int64_t linear) {
-  const Eigen::Vector3i nb = g.BlockDims();
+// Block coordinates from a linear block index; nb: g.BlockDims().
+Eigen::Vector3i BlockFromLinear(const Eigen::Vector3i& nb, int64_t linear) {
   return {static_cast<int>(linear % nb.x()), static_cast<int>((linear / nb.x()) % nb.y()),
           static_cast<int>(linear / (int64_t{nb.x()} * nb.y()))};
 }
@@ -130,9 +193,10 @@ absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& conte
   const Eigen::Vector3i nb = g.BlockDims();
   const int n = g.VoxelsPerBlock();
 
-  std::string raw;
-  raw.reserve(16 + content.blocks.size() * 24);
-  PutVarint(content.blocks.size(), &raw);
+  // Most blocks are a few runs: about 8 bytes each, plus the counts.
+  VarintWriter raw(16 + content.blocks.size() * 16);
+  raw.Reserve(10 + 10 * content.blocks.size());
+  raw.Put(content.blocks.size());
   int64_t previous = -1;
   for (std::size_t i = 0; i < content.blocks.size(); ++i) {
     const SnapshotBlock& block = content.blocks[i];
@@ -144,7 +208,7 @@ absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& conte
       return absl::InvalidArgumentError(
           absl::StrCat("content.blocks[", i, "]: blocks must be in ascending linear index, each once"));
     }
-    PutVarint(static_cast<uint64_t>(linear - previous - 1), &raw);
+    raw.Put(static_cast<uint64_t>(linear - previous - 1));
     previous = linear;
   }
 
@@ -155,22 +219,24 @@ absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& conte
       return absl::InvalidArgumentError(absl::StrCat("content.blocks[", i, "].states: ", block.states.size(),
                                                      " states, expected ", n));
     }
+    const uint8_t* states = block.states.data();
+    const bool inside = BlockInsideGrid(g, block.index);
+    raw.Reserve(kMaxRunVarint * static_cast<std::size_t>(n));  // at most n runs
     std::size_t occupied = 0;
     int v = 0;
     while (v < n) {
-      const uint8_t s = block.states[v];
+      const uint8_t s = states[v];
       if (s > static_cast<uint8_t>(VoxelStateCode::kOccupied)) {
         return absl::InvalidArgumentError(
             absl::StrCat("content.blocks[", i, "].states[", v, "]: unknown state ", int{s}));
       }
-      int run = 1;
-      while (v + run < n && block.states[v + run] == s) ++run;
-      if (s != static_cast<uint8_t>(VoxelStateCode::kUnknown) && !RunInGrid(g, block.index, v, run)) {
+      const int run = RunEnd(states, v, n) - v;
+      if (s != static_cast<uint8_t>(VoxelStateCode::kUnknown) && !inside && !RunInGrid(g, block.index, v, run)) {
         return absl::InvalidArgumentError(
             absl::StrCat("content.blocks[", i, "].states[", v, "..]: known voxel outside the grid"));
       }
       if (s == static_cast<uint8_t>(VoxelStateCode::kOccupied)) occupied += run;
-      PutVarint((static_cast<uint64_t>(run) << 2) | s, &raw);
+      raw.Put((static_cast<uint64_t>(run) << 2) | s);
       v += run;
     }
     if (block.observations.size() != occupied) {
@@ -181,17 +247,19 @@ absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& conte
     occupied_total += occupied;
   }
   for (const SnapshotBlock& block : content.blocks) {
-    for (uint16_t c : block.observations) PutVarint(c, &raw);
+    raw.Reserve(kMaxCountVarint * block.observations.size());
+    for (uint16_t c : block.observations) raw.Put(c);
   }
   if (raw.size() > kMaxRawPayloadBytes) {
     return absl::ResourceExhaustedError(absl::StrCat("snapshot payload of ", raw.size(), " bytes exceeds ",
                                                      kMaxRawPayloadBytes));
   }
+  const std::string raw_bytes = raw.Finish();
 
-  uLongf packed_size = compressBound(raw.size());
+  uLongf packed_size = compressBound(raw_bytes.size());
   std::string packed(packed_size, '\0');
   const int rc = compress2(reinterpret_cast<Bytef*>(packed.data()), &packed_size,
-                           reinterpret_cast<const Bytef*>(raw.data()), raw.size(), options.compression_level);
+                           reinterpret_cast<const Bytef*>(raw_bytes.data()), raw_bytes.size(), options.compression_level);
   if (rc != Z_OK) return absl::InternalError(absl::StrCat("zlib compress2 failed with code ", rc));
   packed.resize(packed_size);
 
@@ -211,7 +279,7 @@ absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& conte
   out.set_payload(std::move(packed));
   out.set_block_count(content.blocks.size());
   out.set_occupied_count(occupied_total);
-  out.set_raw_payload_bytes(raw.size());
+  out.set_raw_payload_bytes(raw_bytes.size());
   out.set_distinct_view_distance_m(content.distinct_view_distance_m);
   out.set_distinct_view_angle_rad(content.distinct_view_angle_rad);
   return out;
@@ -302,13 +370,14 @@ absl::StatusOr<SnapshotContent> DecodeSnapshot(const v1::VoxelMapSnapshot& s, co
       return Invalid(payload_field, "corrupted: block index out of range");
     }
     previous += static_cast<int64_t>(delta) + 1;
-    block.index = BlockFromLinear(g, previous);
+    block.index = BlockFromLinear(nb, previous);
   }
   uint64_t occupied_total = 0;
   std::vector<uint32_t> occupied_per_block(count, 0);
+  std::vector<uint8_t> states(static_cast<std::size_t>(n) + 16);  // one block's states, built in place
   for (std::size_t i = 0; i < count; ++i) {
     SnapshotBlock& block = content.blocks[i];
-    block.states.resize(n);
+    const bool inside = BlockInsideGrid(g, block.index);
     int v = 0;
     while (v < n) {
       uint64_t word = 0;
@@ -322,14 +391,22 @@ absl::StatusOr<SnapshotContent> DecodeSnapshot(const v1::VoxelMapSnapshot& s, co
         return Invalid(payload_field, "corrupted: voxel run overflows its block");
       }
       if (state != static_cast<uint8_t>(VoxelStateCode::kUnknown)) {
-        if (!RunInGrid(g, block.index, v, static_cast<int>(run))) {
+        if (!inside && !RunInGrid(g, block.index, v, static_cast<int>(run))) {
           return Invalid(payload_field, "corrupted: known voxel outside the grid");
         }
         if (state == static_cast<uint8_t>(VoxelStateCode::kOccupied)) occupied_per_block[i] += run;
       }
-      std::fill(block.states.begin() + v, block.states.begin() + v + run, state);
+      uint8_t* out = states.data() + v;
+      if (run <= 16) {  // the common short run: two 8-byte stores (the buffer has room past n)
+        const uint64_t pattern = 0x0101010101010101ull * state;
+        std::memcpy(out, &pattern, 8);
+        std::memcpy(out + 8, &pattern, 8);
+      } else {
+        std::memset(out, state, run);
+      }
       v += static_cast<int>(run);
     }
+    block.states.assign(states.data(), states.data() + n);
     occupied_total += occupied_per_block[i];
   }
   if (occupied_total != s.occupied_count()) {

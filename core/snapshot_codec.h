@@ -54,8 +54,13 @@ struct SnapshotContent {
 };
 
 struct SnapshotCodecOptions {
-  // zlib level, 1 (fastest) to 9 (smallest).
-  int compression_level = 3;
+  // zlib level, 1 (fastest) to 9 (smallest). 1 by default: the payload is
+  // already run-length coded, so higher levels buy little. Measured on the
+  // half-explored 45 x 45 x 23 m map of snapshot_codec_test (2-core machine):
+  // level 1 gives 118,744 bytes on the wire and encodes in about 6.7 ms,
+  // level 3 gives 109,696 bytes in about 9 ms; decoding takes the same time
+  // (about 4 ms) at both. Either is far under the 1 MB aim.
+  int compression_level = 1;
   absl::Status Validate() const;
 };
 

@@ -305,9 +305,9 @@ int main(int argc, char** argv) {
                         static_cast<long>(ours_only), static_cast<long>(octo_only));
   md << absl::StrFormat("| occupied voxels agree (IoU) | %.3f %% | |\n",
                         100.0 * occ_same / std::max<int64_t>(1, occ_union));
-  md << absl::StrFormat("| incremental ESDF update per frame | %.1f ms | max distance 2 m; %.1f ms on the survey "
+  md << absl::StrFormat("| incremental ESDF update per frame | %.1f ms | max distance %.1f m; %.1f ms on the survey "
                         "frames |\n",
-                        Median(esdf_ms), Median(survey_esdf_ms));
+                        Median(esdf_ms), esdf->max_distance_m(), Median(survey_esdf_ms));
   md << absl::StrFormat("| ESDF rebuild, whole final map | %.1f ms | %ld occupied voxels |\n", esdf_rebuild_ms,
                         static_cast<long>(map->occupied_count()));
   md << absl::StrFormat("| snapshot of the final map | %.1f KiB | %ld blocks, %ld occupied voxels |\n",

@@ -1,5 +1,7 @@
 #include "core/esdf.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <random>
 
@@ -118,6 +120,153 @@ TEST_F(EsdfTest, InterpolatedDistanceAndGradientNearAWall) {
   Eigen::Vector3i closest;
   ASSERT_TRUE(esdf_->ClosestObstacle(Eigen::Vector3i(9, 7, 7), &closest));
   EXPECT_EQ(closest, Eigen::Vector3i(5, 7, 7));
+}
+
+}  // namespace
+}  // namespace predrecon
+
+namespace predrecon {
+namespace {
+
+// Exact capped distances for every voxel (x fastest), by going over every
+// obstacle's neighbourhood out to the cap: the brute force of a larger map.
+std::vector<double> SplatBruteForce(const VoxelMap& map, double cap_m) {
+  const Eigen::Vector3i d = map.dims_vox();
+  std::vector<double> truth(static_cast<std::size_t>(d.x()) * d.y() * d.z(), cap_m);
+  const int r = static_cast<int>(std::ceil(cap_m / map.resolution()));
+  for (const Eigen::Vector3i& o : map.OccupiedVoxels()) {
+    for (int z = std::max(0, o.z() - r); z <= std::min(d.z() - 1, o.z() + r); ++z)
+      for (int y = std::max(0, o.y() - r); y <= std::min(d.y() - 1, o.y() + r); ++y)
+        for (int x = std::max(0, o.x() - r); x <= std::min(d.x() - 1, o.x() + r); ++x) {
+          double& t = truth[x + static_cast<std::size_t>(d.x()) * (y + static_cast<std::size_t>(d.y()) * z)];
+          t = std::min(t, (Eigen::Vector3i(x, y, z) - o).cast<double>().norm() * map.resolution());
+        }
+  }
+  return truth;
+}
+
+// Every voxel against the brute force; also that a reported closest obstacle
+// is occupied and at the reported distance.
+Agreement CompareAll(const VoxelMap& map, const Esdf& esdf, const char* what) {
+  const std::vector<double> truth = SplatBruteForce(map, esdf.max_distance_m());
+  const Eigen::Vector3i d = map.dims_vox();
+  Agreement a;
+  int64_t bad_closest = 0;
+  for (int z = 0; z < d.z(); ++z)
+    for (int y = 0; y < d.y(); ++y)
+      for (int x = 0; x < d.x(); ++x) {
+        const Eigen::Vector3i v(x, y, z);
+        const double got = esdf.VoxelDistance(v);
+        const double err = std::abs(got - truth[x + static_cast<std::size_t>(d.x()) * (y + static_cast<std::size_t>(d.y()) * z)]);
+        ++a.voxels;
+        if (err < 1e-6) ++a.exact;
+        a.max_error = std::max(a.max_error, err);
+        Eigen::Vector3i c;
+        if (esdf.ClosestObstacle(v, &c)) {
+          if (!map.IsOccupied(c) || std::abs((c - v).cast<double>().norm() * map.resolution() - got) > 1e-6) ++bad_closest;
+        } else if (got < esdf.max_distance_m()) {
+          ++bad_closest;
+        }
+      }
+  std::printf("%s: ESDF vs brute force: %ld of %ld voxels exact, max error %.4f m; %ld bad closest obstacles\n", what,
+              static_cast<long>(a.exact), static_cast<long>(a.voxels), a.max_error, static_cast<long>(bad_closest));
+  EXPECT_EQ(bad_closest, 0) << what;
+  return a;
+}
+
+// Several hundred rounds of random insertions (scattered voxels, wall
+// patches) and removals on a 64^3 map, applied incrementally, then checked
+// voxel by voxel; then the same after a rebuild.
+void RandomRounds(double max_distance_m, int rounds, uint32_t seed) {
+  VoxelMapOptions o;
+  o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(6.4, 6.4, 6.4));
+  VoxelMap map = VoxelMap::Create(o).value();
+  ASSERT_EQ(map.dims_vox(), Eigen::Vector3i(64, 64, 64));
+  EsdfOptions eo;
+  eo.max_distance_m = max_distance_m;
+  std::unique_ptr<Esdf> esdf = Esdf::Create(&map, eo).value();
+  std::mt19937 rng(seed);
+  std::vector<Eigen::Vector3i> present;
+  int64_t inserted = 0, removed = 0;
+  for (int round = 0; round < rounds; ++round) {
+    std::vector<Eigen::Vector3i> occ, freed;
+    switch (rng() % 4) {
+      case 0:
+        for (int i = 0; i < 20; ++i) {
+          const Eigen::Vector3i v(rng() % 64, rng() % 64, rng() % 64);
+          Set(&map, v, true, &occ, &freed);
+          present.push_back(v);
+        }
+        break;
+      case 1: {
+        const int axis = rng() % 3, at = rng() % 64, u0 = rng() % 57, w0 = rng() % 57;
+        for (int u = u0; u < u0 + 8; ++u)
+          for (int w = w0; w < w0 + 8; ++w) {
+            Eigen::Vector3i v;
+            v[axis] = at;
+            v[(axis + 1) % 3] = u;
+            v[(axis + 2) % 3] = w;
+            Set(&map, v, true, &occ, &freed);
+            present.push_back(v);
+          }
+        break;
+      }
+      default:
+        for (int i = 0; i < 30 && !present.empty(); ++i) {
+          const std::size_t k = rng() % present.size();
+          Set(&map, present[k], false, &occ, &freed);
+          present[k] = present.back();
+          present.pop_back();
+        }
+    }
+    const EsdfUpdateStats stats = esdf->Update(occ, freed);
+    inserted += stats.inserted;
+    removed += stats.removed;
+  }
+  ASSERT_GT(inserted, 1000);
+  ASSERT_GT(removed, 1000);
+  ASSERT_GT(map.occupied_count(), 500);
+  Agreement a = CompareAll(map, *esdf, "after random rounds");
+  EXPECT_EQ(a.exact, a.voxels);
+  esdf->Rebuild();
+  a = CompareAll(map, *esdf, "rebuilt");
+  EXPECT_EQ(a.exact, a.voxels);
+}
+
+TEST(EsdfRandomTest, LargerMapMatchesBruteForceAfterRandomRounds) { RandomRounds(0.8, 400, 1); }
+
+TEST(EsdfRandomTest, DefaultRangeMatchesBruteForceAfterRandomRounds) { RandomRounds(EsdfOptions().max_distance_m, 300, 2); }
+
+// A range past 2048 voxels (the ESDF then compares float distances, as it
+// always has) on a small map: every voxel is in range of every obstacle.
+TEST(EsdfRandomTest, VeryLongRangeMatchesBruteForce) {
+  VoxelMapOptions o;
+  o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(2.4, 2.4, 1.6));
+  VoxelMap map = VoxelMap::Create(o).value();
+  EsdfOptions eo;
+  eo.max_distance_m = 300.0;
+  std::unique_ptr<Esdf> esdf = Esdf::Create(&map, eo).value();
+  std::mt19937 rng(3);
+  std::vector<Eigen::Vector3i> present;
+  for (int round = 0; round < 30; ++round) {
+    std::vector<Eigen::Vector3i> occ, freed;
+    for (int i = 0; i < 3; ++i) {
+      const Eigen::Vector3i v(rng() % 24, rng() % 24, rng() % 16);
+      Set(&map, v, true, &occ, &freed);
+      present.push_back(v);
+    }
+    if (round % 3 == 2) {
+      for (int i = 0; i < 4 && !present.empty(); ++i) {
+        const std::size_t k = rng() % present.size();
+        Set(&map, present[k], false, &occ, &freed);
+        present[k] = present.back();
+        present.pop_back();
+      }
+    }
+    esdf->Update(occ, freed);
+  }
+  Agreement a = CompareAll(map, *esdf, "300 m range");
+  EXPECT_EQ(a.exact, a.voxels);
 }
 
 }  // namespace
