@@ -240,12 +240,12 @@ Eigen::Vector3f VoxelMap::SurfaceNormal(const Eigen::Vector3i& v) const {
   return normal;
 }
 
-std::vector<Eigen::Vector3i> VoxelMap::OccupiedVoxels() const {
+std::vector<Eigen::Vector3i> VoxelMap::VoxelsInState(VoxelState state) const {
   std::vector<int32_t> order(blocks_.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int32_t>(i);
   std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return block_slots_[a] < block_slots_[b]; });
   std::vector<Eigen::Vector3i> out;
-  out.reserve(occupied_count_);
+  if (state == VoxelState::kOccupied) out.reserve(occupied_count_);
   const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
   for (int32_t index : order) {
     const int64_t slot = block_slots_[index];
@@ -254,8 +254,9 @@ std::vector<Eigen::Vector3i> VoxelMap::OccupiedVoxels() const {
                                static_cast<int>(slot / (int64_t{block_dims_.x()} * block_dims_.y())) * b);
     const Block& block = *blocks_[index];
     for (int i = 0; i < b * b * b; ++i) {
-      if (block.state[i] != static_cast<uint8_t>(VoxelState::kOccupied)) continue;
-      out.push_back(base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s)));
+      if (block.state[i] != static_cast<uint8_t>(state)) continue;
+      const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
+      if (InMap(v)) out.push_back(v);
     }
   }
   return out;

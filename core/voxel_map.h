@@ -104,9 +104,10 @@ class VoxelMap {
   // (PCA), oriented toward the cameras that saw it; zero when undetermined.
   Eigen::Vector3f SurfaceNormal(const Eigen::Vector3i& v) const;
 
-  // Every occupied voxel, as voxel indices, in ascending linear block index
-  // then voxel order (deterministic).
-  std::vector<Eigen::Vector3i> OccupiedVoxels() const;
+  // Every voxel in `state` (not kUnknown), as voxel indices, in ascending
+  // linear block index then voxel order (deterministic).
+  std::vector<Eigen::Vector3i> VoxelsInState(VoxelState state) const;
+  std::vector<Eigen::Vector3i> OccupiedVoxels() const { return VoxelsInState(VoxelState::kOccupied); }
   // Centres of the occupied voxels, optionally with their normals.
   PointCloud3f SurfacePoints(bool with_normals = false) const;
   int64_t allocated_blocks() const { return static_cast<int64_t>(blocks_.size()); }

@@ -31,25 +31,19 @@ double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::durati
 std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m) {
   std::vector<UncoveredPoint> out;
   absl::flat_hash_set<int64_t> taken;
-  const SnapshotContent content = map.ToSnapshotContent();
-  const int b = content.geometry.block_size_vox;
-  for (const SnapshotBlock& block : content.blocks) {
-    for (int i = 0; i < b * b * b; ++i) {
-      if (block.states[i] != static_cast<uint8_t>(VoxelState::kFree)) continue;
-      const Eigen::Vector3i v = block.index * b + Eigen::Vector3i(i % b, (i / b) % b, i / (b * b));
-      Eigen::Vector3f into_unknown = Eigen::Vector3f::Zero();
-      for (int a = 0; a < 3; ++a)
-        for (int s : {-1, 1}) {
-          const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * s;
-          if (map.InMap(u) && map.State(u) == VoxelState::kUnknown) into_unknown += Eigen::Vector3f::Unit(a) * s;
-        }
-      if (into_unknown.squaredNorm() == 0) continue;
-      const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
-      if (p.z() < ground_m + 0.3) continue;
-      const Eigen::Vector3i cell = v.array() / 4;
-      if (!taken.insert(map.LinearIndex(cell)).second) continue;
-      out.push_back({p, into_unknown.normalized(), false});
-    }
+  for (const Eigen::Vector3i& v : map.VoxelsInState(VoxelState::kFree)) {
+    Eigen::Vector3f into_unknown = Eigen::Vector3f::Zero();
+    for (int a = 0; a < 3; ++a)
+      for (int s : {-1, 1}) {
+        const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * s;
+        if (map.InMap(u) && map.State(u) == VoxelState::kUnknown) into_unknown += Eigen::Vector3f::Unit(a) * s;
+      }
+    if (into_unknown.squaredNorm() == 0) continue;
+    const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
+    if (p.z() < ground_m + 0.3) continue;
+    const Eigen::Vector3i cell = v.array() / 4;
+    if (!taken.insert(map.LinearIndex(cell)).second) continue;
+    out.push_back({p, into_unknown.normalized(), false});
   }
   return out;
 }
