@@ -38,8 +38,8 @@ struct EsdfOptions {
   // Distances are tracked up to this far from an obstacle; farther voxels
   // (and queries) read max_distance_m. 1 m by default: the planner needs
   // 0.8 m of clearance, and the cost grows quickly with this value. On the
-  // map benchmark (predrecon-bench-map) 1 m takes about 1.2 ms per depth frame
-  // and 150 ms for a rebuild; 2 m about 4.7 ms and 310 ms.
+  // map benchmark (predrecon-bench-map, 2-core machine) 1 m takes about
+  // 1.3 ms per depth frame and 150 ms for a rebuild; 2 m about 5 ms and 310 ms.
   double max_distance_m = 1.0;
   absl::Status Validate() const;
 };
