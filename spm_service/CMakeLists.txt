@@ -16,3 +16,7 @@ target_link_libraries(predrecon_spm_net PUBLIC predrecon_core ${TORCH_LIBRARIES}
 # SPM training data shards (torch-free).
 add_library(predrecon_spm_data STATIC dataset.cc)
 target_link_libraries(predrecon_spm_data PUBLIC predrecon_core absl::strings absl::status absl::statusor)
+
+# Geometric completion baselines for the evaluation (torch-free).
+add_library(predrecon_spm_baselines STATIC baselines.cc)
+target_link_libraries(predrecon_spm_baselines PUBLIC predrecon_core absl::flat_hash_map)

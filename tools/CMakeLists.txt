@@ -31,3 +31,8 @@ target_link_libraries(predrecon-spm-data PRIVATE predrecon_spm_data predrecon_si
 add_executable(predrecon-train-spm spm_train_main.cc)
 target_link_libraries(predrecon-train-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_cli absl::strings
   absl::str_format)
+
+# SPM evaluation against PCN and geometric baselines, with pictures (issue 4).
+add_executable(predrecon-eval-spm spm_eval_main.cc)
+target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_spm_baselines
+  predrecon_sim predrecon_pcl_io predrecon_cli absl::strings absl::str_format)

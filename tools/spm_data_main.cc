@@ -10,6 +10,7 @@
 // buildings plus manifest.json; resumable (finished shards are kept).
 //
 //   predrecon-spm-data --out=data/spm --buildings=2000 [--views=5] [--seed=1]
+//   predrecon-spm-data --out=data/spm_palace --scene=palace --buildings=1 --views=4
 //
 // Exit status: 0 on success, 1 on an error, 2 on bad usage.
 #include <algorithm>
@@ -58,6 +59,9 @@ ABSL_FLAG(double, val_fraction, 0.1, "fraction of buildings in the validation sp
 ABSL_FLAG(double, test_fraction, 0.1, "fraction of buildings in the test split");
 ABSL_FLAG(bool, verbose, false, "print each flight attempt and the time spent per building stage");
 ABSL_FLAG(int, threads, 2, "render and integration threads");
+ABSL_FLAG(std::string, scene, "",
+          "a built-in scene (palace, village_house, box_house) instead of random buildings: every building index "
+          "is that scene with other flights (for evaluation pictures; all records go to the test split)");
 
 namespace {
 
@@ -144,9 +148,12 @@ absl::StatusOr<BuildingRecord> MakeBuilding(uint64_t base_seed, uint32_t index) 
   record.building_index = index;
   record.seed = base_seed + index;
   const auto t_start = std::chrono::steady_clock::now();
-  record.split = predrecon::spm::SplitOfBuilding(base_seed, index, absl::GetFlag(FLAGS_val_fraction),
-                                                 absl::GetFlag(FLAGS_test_fraction));
-  ASSIGN_OR_RETURN(predrecon::sim::Scene scene, predrecon::sim::RandomScene(record.seed));
+  const std::string scene_name = absl::GetFlag(FLAGS_scene);
+  record.split = scene_name.empty() ? predrecon::spm::SplitOfBuilding(base_seed, index, absl::GetFlag(FLAGS_val_fraction),
+                                                                      absl::GetFlag(FLAGS_test_fraction))
+                                    : predrecon::spm::Split::kTest;
+  ASSIGN_OR_RETURN(predrecon::sim::Scene scene, scene_name.empty() ? predrecon::sim::RandomScene(record.seed)
+                                                                   : predrecon::sim::BuiltInScene(scene_name));
   predrecon::sim::RendererOptions render_options;
   render_options.num_threads = absl::GetFlag(FLAGS_threads);
   ASSIGN_OR_RETURN(predrecon::sim::Renderer renderer, predrecon::sim::Renderer::Create(scene, render_options));
