@@ -1,7 +1,13 @@
 # planner_service: the hierarchical planner. predrecon_planner is the
 # algorithm side (no gRPC); predrecon_planner_grpc is the thin Planner adapter.
-add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc internal_space.cc)
-target_link_libraries(predrecon_planner PUBLIC predrecon_core predrecon_atsp)
+# GHPR (ghpr.cc) takes its convex hulls from qhull's reentrant C library
+# (Debian: libqhull-dev, listed in scripts/install_deps.sh).
+find_path(QHULL_R_INCLUDE_DIR libqhull_r/qhull_ra.h REQUIRED)
+find_library(QHULL_R_LIBRARY NAMES qhull_r REQUIRED)
+
+add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc ghpr.cc internal_space.cc drone_cache.cc)
+target_link_libraries(predrecon_planner PUBLIC predrecon_core predrecon_atsp PRIVATE ${QHULL_R_LIBRARY})
+target_include_directories(predrecon_planner PRIVATE ${QHULL_R_INCLUDE_DIR})
 
 add_library(predrecon_planner_grpc STATIC planner_grpc_service.cc)
 target_link_libraries(predrecon_planner_grpc PUBLIC predrecon_planner predrecon_grpc predrecon_core_grpc)

@@ -48,8 +48,14 @@ bool PathFinder::Traversable(const Eigen::Vector3d& p_m) const {
 bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const {
   const double len = (b_m - a_m).norm();
   const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * map_->resolution()))));
+  // Traversable depends on the voxel only: each voxel the samples visit is checked once in a row.
+  Eigen::Vector3i last(std::numeric_limits<int>::min(), 0, 0);
   for (int i = 0; i <= steps; ++i) {
-    if (!Traversable(a_m + (b_m - a_m) * (static_cast<double>(i) / steps))) return false;
+    const Eigen::Vector3d p = a_m + (b_m - a_m) * (static_cast<double>(i) / steps);
+    const Eigen::Vector3i v = map_->VoxelIndex(p);
+    if (v == last) continue;
+    if (!Traversable(p)) return false;
+    last = v;
   }
   return true;
 }

@@ -1,7 +1,9 @@
 #include "planner_service/global_tour.h"
 
 #include <chrono>
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace predrecon::planner {
 
@@ -10,6 +12,7 @@ absl::Status GlobalTourOptions::Validate() const {
   if (!(v_max_mps > 0)) return absl::InvalidArgumentError("v_max_mps: must be > 0");
   if (!(yaw_rate_radps > 0)) return absl::InvalidArgumentError("yaw_rate_radps: must be > 0");
   if (!(unreachable_cost_s > 0)) return absl::InvalidArgumentError("unreachable_cost_s: must be > 0");
+  if (!(path_search_budget_ms >= 0)) return absl::InvalidArgumentError("path_search_budget_ms: must be >= 0");
   return atsp.Validate();
 }
 
@@ -33,24 +36,45 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   const int n = static_cast<int>(viewpoints.size()) + 1;
   std::vector<Pose4> nodes = {current};
   nodes.insert(nodes.end(), viewpoints.begin(), viewpoints.end());
-  // Path lengths are symmetric: one query per pair.
+  // Path lengths are symmetric: one query per pair. First the straight
+  // segments (-1: blocked).
   Eigen::MatrixXd length = Eigen::MatrixXd::Zero(n, n);
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       const Eigen::Vector3d &a = nodes[i].position_m, &b = nodes[j].position_m;
-      double l = (b - a).norm();
-      if (!paths.SegmentFree(a, b)) {
+      length(i, j) = length(j, i) = paths.SegmentFree(a, b) ? (b - a).norm() : -1.0;
+    }
+  }
+  // Chains of free segments through other nodes for the blocked pairs.
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  Eigen::MatrixXd chained = length.unaryExpr([](double l) { return l < 0 ? kInf : l; });
+  for (int k = 0; k < n; ++k)
+    for (int i = 0; i < n; ++i) {
+      if (chained(i, k) == kInf) continue;
+      for (int j = 0; j < n; ++j) chained(i, j) = std::min(chained(i, j), chained(i, k) + chained(k, j));
+    }
+  // A* for the pairs no chain joins, while the budget lasts.
+  const auto search_start = std::chrono::steady_clock::now();
+  for (int i = 0; i < n; ++i) {
+    for (int j = i + 1; j < n; ++j) {
+      if (length(i, j) >= 0) continue;
+      if (chained(i, j) < kInf) {
+        length(i, j) = length(j, i) = chained(i, j);
+        ++tour.chained_pairs;
+        continue;
+      }
+      const double spent =
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - search_start).count();
+      if (spent < options.path_search_budget_ms) {
         if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
-        const PathResult r = paths.FindPath(a, b, stop);
+        const PathResult r = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop);
         ++tour.path_queries;
         if (r.found()) {
-          l = r.length_m;
-        } else {
-          l = -1;  // unreachable
-          ++tour.unreachable_pairs;
+          length(i, j) = length(j, i) = r.length_m;
+          continue;
         }
       }
-      length(i, j) = length(j, i) = l;
+      ++tour.unreachable_pairs;  // stays -1
     }
   }
   tour.costs = Eigen::MatrixXd::Zero(n, n);

@@ -1,9 +1,18 @@
 // The global coverage tour (Section V-A of the paper): the motion cost c_g
-// between viewpoints (Eq. 5: A* path length / v_max + yaw change / omega),
+// between viewpoints (Eq. 5: path length / v_max + yaw change / omega),
 // the global-consistency cost c_GC of the first move (Eq. 7: the angle
 // between the direction to a viewpoint and the last global direction), the
 // matrix Upsilon_G of Eq. (9) with beta1 and beta2 on the start row and free
 // returns to the start, solved as an open ATSP from the current pose.
+//
+// Path lengths: the straight segment when it is free. For the other pairs,
+// first the shortest chain of free straight segments through other nodes
+// (Floyd-Warshall over the free segments: a flyable path, at most as short
+// as the best one), then A* (astar.h) for the pairs no chain connects, while
+// `path_search_budget_ms` lasts for all of them together; A* searches around
+// a large building rarely end within their own budget, so chaining first is
+// what keeps the matrix fast. Pairs left without a path cost
+// `unreachable_cost_s`.
 //
 // Thread-safety: a pure function over a borrowed, read-only PathFinder.
 #pragma once
@@ -29,6 +38,9 @@ struct GlobalTourOptions {
   // Cost of a pair that has no path (keeps the matrix finite; such a move is
   // taken only when nothing else is left).
   double unreachable_cost_s = 1e4;
+  // All A* searches of one matrix together, milliseconds (each also has its
+  // PathOptions::time_budget_ms).
+  double path_search_budget_ms = 25.0;
   AtspOptions atsp;
   absl::Status Validate() const;
 };
@@ -38,6 +50,7 @@ struct GlobalTour {
   Eigen::MatrixXd costs;   // Upsilon_G, (N + 1) x (N + 1), node 0 = the current pose
   AtspSummary atsp;
   int path_queries = 0;    // A* searches run (straight segments excluded)
+  int chained_pairs = 0;   // pairs joined by a chain of free straight segments through other nodes
   int unreachable_pairs = 0;
   double cost_matrix_ms = 0.0;
   double atsp_ms = 0.0;

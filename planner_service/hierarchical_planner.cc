@@ -11,6 +11,7 @@
 #include "core/voxel_map.h"
 #include "planner_service/astar.h"
 #include "planner_service/clustering.h"
+#include "planner_service/drone_cache.h"
 #include "planner_service/global_tour.h"
 #include "planner_service/internal_space.h"
 #include "planner_service/local_planner.h"
@@ -82,21 +83,41 @@ std::vector<SurfaceClusterInfo> Subdivide(const SurfaceClusterInfo& cluster, con
 
 class HierarchicalPlanner final : public Planner {
  public:
+  explicit HierarchicalPlanner(const HierarchicalPlannerOptions& options) {
+    if (options.cache_drones > 0) cache_ = std::make_unique<DroneCache>(options.cache_drones);
+  }
+
   absl::StatusOr<v1::PlanResponse> Plan(const PlanInput& in, const StopCondition& stop) override {
+    // The drone's cached map, ESDF and S_I (drone_cache.h), back into the
+    // cache however the plan ends.
+    const bool use_cache = cache_ != nullptr && !in.drone_id.empty();
+    std::unique_ptr<DroneMapState> state = use_cache ? cache_->Take(in.drone_id) : nullptr;
+    if (state == nullptr) state = std::make_unique<DroneMapState>();
+    struct Return {
+      DroneCache* cache;
+      const std::string& drone;
+      std::unique_ptr<DroneMapState>& state;
+      ~Return() {
+        if (cache != nullptr) cache->Put(drone, std::move(state));
+      }
+    } give_back{use_cache ? cache_.get() : nullptr, in.drone_id, state};
+    return PlanWith(in, stop, state.get());
+  }
+
+ private:
+  absl::StatusOr<v1::PlanResponse> PlanWith(const PlanInput& in, const StopCondition& stop, DroneMapState* state) {
     v1::PlanResponse response;
     auto* timings = response.mutable_timings();
     const v1::PlannerParams& p = in.params;
     const v1::MissionConfig& config = in.config;
 
-    // The map and its distance field.
+    // The map and its distance field: built, or brought up to date.
     auto t = Clock::now();
-    auto map = VoxelMap::FromSnapshotContent(in.map);
-    if (!map.ok()) return map.status();
     EsdfOptions esdf_options;
     esdf_options.max_distance_m = std::max(1.0, config.safety_margin_m() + 0.5);
-    auto esdf = Esdf::Create(&*map, esdf_options);
-    if (!esdf.ok()) return esdf.status();
-    (*esdf)->Rebuild();
+    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options); !s.ok()) return s;
+    const VoxelMap* map = &state->map();
+    const Esdf* esdf = &state->esdf();
     timings->set_decode_ms(in.decode_ms + Ms(t, Clock::now()));
     if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
 
@@ -119,19 +140,29 @@ class HierarchicalPlanner final : public Planner {
     summary->set_total_points(uncovered.points.size());
     summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
-    // The internal space S_I of the predicted and observed surface (an
-    // enclosure test; GHPR itself has not landed yet).
+    // The internal space S_I of M_P (GHPR from views around it; internal_space.h).
+    // M_P already holds the observed points SPM was given.
     t = Clock::now();
-    InternalSpace internal;
+    static const InternalSpace kNoInternalSpace;
+    const InternalSpace* internal_space = &kNoInternalSpace;
+    std::string internal_note;
     const bool use_internal = !p.has_enable_ghpr() || p.enable_ghpr();
-    if (use_internal && !explore) {
-      std::vector<Eigen::Vector3f> surface = in.predicted_surface.points_m;
-      for (const Eigen::Vector3i& v : map->OccupiedVoxels()) {
-        const Eigen::Vector3f c = map->VoxelCenter(v).cast<float>();
-        if (c.z() > config.ground_height_m() + 0.3) surface.push_back(c);
+    if (use_internal && !explore && !in.predicted_surface.empty()) {
+      InternalSpaceOptions internal_options;
+      internal_options.clearance_m = config.safety_margin_m();
+      internal_space = state->FindInternalSpace(in.predicted_surface.points_m, internal_options);
+      if (internal_space == nullptr) {
+        auto built = InternalSpace::Build(in.predicted_surface.points_m, internal_options);
+        if (built.ok()) {
+          state->SetInternalSpace(in.predicted_surface.points_m, internal_options, *std::move(built));
+          internal_space = state->FindInternalSpace(in.predicted_surface.points_m, internal_options);
+        } else {
+          internal_space = &kNoInternalSpace;
+          internal_note = absl::StrCat("; no internal space: ", built.status().message());
+        }
       }
-      internal = InternalSpace(surface);
     }
+    const InternalSpace& internal = *internal_space;
     timings->set_ghpr_ms(Ms(t, Clock::now()));
 
     t = Clock::now();
@@ -170,31 +201,34 @@ class HierarchicalPlanner final : public Planner {
     const PinholeCamera camera = PinholeCamera::FromProto(config.capture_camera());
     std::function<bool(const Eigen::Vector3d&)> inside, occluder;
     if (!internal.empty()) {
-      inside = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
-      occluder = [&internal](const Eigen::Vector3d& q) { return internal.OnSurface(q); };
-      // The rasterised surface is a few cells thick: a sight line may end inside it.
+      // No viewpoint in S_I or within the safety margin of it.
+      inside = [&internal](const Eigen::Vector3d& q) { return internal.WithinClearance(q); };
+      // Sight lines stop at S_I (its shell is the surface M_P shows).
+      occluder = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
+      // The surface is a cell or two thick on the grid: a sight line may end inside it.
       vp.occlusion_tolerance_m = std::max(vp.occlusion_tolerance_m, 2.5 * internal.cell_m());
     }
-    const ViewpointSampler sampler(&*map, esdf->get(), camera, config.capture_camera().pitch_rad(), vp, inside,
+    const ViewpointSampler sampler(map, esdf, camera, config.capture_camera().pitch_rad(), vp, inside,
                                    occluder);
     std::vector<Pose4> viewpoints;
     std::vector<int> viewpoint_cluster;
     std::vector<std::vector<Eigen::Vector3f>> cluster_points(clusters.size());
     for (std::size_t c = 0; c < clusters.size(); ++c) {
       for (uint32_t i : clusters[c].members) cluster_points[c].push_back(uncovered.points[i].position_m);
-      const auto views = sampler.Sample(clusters[c], cluster_points[c]);
+      ScoredViewpoint best;
+      const bool found = sampler.Best(clusters[c], cluster_points[c], &best);
       auto* cluster = response.add_clusters();
       cluster->set_id(c);
       ToProto(clusters[c].centroid_m.cast<double>(), cluster->mutable_centroid_m());
       ToProto(clusters[c].normal.cast<double>(), cluster->mutable_normal());
       cluster->set_points(clusters[c].members.size());
-      if (views.empty() || views.front().visibility_ratio <= 0) continue;
-      viewpoints.push_back(views.front().pose);
+      if (!found || best.visibility_ratio <= 0) continue;
+      viewpoints.push_back(best.pose);
       viewpoint_cluster.push_back(static_cast<int>(c));
       auto* v = response.add_global_viewpoints();
-      *v->mutable_pose() = ToProto(views.front().pose);
+      *v->mutable_pose() = ToProto(best.pose);
       v->set_cluster_id(c);
-      v->set_visibility_ratio(views.front().visibility_ratio);
+      v->set_visibility_ratio(best.visibility_ratio);
       if (absl::Status s = stop.Check("viewpoint sampling"); !s.ok()) return s;
     }
     timings->set_viewpoints_ms(Ms(t, Clock::now()));
@@ -209,7 +243,7 @@ class HierarchicalPlanner final : public Planner {
     path_options.clearance_m = config.safety_margin_m();
     path_options.unknown_is_free = true;  // the prediction says where the building is; unknown space is flyable
     if (p.has_astar_time_budget_ms()) path_options.time_budget_ms = p.astar_time_budget_ms();
-    const PathFinder paths(&*map, esdf->get(), path_options);
+    const PathFinder paths(map, esdf, path_options);
     GlobalTourOptions tour_options;
     if (p.has_beta1()) tour_options.beta1 = p.beta1();
     if (p.has_beta2()) tour_options.beta2 = p.beta2();
@@ -279,8 +313,8 @@ class HierarchicalPlanner final : public Planner {
     problem.waypoints = local;
     problem.start.velocity_mps = in.velocity_mps;
     problem.start.acceleration_mps2 = in.acceleration_mps2;
-    problem.map = &*map;
-    problem.esdf = esdf->get();
+    problem.map = map;
+    problem.esdf = esdf;
     problem.limits.max_velocity_mps = config.limits().max_velocity_mps();
     problem.limits.max_acceleration_mps2 = config.limits().max_acceleration_mps2();
     problem.limits.max_yaw_rate_radps = config.limits().max_yaw_rate_radps();
@@ -332,13 +366,18 @@ class HierarchicalPlanner final : public Planner {
         break;
     }
     if (ts.cut_short) response.set_approximate(true);
-    response.set_message(ts.message.empty() ? what : absl::StrCat(what, ": ", ts.message));
+    response.set_message(absl::StrCat(ts.message.empty() ? what : absl::StrCat(what, ": ", ts.message), internal_note));
     return response;
   }
+
+  std::unique_ptr<DroneCache> cache_;  // null: every request from scratch
 };
 
 }  // namespace
 
-std::unique_ptr<Planner> MakeHierarchicalPlanner() { return std::make_unique<HierarchicalPlanner>(); }
+std::unique_ptr<Planner> MakeHierarchicalPlanner(const HierarchicalPlannerOptions& options) {
+  return std::make_unique<HierarchicalPlanner>(options);
+}
+std::unique_ptr<Planner> MakeHierarchicalPlanner() { return MakeHierarchicalPlanner(HierarchicalPlannerOptions()); }
 
 }  // namespace predrecon::planner

@@ -5,7 +5,10 @@
 // Configuration and results use the API's messages (v1::MissionConfig,
 // v1::PlannerParams, v1::PlanResponse): protobuf, not gRPC, so the
 // configuration round-trips through *.textproto files unchanged.
-// Implementations must be thread-safe and keep no per-drone state.
+// Implementations must be thread-safe. They may cache what they derive from
+// a drone's inputs (the hierarchical planner keeps each drone's decoded map,
+// ESDF and internal space, drone_cache.h), but a plan must depend only on the
+// request: the same input gives the same plan with or without the cache.
 #pragma once
 
 #include <memory>
@@ -23,6 +26,7 @@ struct PlanInput {
   std::string drone_id;
   std::string request_id;
   SnapshotContent map;                // decoded and checked
+  uint32_t map_crc32 = 0;             // the snapshot's payload_crc32 (0: unknown); with drone_id and map.map_version the cache key
   double decode_ms = 0.0;             // what decoding the snapshot cost
   PointCloud3f predicted_surface;     // M_P; empty: explore
   Pose4 pose;                         // yaw normalised

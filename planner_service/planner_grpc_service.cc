@@ -20,6 +20,7 @@ grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRe
   absl::StatusOr<SnapshotContent> map = DecodeSnapshot(request->map(), "map");
   if (!map.ok()) return ToGrpcStatus(map.status());
   input.map = std::move(*map);
+  input.map_crc32 = request->map().payload_crc32();
   input.decode_ms = absl::ToDoubleMilliseconds(absl::Now() - decode_start);
   if (request->has_predicted_surface()) {
     auto cloud = FromProto(request->predicted_surface(), "predicted_surface");

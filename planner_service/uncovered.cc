@@ -88,7 +88,7 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
         for (int dy = -r_vox; dy <= r_vox && !observed; ++dy)
           for (int dx = -r_vox; dx <= r_vox && !observed; ++dx) {
             const Eigen::Vector3i u = v + Eigen::Vector3i(dx, dy, dz);
-            if (map.IsOccupied(u) && (map.VoxelCenter(u) - pd).squaredNorm() <= r2) observed = true;
+            if ((map.VoxelCenter(u) - pd).squaredNorm() <= r2 && map.IsOccupied(u)) observed = true;
           }
       if (observed) continue;
       Eigen::Vector3f normal = normals[i];

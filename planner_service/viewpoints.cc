@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace predrecon::planner {
 
@@ -45,21 +46,30 @@ bool ViewpointSampler::LineOfSight(const Eigen::Vector3d& from, const Eigen::Vec
   const double len = d.norm();
   const double stop = len - options_.occlusion_tolerance_m;
   const double step = 0.5 * map_->resolution();
+  // Samples every half voxel; the map and the occluder are asked once per
+  // voxel the samples enter.
+  Eigen::Vector3i last(std::numeric_limits<int>::min(), 0, 0);
   for (double t = step; t < stop; t += step) {
     const Eigen::Vector3d p = from + d * (t / len);
-    if (map_->State(p) == VoxelState::kOccupied) return false;
+    const Eigen::Vector3i v = map_->VoxelIndex(p);
+    if (v == last) continue;
+    last = v;
+    if (map_->State(v) == VoxelState::kOccupied) return false;
     if (occluder_ && occluder_(p)) return false;
   }
   return true;
 }
 
-bool ViewpointSampler::Visible(const Pose4& v, const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const {
+bool ViewpointSampler::InView(const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const {
   const Eigen::Vector3d p_C = T_C_W * point.cast<double>();
   Eigen::Vector2d uv;
   if (!camera_.Project(p_C, &uv)) return false;  // outside the frustum (the reference counted these as visible)
   const double range = p_C.norm();
-  if (range < camera_.min_range_m || range > camera_.max_range_m) return false;
-  return LineOfSight(v.position_m, point.cast<double>());
+  return range >= camera_.min_range_m && range <= camera_.max_range_m;
+}
+
+bool ViewpointSampler::Visible(const Pose4& v, const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const {
+  return InView(T_C_W, point) && LineOfSight(v.position_m, point.cast<double>());
 }
 
 double ViewpointSampler::VisibilityRatio(const Pose4& v, const std::vector<Eigen::Vector3f>& points) const {
@@ -70,9 +80,8 @@ double ViewpointSampler::VisibilityRatio(const Pose4& v, const std::vector<Eigen
   return static_cast<double>(visible) / points.size();
 }
 
-std::vector<ScoredViewpoint> ViewpointSampler::Sample(const SurfaceClusterInfo& cluster,
-                                                      const std::vector<Eigen::Vector3f>& points) const {
-  std::vector<ScoredViewpoint> out;
+std::vector<Pose4> ViewpointSampler::Candidates(const SurfaceClusterInfo& cluster) const {
+  std::vector<Pose4> out;
   const Eigen::Vector3d c = cluster.centroid_m.cast<double>();
   Eigen::Vector3d n = cluster.normal.cast<double>();
   Eigen::Vector2d horizontal(n.x(), n.y());
@@ -95,10 +104,18 @@ std::vector<ScoredViewpoint> ViewpointSampler::Sample(const SurfaceClusterInfo& 
         Pose4 v;
         v.position_m = p;
         v.yaw_rad = std::atan2(c.y() - p.y(), c.x() - p.x());  // centre the cluster
-        out.push_back({v, VisibilityRatio(v, points)});
+        out.push_back(v);
       }
     }
   }
+  return out;
+}
+
+std::vector<ScoredViewpoint> ViewpointSampler::Sample(const SurfaceClusterInfo& cluster,
+                                                      const std::vector<Eigen::Vector3f>& points) const {
+  std::vector<ScoredViewpoint> out;
+  for (const Pose4& v : Candidates(cluster)) out.push_back({v, VisibilityRatio(v, points)});
+  const Eigen::Vector3d c = cluster.centroid_m.cast<double>();
   const double ideal = 0.5 * (options_.radius_min_m + options_.radius_max_m);
   std::stable_sort(out.begin(), out.end(), [&](const ScoredViewpoint& a, const ScoredViewpoint& b) {
     if (a.visibility_ratio != b.visibility_ratio) return a.visibility_ratio > b.visibility_ratio;
@@ -107,6 +124,41 @@ std::vector<ScoredViewpoint> ViewpointSampler::Sample(const SurfaceClusterInfo& 
     return da < db;
   });
   return out;
+}
+
+bool ViewpointSampler::Best(const SurfaceClusterInfo& cluster, const std::vector<Eigen::Vector3f>& points,
+                            ScoredViewpoint* best) const {
+  const Eigen::Vector3d c = cluster.centroid_m.cast<double>();
+  const double ideal = 0.5 * (options_.radius_min_m + options_.radius_max_m);
+  // Sample()'s order: more visible points first, then nearer the ideal
+  // radius, then the earlier candidate. Counts share the denominator, so
+  // comparing them is comparing the ratios.
+  int best_count = -1;
+  double best_off = 0.0;
+  Pose4 best_pose;
+  auto beats = [&](int count, double off) { return count > best_count || (count == best_count && off < best_off); };
+  std::vector<int> in_view;
+  for (const Pose4& v : Candidates(cluster)) {
+    const double off = std::abs((v.position_m - c).head<2>().norm() - ideal);
+    const Eigen::Isometry3d T_C_W = CameraPoseInWorld(v, pitch_rad_).inverse();
+    in_view.clear();
+    for (int i = 0; i < static_cast<int>(points.size()); ++i)
+      if (InView(T_C_W, points[i])) in_view.push_back(i);
+    if (!beats(static_cast<int>(in_view.size()), off)) continue;  // not even with every sight line free
+    int count = 0;
+    for (std::size_t k = 0; k < in_view.size(); ++k) {
+      count += LineOfSight(v.position_m, points[in_view[k]].cast<double>());
+      if (!beats(count + static_cast<int>(in_view.size() - k - 1), off)) break;
+    }
+    if (!beats(count, off)) continue;
+    best_count = count;
+    best_off = off;
+    best_pose = v;
+  }
+  if (best_count < 0) return false;
+  best->pose = best_pose;
+  best->visibility_ratio = points.empty() ? 0.0 : static_cast<double>(best_count) / points.size();
+  return true;
 }
 
 }  // namespace predrecon::planner

@@ -52,7 +52,7 @@ class ViewpointSampler {
  public:
   // Borrows everything; `camera` is the capture camera, mounted with `pitch_rad`.
   // `internal` (optional) is the internal space S_I: no viewpoint inside it.
-  // `occluder` (optional, cheap: called along every sight line) blocks sight
+  // `occluder` (optional, cheap: called once per voxel along every sight line) blocks sight
   // lines besides the map's occupied voxels, e.g. the predicted surface.
   ViewpointSampler(const VoxelMap* map, const Esdf* esdf, PinholeCamera camera, double pitch_rad,
                    ViewpointOptions options, std::function<bool(const Eigen::Vector3d&)> internal = {},
@@ -67,9 +67,17 @@ class ViewpointSampler {
   // Samples the cluster's fan-shaped cylinder and returns the admissible
   // viewpoints, best visibility first (ties by distance to the ideal radius).
   std::vector<ScoredViewpoint> Sample(const SurfaceClusterInfo& cluster, const std::vector<Eigen::Vector3f>& points) const;
+  // The first of Sample(): the same viewpoint and ratio, false when none is
+  // admissible. Faster: a candidate whose points inside the frustum (or the
+  // ones still to check) cannot beat the best so far skips its sight lines.
+  bool Best(const SurfaceClusterInfo& cluster, const std::vector<Eigen::Vector3f>& points, ScoredViewpoint* best) const;
 
  private:
   bool LineOfSight(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const;
+  // Inside the frustum and the camera's range (Visible without the sight line).
+  bool InView(const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const;
+  // The admissible candidates of the cluster's fan-shaped cylinder, in sampling order.
+  std::vector<Pose4> Candidates(const SurfaceClusterInfo& cluster) const;
 
   const VoxelMap* map_;
   const Esdf* esdf_;

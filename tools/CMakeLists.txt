@@ -36,3 +36,8 @@ target_link_libraries(predrecon-train-spm PRIVATE predrecon_spm_net predrecon_sp
 add_executable(predrecon-eval-spm spm_eval_main.cc)
 target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_spm_baselines
   predrecon_sim predrecon_pcl_io predrecon_cli absl::strings absl::str_format)
+
+# Planner latency per stage, with and without the per-drone cache (issue 5; docs/benchmarks.md).
+add_executable(predrecon-bench-planner bench_planner_main.cc)
+target_link_libraries(predrecon-bench-planner PRIVATE predrecon_hierarchical_planner predrecon_sim predrecon_core
+  predrecon_cli absl::str_format)

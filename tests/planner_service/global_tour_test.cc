@@ -67,6 +67,44 @@ TEST_F(GlobalTourTest, ConsistencyCostKeepsTheLastDirection) {
   EXPECT_NEAR(right->costs(0, 2), cg_right, 1e-9);
 }
 
+TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
+  // A wall along x = 0 for y < 2 (all heights) between two viewpoints; a third
+  // one beyond its end sees both.
+  VoxelState before, after;
+  std::vector<Eigen::Vector3i> wall;
+  for (int z = 0; z < 40; ++z)
+    for (int y = 0; y < 120; ++y)
+      for (int x = 99; x <= 100; ++x) {
+        for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
+        after = VoxelState::kUnknown;
+        wall.emplace_back(x, y, z);
+      }
+  esdf_->Update(wall, {});
+  const std::vector<Pose4> views = {At(-3, -5), At(3, -5), At(0, 6)};
+  GlobalTourOptions options;
+  auto tour = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, *paths_, options);
+  ASSERT_TRUE(tour.ok()) << tour.status();
+  EXPECT_EQ(tour->unreachable_pairs, 0);
+  EXPECT_GE(tour->chained_pairs, 2);  // (current, B) and (A, B)
+  EXPECT_EQ(tour->path_queries, 0);
+  // A -> B costs the way through C.
+  const double via_c = (views[0].position_m - views[2].position_m).norm() + (views[2].position_m - views[1].position_m).norm();
+  EXPECT_NEAR(tour->costs(1, 2), MotionCost(via_c, 0, 0, options), 1e-9);
+  // Without C, A* goes around the wall's end (given the time): shorter than
+  // via C, longer than straight.
+  PathOptions patient;
+  patient.clearance_m = 0.3;
+  patient.time_budget_ms = 5000;
+  const PathFinder paths(map_.get(), esdf_.get(), patient);
+  options.path_search_budget_ms = 20000;
+  auto direct = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), {views[0], views[1]}, paths, options);
+  ASSERT_TRUE(direct.ok()) << direct.status();
+  EXPECT_GT(direct->path_queries, 0);
+  EXPECT_EQ(direct->unreachable_pairs, 0);
+  EXPECT_LT(direct->costs(1, 2), MotionCost(via_c, 0, 0, options));
+  EXPECT_GT(direct->costs(1, 2), MotionCost(6.0, 0, 0, options));
+}
+
 TEST_F(GlobalTourTest, ExpiredDeadlineIsReported) {
   std::vector<Pose4> views;
   for (int i = 0; i < 30; ++i) views.push_back(At(-8 + 0.5 * i, (i % 5) - 2.0));

@@ -110,6 +110,27 @@ TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
   EXPECT_GT(plan->global_viewpoints_size(), 0);
 }
 
+TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
+  HierarchicalPlannerOptions no_cache;
+  no_cache.cache_drones = 0;
+  auto stateless = MakeHierarchicalPlanner(no_cache);
+  auto cached = MakeHierarchicalPlanner();
+  input_.map_crc32 = 1234;
+  auto reference = stateless->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  // The first request fills the cache, the second reuses the map, the ESDF and S_I.
+  for (int k = 0; k < 2; ++k) {
+    auto plan = cached->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    EXPECT_EQ(plan->status(), reference->status());
+    ASSERT_EQ(plan->global_viewpoints_size(), reference->global_viewpoints_size());
+    for (int i = 0; i < plan->global_viewpoints_size(); ++i) {
+      EXPECT_EQ(plan->global_viewpoints(i).pose().ShortDebugString(),
+                reference->global_viewpoints(i).pose().ShortDebugString());
+    }
+  }
+}
+
 TEST_F(HierarchicalPlannerTest, AnExpiredDeadlineComesBackQuickly) {
   const StopCondition expired(absl::Now() - absl::Seconds(1));
   const absl::Time start = absl::Now();

@@ -111,5 +111,27 @@ TEST_F(ViewpointTest, EveryFaceGetsAViewpointOutsideThatFacesIt) {
   EXPECT_EQ(with_view, static_cast<int>(clusters.size()));
 }
 
+TEST_F(ViewpointTest, BestIsTheFirstOfSample) {
+  // With and without the internal space, for every cluster of the box's surface.
+  const std::vector<UncoveredPoint> surface = Surface();
+  const std::vector<SurfaceClusterInfo> clusters = ClusterSurface(surface, ClusteringOptions());
+  ASSERT_GT(clusters.size(), 4u);
+  for (bool with_inside : {false, true}) {
+    ViewpointSampler sampler(map_.get(), esdf_.get(), camera_, 0.0, options_,
+                             with_inside ? std::function<bool(const Eigen::Vector3d&)>(Inside) : nullptr);
+    for (const SurfaceClusterInfo& cluster : clusters) {
+      std::vector<Eigen::Vector3f> points;
+      for (uint32_t i : cluster.members) points.push_back(surface[i].position_m);
+      const std::vector<ScoredViewpoint> all = sampler.Sample(cluster, points);
+      ScoredViewpoint best;
+      ASSERT_EQ(sampler.Best(cluster, points, &best), !all.empty());
+      if (all.empty()) continue;
+      EXPECT_EQ(best.pose.position_m, all.front().pose.position_m);
+      EXPECT_EQ(best.pose.yaw_rad, all.front().pose.yaw_rad);
+      EXPECT_EQ(best.visibility_ratio, all.front().visibility_ratio);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace predrecon::planner

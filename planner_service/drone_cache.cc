@@ -1,0 +1,201 @@
+#include "planner_service/drone_cache.h"
+
+#include <chrono>
+#include <cstring>
+
+namespace predrecon::planner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
+
+bool SameGeometry(const SnapshotGeometry& a, const SnapshotGeometry& b) {
+  return a.origin_m == b.origin_m && a.resolution_m == b.resolution_m && a.dims_vox == b.dims_vox &&
+         a.block_size_vox == b.block_size_vox;
+}
+
+bool SameOptions(const InternalSpaceOptions& a, const InternalSpaceOptions& b) {
+  return a.cell_m == b.cell_m && a.max_points == b.max_points && a.ring_views == b.ring_views &&
+         a.view_from_above == b.view_from_above && a.view_distance == b.view_distance && a.image_px == b.image_px &&
+         a.clearance_m == b.clearance_m && a.ghpr.gamma == b.ghpr.gamma;
+}
+
+}  // namespace
+
+OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content) {
+  OccupiedVoxels out;
+  const SnapshotGeometry& g = content.geometry;
+  const int per_block = g.VoxelsPerBlock();
+  out.begin.push_back(0);
+  for (const SnapshotBlock& block : content.blocks) {
+    // One observation count per occupied voxel: blocks of free space only are skipped unread.
+    if (block.observations.empty()) continue;
+    for (int i = 0; i < per_block; ++i)
+      if (block.states[i] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out.offsets.push_back(static_cast<uint16_t>(i));
+    out.blocks.push_back(g.BlockLinearIndex(block.index));
+    out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
+  }
+  return out;
+}
+
+void DiffOccupied(const OccupiedVoxels& before, const OccupiedVoxels& after, const SnapshotGeometry& geometry,
+                  std::vector<Eigen::Vector3i>* newly_occupied, std::vector<Eigen::Vector3i>* newly_freed) {
+  const Eigen::Vector3i block_dims = geometry.BlockDims();
+  const int b = geometry.block_size_vox;
+  int shift = 0;
+  while ((1 << shift) < b) ++shift;
+  const int m = b - 1;
+  auto voxel = [&](int64_t block, uint16_t offset) {
+    const Eigen::Vector3i index(static_cast<int>(block % block_dims.x()),
+                                static_cast<int>(block / block_dims.x() % block_dims.y()),
+                                static_cast<int>(block / (int64_t{block_dims.x()} * block_dims.y())));
+    return Eigen::Vector3i(index * b + Eigen::Vector3i(offset & m, (offset >> shift) & m, offset >> (2 * shift)));
+  };
+  auto all = [&](const OccupiedVoxels& o, std::size_t k, std::vector<Eigen::Vector3i>* out) {
+    for (uint32_t j = o.begin[k]; j < o.begin[k + 1]; ++j) out->push_back(voxel(o.blocks[k], o.offsets[j]));
+  };
+  std::size_t i = 0, j = 0;
+  while (i < before.blocks.size() || j < after.blocks.size()) {
+    if (j == after.blocks.size() || (i < before.blocks.size() && before.blocks[i] < after.blocks[j])) {
+      all(before, i++, newly_freed);
+      continue;
+    }
+    if (i == before.blocks.size() || after.blocks[j] < before.blocks[i]) {
+      all(after, j++, newly_occupied);
+      continue;
+    }
+    // The same block in both: merge the sorted offsets (most blocks are unchanged).
+    const uint16_t* a = before.offsets.data() + before.begin[i];
+    const uint16_t* a_end = before.offsets.data() + before.begin[i + 1];
+    const uint16_t* c = after.offsets.data() + after.begin[j];
+    const uint16_t* c_end = after.offsets.data() + after.begin[j + 1];
+    const int64_t block = after.blocks[j];
+    if (a_end - a == c_end - c && std::memcmp(a, c, sizeof(uint16_t) * (a_end - a)) == 0) {
+      ++i, ++j;
+      continue;
+    }
+    while (a != a_end || c != c_end) {
+      if (c == c_end || (a != a_end && *a < *c)) {
+        newly_freed->push_back(voxel(block, *a++));
+      } else if (a == a_end || *c < *a) {
+        newly_occupied->push_back(voxel(block, *c++));
+      } else {
+        ++a, ++c;
+      }
+    }
+    ++i, ++j;
+  }
+}
+
+absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32, const EsdfOptions& esdf_options,
+                                 MapSyncStats* stats) {
+  MapSyncStats local;
+  MapSyncStats& s = stats != nullptr ? *stats : local;
+  s = MapSyncStats();
+  const bool compatible = map_ != nullptr && esdf_ != nullptr && SameGeometry(geometry_, content.geometry) &&
+                          esdf_max_distance_m_ == esdf_options.max_distance_m;
+  if (compatible && crc32 != 0 && crc32 == crc32_ && content.map_version == map_version_) {
+    s.kind = MapSyncStats::Kind::kReused;
+    return absl::OkStatus();
+  }
+  auto t = Clock::now();
+  auto fresh = VoxelMap::FromSnapshotContent(content);
+  if (!fresh.ok()) {
+    map_.reset();
+    esdf_.reset();
+    return fresh.status();
+  }
+  s.decode_ms = Ms(t, Clock::now());
+  t = Clock::now();
+  OccupiedVoxels occupied = OccupiedVoxelsOf(content);
+  if (compatible) {
+    std::vector<Eigen::Vector3i> newly_occupied, newly_freed;
+    DiffOccupied(occupied_, occupied, content.geometry, &newly_occupied, &newly_freed);
+    s.diff_ms = Ms(t, Clock::now());
+    t = Clock::now();
+    *map_ = *std::move(fresh);  // the ESDF keeps pointing at *map_, now the new map
+    esdf_->Update(newly_occupied, newly_freed);
+    s.kind = MapSyncStats::Kind::kUpdated;
+    s.newly_occupied = static_cast<int64_t>(newly_occupied.size());
+    s.newly_freed = static_cast<int64_t>(newly_freed.size());
+  } else {
+    s.diff_ms = Ms(t, Clock::now());
+    t = Clock::now();
+    map_ = std::make_unique<VoxelMap>(*std::move(fresh));
+    auto esdf = Esdf::Create(map_.get(), esdf_options);
+    if (!esdf.ok()) {
+      map_.reset();
+      esdf_.reset();
+      return esdf.status();
+    }
+    esdf_ = *std::move(esdf);
+    esdf_->Rebuild();
+    s.kind = MapSyncStats::Kind::kBuilt;
+    s.newly_occupied = map_->occupied_count();
+  }
+  s.esdf_ms = Ms(t, Clock::now());
+  occupied_ = std::move(occupied);
+  geometry_ = content.geometry;
+  esdf_max_distance_m_ = esdf_options.max_distance_m;
+  map_version_ = content.map_version;
+  crc32_ = crc32;
+  return absl::OkStatus();
+}
+
+const InternalSpace* DroneMapState::FindInternalSpace(const std::vector<Eigen::Vector3f>& surface_m,
+                                                      const InternalSpaceOptions& options) const {
+  if (!has_internal_ || !SameOptions(options, internal_options_) || surface_m.size() != internal_surface_.size()) {
+    return nullptr;
+  }
+  if (!surface_m.empty() &&
+      std::memcmp(surface_m.data(), internal_surface_.data(), sizeof(Eigen::Vector3f) * surface_m.size()) != 0) {
+    return nullptr;
+  }
+  return &internal_;
+}
+
+void DroneMapState::SetInternalSpace(std::vector<Eigen::Vector3f> surface_m, const InternalSpaceOptions& options,
+                                     InternalSpace space) {
+  has_internal_ = true;
+  internal_surface_ = std::move(surface_m);
+  internal_options_ = options;
+  internal_ = std::move(space);
+}
+
+std::unique_ptr<DroneMapState> DroneCache::Take(const std::string& drone_id) {
+  absl::MutexLock lock(&mu_);
+  auto it = entries_.find(drone_id);
+  if (it == entries_.end()) return nullptr;
+  std::unique_ptr<DroneMapState> state = std::move(it->second.state);
+  order_.erase(it->second.place);
+  entries_.erase(it);
+  return state;
+}
+
+void DroneCache::Put(const std::string& drone_id, std::unique_ptr<DroneMapState> state) {
+  if (capacity_ <= 0 || state == nullptr || !state->has_map()) return;
+  std::unique_ptr<DroneMapState> evicted;  // destroyed outside the lock
+  absl::MutexLock lock(&mu_);
+  auto it = entries_.find(drone_id);
+  if (it != entries_.end()) {
+    evicted = std::move(it->second.state);
+    order_.erase(it->second.place);
+    entries_.erase(it);
+  }
+  order_.push_front(drone_id);
+  entries_[drone_id] = Entry{std::move(state), order_.begin()};
+  if (static_cast<int>(entries_.size()) > capacity_) {
+    auto last = entries_.find(order_.back());
+    evicted = std::move(last->second.state);
+    entries_.erase(last);
+    order_.pop_back();
+  }
+}
+
+int DroneCache::size() const {
+  absl::MutexLock lock(&mu_);
+  return static_cast<int>(entries_.size());
+}
+
+}  // namespace predrecon::planner
