@@ -5,6 +5,8 @@
 #include <cmath>
 #include <limits>
 
+#include "planner_service/internal/parallel_for.h"
+
 namespace predrecon::planner {
 
 absl::Status GlobalTourOptions::Validate() const {
@@ -12,6 +14,7 @@ absl::Status GlobalTourOptions::Validate() const {
   if (!(v_max_mps > 0)) return absl::InvalidArgumentError("v_max_mps: must be > 0");
   if (!(yaw_rate_radps > 0)) return absl::InvalidArgumentError("yaw_rate_radps: must be > 0");
   if (!(unreachable_cost_s > 0)) return absl::InvalidArgumentError("unreachable_cost_s: must be > 0");
+  if (threads < 1) return absl::InvalidArgumentError("threads: must be >= 1");
   if (!(path_search_budget_ms >= 0)) return absl::InvalidArgumentError("path_search_budget_ms: must be >= 0");
   return atsp.Validate();
 }
@@ -39,12 +42,13 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   // Path lengths are symmetric: one query per pair. First the straight
   // segments (-1: blocked).
   Eigen::MatrixXd length = Eigen::MatrixXd::Zero(n, n);
-  for (int i = 0; i < n; ++i) {
+  // Rows on `threads` threads; each pair is written by its row's thread only.
+  internal::ParallelFor(n, options.threads, [&](int i) {
     for (int j = i + 1; j < n; ++j) {
       const Eigen::Vector3d &a = nodes[i].position_m, &b = nodes[j].position_m;
       length(i, j) = length(j, i) = paths.SegmentFree(a, b) ? (b - a).norm() : -1.0;
     }
-  }
+  });
   // Chains of free segments through other nodes for the blocked pairs.
   constexpr double kInf = std::numeric_limits<double>::infinity();
   Eigen::MatrixXd chained = length.unaryExpr([](double l) { return l < 0 ? kInf : l; });

@@ -42,6 +42,9 @@ struct GlobalTourOptions {
   // PathOptions::time_budget_ms).
   double path_search_budget_ms = 25.0;
   AtspOptions atsp;
+  // Threads for the straight-segment checks of the matrix (the caller's
+  // among them); the matrix is the same whatever the count.
+  int threads = 1;
   absl::Status Validate() const;
 };
 

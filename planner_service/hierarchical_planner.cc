@@ -1,5 +1,6 @@
 #include "planner_service/hierarchical_planner.h"
 
+#include <atomic>
 #include <chrono>
 #include <cmath>
 
@@ -13,6 +14,7 @@
 #include "planner_service/clustering.h"
 #include "planner_service/drone_cache.h"
 #include "planner_service/global_tour.h"
+#include "planner_service/internal/parallel_for.h"
 #include "planner_service/internal_space.h"
 #include "planner_service/local_planner.h"
 #include "planner_service/trajectory/optimizer.h"
@@ -83,7 +85,7 @@ std::vector<SurfaceClusterInfo> Subdivide(const SurfaceClusterInfo& cluster, con
 
 class HierarchicalPlanner final : public Planner {
  public:
-  explicit HierarchicalPlanner(const HierarchicalPlannerOptions& options) {
+  explicit HierarchicalPlanner(const HierarchicalPlannerOptions& options) : threads_(std::max(1, options.threads)) {
     if (options.cache_drones > 0) cache_ = std::make_unique<DroneCache>(options.cache_drones);
   }
 
@@ -213,23 +215,32 @@ class HierarchicalPlanner final : public Planner {
     std::vector<Pose4> viewpoints;
     std::vector<int> viewpoint_cluster;
     std::vector<std::vector<Eigen::Vector3f>> cluster_points(clusters.size());
-    for (std::size_t c = 0; c < clusters.size(); ++c) {
+    for (std::size_t c = 0; c < clusters.size(); ++c)
       for (uint32_t i : clusters[c].members) cluster_points[c].push_back(uncovered.points[i].position_m);
-      ScoredViewpoint best;
-      const bool found = sampler.Best(clusters[c], cluster_points[c], &best);
+    // Every cluster's best viewpoint, on `threads_` threads: each writes its
+    // own slot, so the plan is the same whatever the thread count.
+    std::vector<ScoredViewpoint> best(clusters.size());
+    std::vector<char> found(clusters.size(), 0);
+    std::atomic<bool> stopped{false};
+    internal::ParallelFor(static_cast<int>(clusters.size()), threads_, [&](int c) {
+      if (stopped.load(std::memory_order_relaxed)) return;
+      found[c] = sampler.Best(clusters[c], cluster_points[c], &best[c]);
+      if (stop.ShouldStop()) stopped = true;
+    });
+    if (absl::Status s = stop.Check("viewpoint sampling"); !s.ok()) return s;
+    for (std::size_t c = 0; c < clusters.size(); ++c) {
       auto* cluster = response.add_clusters();
       cluster->set_id(c);
       ToProto(clusters[c].centroid_m.cast<double>(), cluster->mutable_centroid_m());
       ToProto(clusters[c].normal.cast<double>(), cluster->mutable_normal());
       cluster->set_points(clusters[c].members.size());
-      if (!found || best.visibility_ratio <= 0) continue;
-      viewpoints.push_back(best.pose);
+      if (!found[c] || best[c].visibility_ratio <= 0) continue;
+      viewpoints.push_back(best[c].pose);
       viewpoint_cluster.push_back(static_cast<int>(c));
       auto* v = response.add_global_viewpoints();
-      *v->mutable_pose() = ToProto(best.pose);
+      *v->mutable_pose() = ToProto(best[c].pose);
       v->set_cluster_id(c);
-      v->set_visibility_ratio(best.visibility_ratio);
-      if (absl::Status s = stop.Check("viewpoint sampling"); !s.ok()) return s;
+      v->set_visibility_ratio(best[c].visibility_ratio);
     }
     timings->set_viewpoints_ms(Ms(t, Clock::now()));
     if (viewpoints.empty()) {
@@ -250,6 +261,7 @@ class HierarchicalPlanner final : public Planner {
     if (p.has_enable_consistency_cost()) tour_options.consistency_cost = p.enable_consistency_cost();
     tour_options.v_max_mps = config.limits().max_velocity_mps();
     tour_options.yaw_rate_radps = config.limits().max_yaw_rate_radps();
+    tour_options.threads = threads_;
     if (p.has_atsp_time_budget_ms()) tour_options.atsp.time_budget = absl::Milliseconds(p.atsp_time_budget_ms());
     auto tour = PlanGlobalTour(in.pose, in.last_global_direction, viewpoints, paths, tour_options, stop);
     if (!tour.ok()) return tour.status();
@@ -370,6 +382,7 @@ class HierarchicalPlanner final : public Planner {
     return response;
   }
 
+  const int threads_;
   std::unique_ptr<DroneCache> cache_;  // null: every request from scratch
 };
 

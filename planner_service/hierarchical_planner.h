@@ -26,6 +26,10 @@ struct HierarchicalPlannerOptions {
   // costs about what its map and ESDF take (tens of MB on the 45 x 45 x 23 m
   // map at 0.1 m).
   int cache_drones = 4;
+  // Threads for the viewpoint scoring of the clusters and the straight-line
+  // checks of the cost matrix (the caller's among them); 1: all on the
+  // caller's. The plans are the same whatever the count.
+  int threads = 2;
 };
 
 // The defaults are the paper's where it gives them; PlanRequest.params

@@ -1,6 +1,7 @@
 #include "planner_service/uncovered.h"
 
 #include <cmath>
+#include <memory>
 
 #include <Eigen/Eigenvalues>
 
@@ -18,31 +19,40 @@ absl::Status UncoveredOptions::Validate() const {
   return absl::OkStatus();
 }
 
+namespace {
+
+// The PCA normal of points[i] over its neighbours in `grid`.
+Eigen::Vector3f NormalAt(const std::vector<Eigen::Vector3f>& points, const internal::PointGrid& grid, std::size_t i,
+                         float radius_m, const Eigen::Vector3f& interior_m) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
+  int n = 0;
+  grid.ForEachWithin(points[i], radius_m, [&](uint32_t j) {
+    const Eigen::Vector3d d = (points[j] - points[i]).cast<double>();
+    sum += d;
+    sum2 += d * d.transpose();
+    ++n;
+  });
+  const Eigen::Vector3f away = points[i] - interior_m;
+  Eigen::Vector3f normal = away.normalized();
+  if (n >= 3) {
+    const Eigen::Vector3d mean = sum / n;
+    const Eigen::Matrix3d cov = sum2 / n - mean * mean.transpose();
+    Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+    normal = eig.eigenvectors().col(0).cast<float>();
+    if (normal.dot(away) < 0) normal = -normal;
+  }
+  return normal.allFinite() ? normal : Eigen::Vector3f::Zero();
+}
+
+}  // namespace
+
 std::vector<Eigen::Vector3f> EstimateNormals(const std::vector<Eigen::Vector3f>& points, double radius_m,
                                              const Eigen::Vector3f& interior_m) {
   std::vector<Eigen::Vector3f> normals(points.size(), Eigen::Vector3f::Zero());
   const internal::PointGrid grid(points, static_cast<float>(radius_m));
-  for (std::size_t i = 0; i < points.size(); ++i) {
-    Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
-    int n = 0;
-    grid.ForEachWithin(points[i], static_cast<float>(radius_m), [&](uint32_t j) {
-      const Eigen::Vector3d d = (points[j] - points[i]).cast<double>();
-      sum += d;
-      sum2 += d * d.transpose();
-      ++n;
-    });
-    const Eigen::Vector3f away = points[i] - interior_m;
-    Eigen::Vector3f normal = away.normalized();
-    if (n >= 3) {
-      const Eigen::Vector3d mean = sum / n;
-      const Eigen::Matrix3d cov = sum2 / n - mean * mean.transpose();
-      Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
-      normal = eig.eigenvectors().col(0).cast<float>();
-      if (normal.dot(away) < 0) normal = -normal;
-    }
-    normals[i] = normal.allFinite() ? normal : Eigen::Vector3f::Zero();
-  }
+  for (std::size_t i = 0; i < points.size(); ++i)
+    normals[i] = NormalAt(points, grid, i, static_cast<float>(radius_m), interior_m);
   return normals;
 }
 
@@ -71,10 +81,12 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
     Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
     for (const auto& p : prediction.points_m) centroid += p;
     centroid /= static_cast<float>(prediction.size());
-    const std::vector<Eigen::Vector3f> normals = prediction.has_normals()
-                                                     ? prediction.normals
-                                                     : EstimateNormals(prediction.points_m, options.normal_radius_m,
-                                                                       centroid);
+    // Normals (when the prediction has none) only for the points that stay
+    // uncovered, from the neighbours among all of M_P: the same normals as
+    // EstimateNormals() gives them.
+    std::unique_ptr<internal::PointGrid> grid;
+    if (!prediction.has_normals())
+      grid = std::make_unique<internal::PointGrid>(prediction.points_m, static_cast<float>(options.normal_radius_m));
     const int r_vox = static_cast<int>(std::ceil(options.observed_radius_m / map.resolution()));
     const double r2 = options.observed_radius_m * options.observed_radius_m;
     for (std::size_t i = 0; i < prediction.size(); ++i) {
@@ -91,7 +103,9 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
             if ((map.VoxelCenter(u) - pd).squaredNorm() <= r2 && map.IsOccupied(u)) observed = true;
           }
       if (observed) continue;
-      Eigen::Vector3f normal = normals[i];
+      Eigen::Vector3f normal =
+          grid == nullptr ? prediction.normals[i]
+                          : NormalAt(prediction.points_m, *grid, i, static_cast<float>(options.normal_radius_m), centroid);
       if (inside && normal.squaredNorm() > 0) {
         // Point the normal out of the internal space.
         const Eigen::Vector3d probe = pd + normal.cast<double>() * map.resolution() * 3;

@@ -132,31 +132,61 @@ bool ViewpointSampler::Best(const SurfaceClusterInfo& cluster, const std::vector
   const double ideal = 0.5 * (options_.radius_min_m + options_.radius_max_m);
   // Sample()'s order: more visible points first, then nearer the ideal
   // radius, then the earlier candidate. Counts share the denominator, so
-  // comparing them is comparing the ratios.
+  // comparing them is comparing the ratios. With the candidate's index in
+  // the comparison it is a total order: the winner is the same whatever
+  // order the candidates are scored in.
   int best_count = -1;
   double best_off = 0.0;
-  Pose4 best_pose;
-  auto beats = [&](int count, double off) { return count > best_count || (count == best_count && off < best_off); };
-  std::vector<int> in_view;
+  int best_index = -1;
+  auto beats = [&](int count, double off, int index) {
+    return count > best_count ||
+           (count == best_count && (off < best_off || (off == best_off && index < best_index)));
+  };
+  // Branch and bound: the points inside a candidate's frustum bound what it
+  // can see; candidates are scored from the highest bound down, so a good
+  // one comes early and prunes the rest (its sight lines skipped, or cut
+  // off once the ones still to check cannot catch up).
+  struct Candidate {
+    Pose4 pose;
+    double off = 0.0;
+    int index = 0;
+    std::vector<int> in_view;
+  };
+  std::vector<Candidate> candidates;
   for (const Pose4& v : Candidates(cluster)) {
-    const double off = std::abs((v.position_m - c).head<2>().norm() - ideal);
+    Candidate k;
+    k.pose = v;
+    k.off = std::abs((v.position_m - c).head<2>().norm() - ideal);
+    k.index = static_cast<int>(candidates.size());
     const Eigen::Isometry3d T_C_W = CameraPoseInWorld(v, pitch_rad_).inverse();
-    in_view.clear();
     for (int i = 0; i < static_cast<int>(points.size()); ++i)
-      if (InView(T_C_W, points[i])) in_view.push_back(i);
-    if (!beats(static_cast<int>(in_view.size()), off)) continue;  // not even with every sight line free
+      if (InView(T_C_W, points[i])) k.in_view.push_back(i);
+    candidates.push_back(std::move(k));
+  }
+  std::vector<int> order(candidates.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    const Candidate &x = candidates[a], &y = candidates[b];
+    if (x.in_view.size() != y.in_view.size()) return x.in_view.size() > y.in_view.size();
+    if (x.off != y.off) return x.off < y.off;
+    return x.index < y.index;
+  });
+  for (int o : order) {
+    const Candidate& k = candidates[o];
+    const int bound = static_cast<int>(k.in_view.size());
+    if (!beats(bound, k.off, k.index)) break;  // nor any after it: their bounds are no better
     int count = 0;
-    for (std::size_t k = 0; k < in_view.size(); ++k) {
-      count += LineOfSight(v.position_m, points[in_view[k]].cast<double>());
-      if (!beats(count + static_cast<int>(in_view.size() - k - 1), off)) break;
+    for (int i = 0; i < bound; ++i) {
+      count += LineOfSight(k.pose.position_m, points[k.in_view[i]].cast<double>());
+      if (!beats(count + bound - i - 1, k.off, k.index)) break;
     }
-    if (!beats(count, off)) continue;
+    if (!beats(count, k.off, k.index)) continue;
     best_count = count;
-    best_off = off;
-    best_pose = v;
+    best_off = k.off;
+    best_index = k.index;
   }
   if (best_count < 0) return false;
-  best->pose = best_pose;
+  best->pose = candidates[best_index].pose;
   best->visibility_ratio = points.empty() ? 0.0 : static_cast<double>(best_count) / points.size();
   return true;
 }

@@ -15,8 +15,10 @@
 //
 //   predrecon-bench-planner [--scene=palace] [--requests=20] [--markdown=FILE]
 #include <algorithm>
+#include <ctime>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 #include <sstream>
@@ -42,6 +44,7 @@ ABSL_FLAG(double, spacing_m, 0.3, "distance flown between depth frames");
 ABSL_FLAG(int, predict_every, 1, "a new M_P sample every so many requests");
 ABSL_FLAG(int, predicted_points, 16384, "points of M_P (2 N_C in the paper)");
 ABSL_FLAG(bool, enable_ghpr, true, "the internal space S_I (PlannerParams.enable_ghpr)");
+ABSL_FLAG(int, threads, 2, "planner threads (HierarchicalPlannerOptions.threads)");
 ABSL_FLAG(std::string, markdown, "", "also write the report to this file");
 
 namespace {
@@ -93,7 +96,7 @@ predrecon::v1::Bounds ToProtoBounds(const predrecon::Bounds3d& b) {
 // The stages of one request, milliseconds.
 struct Sample {
   double snapshot_decode = 0, map_esdf = 0, uncovered = 0, ghpr = 0, clustering = 0, viewpoints = 0, cost_matrix = 0,
-         atsp = 0, local = 0, trajectory = 0, plan = 0, total = 0;
+         atsp = 0, local = 0, trajectory = 0, plan = 0, total = 0, cpu = 0;
   int viewpoint_count = 0;
 };
 
@@ -112,7 +115,22 @@ constexpr Column kColumns[] = {{"snapshot decode", &Sample::snapshot_decode},
                                {"local", &Sample::local},
                                {"trajectory", &Sample::trajectory},
                                {"Plan() wall", &Sample::plan},
-                               {"total (decode + Plan)", &Sample::total}};
+                               {"total (decode + Plan)", &Sample::total},
+                               {"Plan() CPU, all threads", &Sample::cpu}};
+
+// CPU time of the process (all threads), milliseconds: the work, less
+// dependent on the machine's load than the wall-clock times.
+double CpuMs() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+// The 1-minute load average (0 where it cannot be read).
+double LoadAverage() {
+  double load[1] = {0};
+  return getloadavg(load, 1) == 1 ? load[0] : 0.0;
+}
 
 }  // namespace
 
@@ -148,12 +166,16 @@ int main(int argc, char** argv) {
 
   planner::HierarchicalPlannerOptions stateless_options;
   stateless_options.cache_drones = 0;
+  stateless_options.threads = absl::GetFlag(FLAGS_threads);
+  planner::HierarchicalPlannerOptions cached_options;
+  cached_options.threads = absl::GetFlag(FLAGS_threads);
   std::unique_ptr<planner::Planner> stateless = planner::MakeHierarchicalPlanner(stateless_options);
-  std::unique_ptr<planner::Planner> cached = planner::MakeHierarchicalPlanner();
+  std::unique_ptr<planner::Planner> cached = planner::MakeHierarchicalPlanner(cached_options);
   std::vector<Sample> samples[2];
   std::vector<std::string> statuses[2];
   std::string messages[2];
 
+  const double load_before = LoadAverage();
   PointCloud3f prediction;
   int frame = 0;
   const int total_frames = absl::GetFlag(FLAGS_warmup_frames) + requests * per_request;
@@ -193,8 +215,10 @@ int main(int argc, char** argv) {
       input.mode = v1::PLAN_MODE_COVERAGE;
       input.params.set_enable_ghpr(absl::GetFlag(FLAGS_enable_ghpr));
       const auto t1 = Clock::now();
+      const double cpu0 = CpuMs();
       auto plan = (which == 0 ? stateless : cached)->Plan(input, StopCondition::WithTimeout(absl::Seconds(30)));
       const auto t2 = Clock::now();
+      const double cpu1 = CpuMs();
       if (!plan.ok()) {
         std::cerr << "\npredrecon-bench-planner: request " << r << ": " << plan.status() << "\n";
         return 1;
@@ -213,6 +237,7 @@ int main(int argc, char** argv) {
       s.trajectory = t.trajectory_ms();
       s.plan = Ms(t1, t2);
       s.total = Ms(t0, t2);
+      s.cpu = cpu1 - cpu0;
       s.viewpoint_count = plan->global_viewpoints_size();
       messages[which] = plan->message();
       samples[which].push_back(s);
@@ -228,9 +253,11 @@ int main(int argc, char** argv) {
   std::ostringstream out;
   out << absl::StrFormat(
       "Planner latency on `%s` (%d requests of one drone, %d depth frames apart, %.2f m of flight each; M_P %d points, "
-      "a new sample every %d request(s); internal space %s; %u hardware threads)\n\n",
+      "a new sample every %d request(s); internal space %s; %d planner thread(s), %u hardware threads; load average "
+      "%.1f before, %.1f after)\n\n",
       absl::GetFlag(FLAGS_scene), requests, per_request, per_request * spacing, absl::GetFlag(FLAGS_predicted_points),
-      predict_every, absl::GetFlag(FLAGS_enable_ghpr) ? "on" : "off", std::thread::hardware_concurrency());
+      predict_every, absl::GetFlag(FLAGS_enable_ghpr) ? "on" : "off", absl::GetFlag(FLAGS_threads),
+      std::thread::hardware_concurrency(), load_before, LoadAverage());
   out << "| stage | from scratch p50 (ms) | p95 | with per-drone cache p50 (ms) | p95 |\n|---|---|---|---|---|\n";
   for (const Column& c : kColumns) {
     std::vector<double> a, b;

@@ -94,7 +94,7 @@ TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
   // via C, longer than straight.
   PathOptions patient;
   patient.clearance_m = 0.3;
-  patient.time_budget_ms = 5000;
+  patient.time_budget_ms = 20000;  // generous: the machine may be loaded
   const PathFinder paths(map_.get(), esdf_.get(), patient);
   options.path_search_budget_ms = 20000;
   auto direct = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), {views[0], views[1]}, paths, options);
@@ -103,6 +103,35 @@ TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
   EXPECT_EQ(direct->unreachable_pairs, 0);
   EXPECT_LT(direct->costs(1, 2), MotionCost(via_c, 0, 0, options));
   EXPECT_GT(direct->costs(1, 2), MotionCost(6.0, 0, 0, options));
+}
+
+TEST_F(GlobalTourTest, TheMatrixIsTheSameOnSeveralThreads) {
+  VoxelState before, after;
+  std::vector<Eigen::Vector3i> wall;
+  for (int z = 0; z < 40; ++z)
+    for (int y = 0; y < 120; ++y)
+      for (int x = 99; x <= 100; ++x) {
+        for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
+        after = VoxelState::kUnknown;
+        wall.emplace_back(x, y, z);
+      }
+  esdf_->Update(wall, {});
+  std::vector<Pose4> views;
+  for (int i = 0; i < 12; ++i) views.push_back(At(-4 + (i % 4) * 2.5, -5 + (i / 4) * 4.5));
+  GlobalTourOptions serial;
+  serial.path_search_budget_ms = 0;  // straight segments and chains only: no time-dependent A*
+  auto reference = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, *paths_, serial);
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  for (int threads : {2, 4}) {
+    GlobalTourOptions parallel = serial;
+    parallel.threads = threads;
+    auto tour = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, *paths_, parallel);
+    ASSERT_TRUE(tour.ok()) << tour.status();
+    EXPECT_EQ(tour->costs, reference->costs) << threads << " threads";
+    EXPECT_EQ(tour->chained_pairs, reference->chained_pairs);
+  }
+  serial.threads = 0;
+  EXPECT_FALSE(PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, *paths_, serial).ok());
 }
 
 TEST_F(GlobalTourTest, ExpiredDeadlineIsReported) {

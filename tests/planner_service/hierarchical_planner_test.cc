@@ -131,6 +131,30 @@ TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
   }
 }
 
+TEST_F(HierarchicalPlannerTest, ParallelAndSerialScoringGiveTheSamePlans) {
+  HierarchicalPlannerOptions serial;
+  serial.cache_drones = 0;
+  serial.threads = 1;
+  auto reference = MakeHierarchicalPlanner(serial)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  ASSERT_GT(reference->global_viewpoints_size(), 1);
+  for (int threads : {2, 3}) {
+    HierarchicalPlannerOptions parallel = serial;
+    parallel.threads = threads;
+    auto plan = MakeHierarchicalPlanner(parallel)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    EXPECT_EQ(plan->status(), reference->status());
+    ASSERT_EQ(plan->clusters_size(), reference->clusters_size());
+    ASSERT_EQ(plan->global_viewpoints_size(), reference->global_viewpoints_size()) << threads << " threads";
+    for (int i = 0; i < plan->global_viewpoints_size(); ++i) {
+      EXPECT_EQ(plan->global_viewpoints(i).ShortDebugString(), reference->global_viewpoints(i).ShortDebugString());
+    }
+    // The cost matrix (straight segments on several threads) is the same: so is the tour's first view.
+    ASSERT_GT(plan->global_tour_size(), 0);
+    EXPECT_EQ(plan->global_tour(0), reference->global_tour(0));
+  }
+}
+
 TEST_F(HierarchicalPlannerTest, AnExpiredDeadlineComesBackQuickly) {
   const StopCondition expired(absl::Now() - absl::Seconds(1));
   const absl::Time start = absl::Now();

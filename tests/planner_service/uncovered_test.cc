@@ -64,6 +64,35 @@ TEST(UncoveredTest, ObservedOnceIsUncoveredTwiceIsCoveredPredictionFillsTheRest)
   EXPECT_GE(both.predicted_points, static_cast<int64_t>(behind.size()) - 25);  // minus its lowest rows
 }
 
+TEST(UncoveredTest, PredictedNormalsAreEstimateNormalsOfAllOfMP) {
+  // Normals come only for the points left uncovered, but from neighbours
+  // among all of M_P: those of EstimateNormals() on the whole prediction.
+  VoxelMapOptions o;
+  o.bounds_m = Bounds3d(Eigen::Vector3d(-1, -6, 0), Eigen::Vector3d(9, 6, 5));
+  auto map = VoxelMap::Create(o).value();
+  DepthIntegrator integrator;
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(WallFrame({0.05, 0.05, 2.05}, 5.05), &map).ok());
+  PointCloud3f prediction;
+  for (const auto& plane : {Plane(5.05f, -0.5f, 0.5f, 1.5f, 2.5f), Plane(7.05f, -1.0f, 1.0f, 1.0f, 3.0f)})
+    prediction.points_m.insert(prediction.points_m.end(), plane.begin(), plane.end());
+  for (float y = -1.0f; y <= 1.0f; y += 0.1f) prediction.points_m.emplace_back(6.05f + 0.3f * y, y, 2.0f);
+  const UncoveredOptions options;
+  const UncoveredSurface out = ExtractUncoveredSurface(map, prediction, options);
+  Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
+  for (const auto& p : prediction.points_m) centroid += p;
+  centroid /= static_cast<float>(prediction.size());
+  const auto normals = EstimateNormals(prediction.points_m, options.normal_radius_m, centroid);
+  ASSERT_GT(out.predicted_points, 0);
+  ASSERT_LT(out.predicted_points, static_cast<int64_t>(prediction.size()));
+  std::size_t next = 0;
+  for (const auto& p : out.points) {
+    if (!p.predicted) continue;
+    while (next < prediction.size() && prediction.points_m[next] != p.position_m) ++next;
+    ASSERT_LT(next, prediction.size());
+    EXPECT_EQ(p.normal, normals[next]);
+  }
+}
+
 TEST(UncoveredTest, NormalsOfASphereFaceOutward) {
   std::vector<Eigen::Vector3f> pts;
   for (int i = 0; i < 2000; ++i) {
