@@ -6,4 +6,6 @@ target_link_libraries(predrecon_server_lib PUBLIC
   absl::strings)
 
 add_executable(predrecon-server main.cc)
-target_link_libraries(predrecon-server PRIVATE predrecon_server_lib predrecon_cli)
+# The SPM inference engine (LibTorch) only in the executable: the hosting
+# library and its tests stay torch-free.
+target_link_libraries(predrecon-server PRIVATE predrecon_server_lib predrecon_spm_engine predrecon_cli)

@@ -6,15 +6,23 @@
 // picks a free port), answers grpc.health.v1 per service and server
 // reflection, and on SIGINT or SIGTERM reports NOT_SERVING, stops accepting,
 // drains calls in flight for up to --grace_period_s and exits 0.
+//
+// SurfacePrediction answers UNIMPLEMENTED unless --spm_weights names a
+// weights file (Network::Save's format, e.g. models/spm.weights): then the
+// inference engine loads it once, warms up and serves with dynamic batching.
+// A weights file that does not load is fatal (exit 1, with the reason).
+#include <pthread.h>
 #include <signal.h>
 
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 #include "absl/flags/flag.h"
 #include "absl/strings/str_join.h"
 #include "core/cli.h"
 #include "server/server.h"
+#include "spm_service/inference_engine.h"
 
 ABSL_FLAG(std::string, listen, "0.0.0.0:50051", "HOST:PORT to listen on; port 0 picks a free port");
 ABSL_FLAG(std::string, services, "spm,planner", "comma-separated services to host: spm, planner");
@@ -27,6 +35,23 @@ ABSL_FLAG(int, max_threads, 0, "largest number of threads serving calls (0: gRPC
 ABSL_FLAG(int, max_points, 1 << 20, "largest point cloud accepted in a request, points");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain for TLS (with --tls_key); plaintext if empty");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key for TLS (with --tls_cert)");
+ABSL_FLAG(std::string, spm_weights, "",
+          "SPM weights file to serve SurfacePrediction with; empty: the service answers UNIMPLEMENTED");
+ABSL_FLAG(std::string, spm_device, "auto", "SPM device: auto (CUDA when available, else CPU), cpu, cuda, cuda:N");
+ABSL_FLAG(int, spm_threads, 2, "SPM LibTorch intra-op threads (fixed)");
+ABSL_FLAG(int, spm_max_batch, 8, "largest number of Predict calls the SPM runs as one batch");
+ABSL_FLAG(double, spm_batch_window_ms, 2.0, "how long a Predict call waits for others to join its batch, ms");
+ABSL_FLAG(int, spm_input_points, 8192, "N_C: points each partial surface is resampled to before the network");
+ABSL_FLAG(int, spm_fine_points, 8192, "points of the SPM's fine prediction (a multiple of its coarse count)");
+
+namespace {
+
+pthread_t g_main_thread;
+
+// Async-signal-safe: re-sends a stop signal to the main thread.
+extern "C" void ForwardStopSignal(int signal_number) { pthread_kill(g_main_thread, signal_number); }
+
+}  // namespace
 
 int main(int argc, char** argv) {
   predrecon::ParseCommandLine(
@@ -68,6 +93,45 @@ int main(int argc, char** argv) {
     return 2;
   }
 
+  // The SPM engine (when asked for) before the server, so that it outlives it.
+  std::unique_ptr<predrecon::spm::InferenceEngine> engine;
+  const std::string spm_weights = absl::GetFlag(FLAGS_spm_weights);
+  if (!spm_weights.empty() && !options.enable_spm) {
+    std::cerr << "predrecon-server: --spm_weights given but --services has no spm; not loading it\n";
+  } else if (!spm_weights.empty()) {
+    predrecon::spm::InferenceEngineOptions spm;
+    spm.weights_path = spm_weights;
+    spm.device = absl::GetFlag(FLAGS_spm_device);
+    spm.threads = absl::GetFlag(FLAGS_spm_threads);
+    spm.max_batch = absl::GetFlag(FLAGS_spm_max_batch);
+    spm.batch_window_ms = absl::GetFlag(FLAGS_spm_batch_window_ms);
+    spm.input_points = absl::GetFlag(FLAGS_spm_input_points);
+    spm.fine_points = absl::GetFlag(FLAGS_spm_fine_points);
+    if (absl::Status s = spm.Validate(); !s.ok()) {  // messages start with the field: spm_<field> is the flag
+      std::cerr << "predrecon-server: spm_" << s.message() << "\n";
+      return 2;
+    }
+    auto created = predrecon::spm::CreateInferenceEngine(spm);
+    if (!created.ok()) {
+      std::cerr << "predrecon-server: cannot start the SPM (--spm_weights=" << spm_weights
+                << "): " << created.status() << "\n";
+      return 1;
+    }
+    engine = std::move(*created);
+    const predrecon::spm::ModelDescription model = *engine->Describe();
+    std::cout << "predrecon-server: SPM " << model.model_id
+              << (model.model_version.empty() ? "" : " " + model.model_version) << " ("
+              << model.parameters << " parameters, N_C " << model.input_points << ", " << model.device << ", "
+              << model.threads << " threads, batches of up to " << model.max_batch_size << " within "
+              << model.batch_window_ms << " ms)" << std::endl;
+    if (model.threads > 1 && std::getenv("OMP_WAIT_POLICY") == nullptr) {
+      // Measured on a loaded 2-core machine: 285 ms per SPM call spinning, 15 ms passive.
+      std::cout << "predrecon-server: note: OMP_WAIT_POLICY is unset; on a shared or busy machine start with "
+                   "OMP_WAIT_POLICY=PASSIVE (or --spm_threads=1): spinning OpenMP barriers slow the SPM badly there"
+                << std::endl;
+    }
+  }
+
   // Block the stop signals before gRPC starts its threads, so that only
   // sigwait below receives them.
   sigset_t stop_signals;
@@ -75,8 +139,20 @@ int main(int argc, char** argv) {
   sigaddset(&stop_signals, SIGINT);
   sigaddset(&stop_signals, SIGTERM);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  // Threads started before main (OpenBLAS's pool, loaded with LibTorch for
+  // the SPM) do not block them: one that takes a stop signal hands it to the
+  // main thread, where it waits for sigwait, instead of killing the process.
+  g_main_thread = pthread_self();
+  struct sigaction forward {};
+  forward.sa_handler = ForwardStopSignal;
+  sigemptyset(&forward.sa_mask);
+  forward.sa_flags = SA_RESTART;
+  sigaction(SIGINT, &forward, nullptr);
+  sigaction(SIGTERM, &forward, nullptr);
 
-  auto server = predrecon::PredreconServer::Start(options);
+  predrecon::ServerBackends backends;
+  backends.predictor = engine.get();  // null: UNIMPLEMENTED, as before
+  auto server = predrecon::PredreconServer::Start(options, backends);
   if (!server.ok()) {
     std::cerr << "predrecon-server: " << server.status().message() << "\n";
     return 1;

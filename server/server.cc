@@ -107,7 +107,7 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
     spm::SurfacePredictor* predictor = backends.predictor;
     if (predictor == nullptr) {
       self->fallback_predictor_ = spm::MakeUnavailableSurfacePredictor(
-          "SurfacePrediction: no SPM model in this build yet (the network lands with issue 4)");
+          "SurfacePrediction: no SPM model loaded (start predrecon-server with --spm_weights=PATH)");
       predictor = self->fallback_predictor_.get();
     }
     self->spm_service_ = std::make_unique<spm::SurfacePredictionService>(predictor, options.request_limits);

@@ -64,9 +64,10 @@ struct ServerOptions {
 // Parses a --services value such as "spm,planner" into the options' flags.
 absl::Status ParseServiceList(const std::string& list, ServerOptions* options);
 
-// Borrowed implementations; a null planner is replaced by the hierarchical
-// planner, a null predictor by one that answers UNIMPLEMENTED until the SPM
-// lands.
+// Borrowed implementations (they must outlive the server); a null planner is
+// replaced by the hierarchical planner, a null predictor by one that answers
+// UNIMPLEMENTED (predrecon-server passes the SPM inference engine when it
+// is given --spm_weights).
 struct ServerBackends {
   spm::SurfacePredictor* predictor = nullptr;
   planner::Planner* planner = nullptr;

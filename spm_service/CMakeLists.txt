@@ -20,3 +20,8 @@ target_link_libraries(predrecon_spm_data PUBLIC predrecon_core absl::strings abs
 # Geometric completion baselines for the evaluation (torch-free).
 add_library(predrecon_spm_baselines STATIC baselines.cc)
 target_link_libraries(predrecon_spm_baselines PUBLIC predrecon_core absl::flat_hash_map)
+
+# The inference engine (issue 4): loads a network, warms it up, batches
+# concurrent Predict calls. Its header is torch-free; linking it brings Torch.
+add_library(predrecon_spm_engine STATIC inference_engine.cc)
+target_link_libraries(predrecon_spm_engine PUBLIC predrecon_spm predrecon_spm_net absl::synchronization absl::time)

@@ -275,6 +275,7 @@ struct Network::Impl {
   NetworkOptions options;
   WeightsMetadata metadata;
   internal::CompletionNet net{nullptr};
+  torch::Device device{torch::kCPU};
 };
 
 namespace internal {
@@ -297,6 +298,40 @@ absl::StatusOr<std::unique_ptr<Network>> Network::Create(const NetworkOptions& o
   } catch (const c10::Error& e) {
     return absl::InternalError(absl::StrCat("building the network failed: ", e.what_without_backtrace()));
   }
+}
+
+absl::Status Network::MoveTo(const std::string& device) {
+  torch::Device target(torch::kCPU);
+  if (device == "cpu") {
+    target = torch::Device(torch::kCPU);
+  } else if (device == "cuda" || device.rfind("cuda:", 0) == 0) {
+    int index = 0;
+    if (device != "cuda" && (!absl::SimpleAtoi(device.substr(5), &index) || index < 0)) {
+      return absl::InvalidArgumentError(absl::StrCat("device \"", device, "\": expected cpu, cuda or cuda:N"));
+    }
+    if (!torch::cuda::is_available()) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("device \"", device, "\": CUDA is not available in this build or on this machine"));
+    }
+    if (index >= static_cast<int>(torch::cuda::device_count())) {
+      return absl::FailedPreconditionError(
+          absl::StrCat("device \"", device, "\": only ", torch::cuda::device_count(), " CUDA device(s)"));
+    }
+    target = torch::Device(torch::kCUDA, static_cast<c10::DeviceIndex>(index));
+  } else {
+    return absl::InvalidArgumentError(absl::StrCat("device \"", device, "\": expected cpu, cuda or cuda:N"));
+  }
+  try {
+    impl_->net->to(target);
+    impl_->device = target;
+  } catch (const c10::Error& e) {
+    return absl::InternalError(absl::StrCat("moving the network to ", device, " failed: ", e.what_without_backtrace()));
+  }
+  return absl::OkStatus();
+}
+
+std::string Network::device() const {
+  return impl_->device.is_cuda() ? absl::StrCat("cuda:", std::max<int>(0, impl_->device.index())) : "cpu";
 }
 
 const NetworkOptions& Network::options() const { return impl_->options; }
@@ -327,13 +362,17 @@ absl::StatusOr<std::vector<CompletionResult>> Network::Predict(const std::vector
   }
   try {
     torch::NoGradGuard no_grad;
-    const internal::ForwardOutput out =
-        impl_->net->Forward(internal::CloudsToTensor(batch), fine_points, /*random_seeds=*/false);
+    torch::Tensor input = internal::CloudsToTensor(batch);
+    if (!impl_->device.is_cpu()) input = input.to(impl_->device);
+    const internal::ForwardOutput out = impl_->net->Forward(input, fine_points, /*random_seeds=*/false);
     const torch::Tensor scale = out.scale_m.view({-1, 1, 1});
     const torch::Tensor centroid = out.centroid_m.unsqueeze(1);
-    const torch::Tensor fine = (out.fine_n * scale + centroid).contiguous();
-    const torch::Tensor coarse = (out.coarse_n * scale + centroid).contiguous();
-    const torch::Tensor extent = out.extent_m.contiguous(), c = out.centroid_m.contiguous();
+    // Host copies (no-ops on the CPU).
+    const torch::Tensor fine = (out.fine_n * scale + centroid).to(torch::kCPU).contiguous();
+    const torch::Tensor coarse = (out.coarse_n * scale + centroid).to(torch::kCPU).contiguous();
+    const torch::Tensor extent = out.extent_m.to(torch::kCPU).contiguous();
+    const torch::Tensor c = out.centroid_m.to(torch::kCPU).contiguous();
+    const torch::Tensor scales = out.scale_m.to(torch::kCPU).contiguous();
     std::vector<CompletionResult> results(batch.size());
     for (std::size_t b = 0; b < batch.size(); ++b) {
       CompletionResult& r = results[b];
@@ -349,7 +388,7 @@ absl::StatusOr<std::vector<CompletionResult>> Network::Predict(const std::vector
       const float* cc = c.data_ptr<float>() + 3 * b;
       r.extent_m = Eigen::Vector3d(e[0], e[1], e[2]);
       r.centroid_m = Eigen::Vector3d(cc[0], cc[1], cc[2]);
-      r.scale_m = out.scale_m[b].item<float>();
+      r.scale_m = scales.data_ptr<float>()[b];
     }
     return results;
   } catch (const c10::Error& e) {

@@ -124,6 +124,15 @@ class Network {
   absl::StatusOr<std::vector<CompletionResult>> Predict(const std::vector<const PointCloud3f*>& batch,
                                                         int fine_points) const;
 
+  // Moves the weights to `device`: "cpu", "cuda" (device 0) or "cuda:N".
+  // Predict then runs there; its inputs and outputs stay host-side clouds.
+  // Not thread-safe against a concurrent Predict. Errors: INVALID_ARGUMENT
+  // for an unknown device name; FAILED_PRECONDITION when CUDA is asked for
+  // and this build or machine has none; INTERNAL when LibTorch fails.
+  absl::Status MoveTo(const std::string& device);
+  // Where the weights are: "cpu" or "cuda:N".
+  std::string device() const;
+
   const NetworkOptions& options() const;
   const WeightsMetadata& metadata() const;
   // Trainable parameters: all, and those of the scale estimation header.

@@ -37,3 +37,6 @@ set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT 120
 add_subdirectory(sim)
 add_subdirectory(planner_service)
 add_subdirectory(spm_service)
+
+# SurfacePrediction over gRPC with the real inference engine (issue 4).
+predrecon_add_test(spm_server_test server/spm_server_test.cc predrecon_server_lib predrecon_spm_engine predrecon_grpc_std)

@@ -32,6 +32,9 @@ add_executable(predrecon-train-spm spm_train_main.cc)
 target_link_libraries(predrecon-train-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_cli absl::strings
   absl::str_format)
 
+# predrecon-bench-spm --mode=engine: the inference engine's latency and batching throughput (issue 4).
+target_link_libraries(predrecon-bench-spm PRIVATE predrecon_spm_engine absl::str_format absl::synchronization)
+
 # SPM evaluation against PCN and geometric baselines, with pictures (issue 4).
 add_executable(predrecon-eval-spm spm_eval_main.cc)
 target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_spm_baselines

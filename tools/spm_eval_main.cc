@@ -47,6 +47,8 @@ ABSL_FLAG(std::string, data, "", "folder of shard_*.bin files (predrecon-spm-dat
 ABSL_FLAG(std::string, split, "test", "split to evaluate: test, val or train");
 ABSL_FLAG(std::string, spm_weights, "", "SPM weights (empty: the SPM row is left out)");
 ABSL_FLAG(std::string, pcn_weights, "", "PCN weights (empty: the PCN row is left out)");
+ABSL_FLAG(std::string, more_weights, "",
+          "further networks as comma-separated LABEL=PATH (e.g. an earlier checkpoint), each a row");
 ABSL_FLAG(int, max_pairs, 0, "evaluate at most this many pairs (0: all)");
 ABSL_FLAG(int, input_points, 8192, "N_C: network inputs are resampled to this many points");
 ABSL_FLAG(int, eval_points, 8192, "M_P and the ground truth are subsampled to this many points for the metrics");
@@ -259,8 +261,17 @@ int Run() {
   methods.push_back({"input only (no completion)", [](const PointCloud3f& in) { return in; }, 0});
   methods.push_back({"mirror symmetry", [](const PointCloud3f& in) { return spm::MirrorCompletion(in); }, 0});
   methods.push_back({"bounding box", [](const PointCloud3f& in) { return spm::BoxCompletion(in); }, 0});
-  for (const auto& [name, path] : {std::pair<std::string, std::string>{"PCN", absl::GetFlag(FLAGS_pcn_weights)},
-                                   {"SPM (ours)", absl::GetFlag(FLAGS_spm_weights)}}) {
+  std::vector<std::pair<std::string, std::string>> networks = {{"PCN", absl::GetFlag(FLAGS_pcn_weights)},
+                                                               {"SPM (ours)", absl::GetFlag(FLAGS_spm_weights)}};
+  for (absl::string_view item : absl::StrSplit(absl::GetFlag(FLAGS_more_weights), ',', absl::SkipEmpty())) {
+    const std::vector<std::string> parts = absl::StrSplit(item, absl::MaxSplits('=', 1));
+    if (parts.size() != 2 || parts[0].empty() || parts[1].empty()) {
+      std::fprintf(stderr, "predrecon-eval-spm: --more_weights item \"%s\" is not LABEL=PATH\n", std::string(item).c_str());
+      return 2;
+    }
+    networks.emplace_back(parts[0], parts[1]);
+  }
+  for (const auto& [name, path] : networks) {
     if (path.empty()) continue;
     auto net = spm::Network::Load(path);
     if (!net.ok()) {

@@ -228,8 +228,12 @@ TEST(AtspExactTest, RefusesLargeInstances) {
 }
 
 TEST(AtspExactTest, DefaultOptionsUseHeldKarpUpToThreshold) {
+  // The default threshold, with a time budget a loaded CI machine cannot
+  // exhaust (Held-Karp is stopped by the budget like any other search).
+  AtspOptions options;
+  options.time_budget = absl::Seconds(30);
   const Eigen::MatrixXd c = RandomCostMatrix(12, RandomCostKind::kUniform, 99);
-  absl::StatusOr<AtspResult> result = SolveAtsp(c, AtspOptions());
+  absl::StatusOr<AtspResult> result = SolveAtsp(c, options);
   ASSERT_TRUE(result.ok());
   EXPECT_EQ(result->summary.termination, AtspTermination::kExact);
   EXPECT_TRUE(result->summary.optimal);

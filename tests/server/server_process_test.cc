@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <cstdio>
 #include <regex>
 #include <string>
 #include <thread>
@@ -141,6 +142,35 @@ TEST(ServerProcessTest, BadFlagsExitNonZeroWithAMessage) {
   Child child = Spawn({"--services=spm,teleporter"});
   std::smatch m;
   const std::string out = ReadUntil(child.out, std::regex("teleporter"), std::chrono::seconds(10), &m);
+  EXPECT_FALSE(m.empty()) << out;
+  EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(10)), 2);
+  close(child.out);
+}
+
+TEST(ServerProcessTest, BadSpmWeightsExitOneWithAMessage) {
+  const std::string path = "/tmp/server_process_test_bad_" + std::to_string(::getpid()) + ".weights";
+  {
+    FILE* f = std::fopen(path.c_str(), "wb");
+    ASSERT_NE(f, nullptr);
+    std::fputs("not a weights file at all", f);
+    std::fclose(f);
+  }
+  for (const std::string& weights : {path, std::string("/nonexistent/spm.weights")}) {
+    Child child = Spawn({"--listen=127.0.0.1:0", "--services=spm", "--spm_weights=" + weights});
+    std::smatch m;
+    const std::string out = ReadUntil(child.out, std::regex("cannot start the SPM[^\\n]*\\n"),
+                                      std::chrono::seconds(20), &m);
+    ASSERT_FALSE(m.empty()) << out;
+    EXPECT_THAT(m.str(), HasSubstr(weights));
+    EXPECT_THAT(m.str(), HasSubstr(weights == path ? "DATA_LOSS" : "NOT_FOUND"));
+    EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(10)), 1);
+    close(child.out);
+  }
+  std::remove(path.c_str());
+
+  Child child = Spawn({"--listen=127.0.0.1:0", "--spm_weights=" + path, "--spm_max_batch=0"});
+  std::smatch m;
+  const std::string out = ReadUntil(child.out, std::regex("spm_max_batch"), std::chrono::seconds(10), &m);
   EXPECT_FALSE(m.empty()) << out;
   EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(10)), 2);
   close(child.out);

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <set>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -138,7 +139,10 @@ TEST(ChamferTest, MatchesDenseReference) {
 
 // Four partial boxes (one side seen) -> their complete surfaces: the loss must fall by a large factor.
 TEST(TrainingTest, TinyOverfitOnFourSamples) {
-  torch::set_num_threads(2);
+  // One thread: OpenMP's spinning barriers between the many small ops of a
+  // training step made two threads several times slower on a loaded machine.
+  torch::set_num_threads(1);
+  TuneAllocatorForTensors();
   NetworkOptions options = SmallOptions(Architecture::kSpm);
   options.coarse_points = 128;
   auto created = Network::Create(options, 7);
@@ -177,6 +181,117 @@ TEST(TrainingTest, TinyOverfitOnFourSamples) {
   // near 0.1 (point spacing), so a factor of 3 is most of the way there.
   EXPECT_LT(last, first / 3.0) << "first " << first << " last " << last;
   std::printf("tiny overfit: loss %.4f -> %.4f in 100 steps\n", first, last);
+}
+
+// Points on the complete surface of an axis-aligned box with half-extents
+// half_m about centre_m: each point on a face chosen in proportion to its area.
+torch::Tensor BoxSurfaceTensor(const Eigen::Vector3f& half_m, const Eigen::Vector3f& centre_m, int n,
+                               std::mt19937_64& rng) {
+  std::uniform_real_distribution<float> u(-1.f, 1.f), pick(0.f, 1.f);
+  const float areas[3] = {half_m.y() * half_m.z(), half_m.x() * half_m.z(), half_m.x() * half_m.y()};
+  const float total = areas[0] + areas[1] + areas[2];
+  PointCloud3f cloud;
+  for (int i = 0; i < n; ++i) {
+    Eigen::Vector3f p(u(rng), u(rng), u(rng));
+    const float a = pick(rng) * total;
+    const int axis = a < areas[0] ? 0 : a < areas[0] + areas[1] ? 1 : 2;
+    p[axis] = pick(rng) < 0.5f ? -1.f : 1.f;
+    cloud.points_m.push_back(p.cwiseProduct(half_m) + centre_m);
+  }
+  return internal::CloudsToTensor({&cloud})[0];
+}
+
+// The scale estimation header alone (Eq. 2's per-axis scales), trained with
+// the training loss's Huber term for a few hundred steps on complete box
+// surfaces of random known half-extents: on held-out boxes each estimated
+// half-extent is within 15 % of the true one. The completion header is tiny
+// and untouched (only the scale header's parameters are optimised).
+TEST(TrainingTest, ScaleHeaderEstimatesBoxExtentsAfterAShortFit) {
+  // One thread: hundreds of small steps; on a loaded machine OpenMP's
+  // spinning barriers would cost more than a second thread gains.
+  torch::set_num_threads(1);
+  TuneAllocatorForTensors();
+  torch::manual_seed(4);
+  NetworkOptions options;
+  options.coarse_points = 16;
+  options.point_width = 8;
+  options.pillar_grid = 8;
+  options.conv_width1 = options.conv_width2 = options.conv_width3 = 8;
+  options.global_width = options.coarse_hidden = 16;
+  options.fold_hidden = 8;
+  auto created = Network::Create(options, 9);
+  ASSERT_TRUE(created.ok()) << created.status();
+  std::unique_ptr<Network> network = std::move(*created);
+  internal::CompletionNet& net = internal::TorchModule(*network);
+  const std::set<std::string> header = {"s1", "s2", "s3_local", "s3_global", "reg1", "reg2", "off1", "off2"};
+  std::vector<torch::Tensor> params;
+  int64_t count = 0;
+  for (const auto& item : net->named_parameters()) {
+    if (header.count(item.key().substr(0, item.key().find('.')))) {
+      params.push_back(item.value());
+      count += item.value().numel();
+    }
+  }
+  ASSERT_EQ(static_cast<uint64_t>(count), network->ScaleHeaderParameterCount());
+
+  constexpr int kBatch = 8, kInput = 256, kTarget = 512;
+  std::mt19937_64 rng(21);
+  std::uniform_real_distribution<float> half(2.f, 12.f), centre(-20.f, 20.f);
+  // Input samples and a denser ground truth of the same boxes (as the training data has).
+  auto make_batch = [&](torch::Tensor* input, torch::Tensor* target, std::vector<Eigen::Vector3f>* halves) {
+    std::vector<torch::Tensor> in, gt;
+    for (int b = 0; b < kBatch; ++b) {
+      const Eigen::Vector3f h(half(rng), half(rng), half(rng)), c(centre(rng), centre(rng), centre(rng) + 20.f);
+      in.push_back(BoxSurfaceTensor(h, c, kInput, rng));
+      gt.push_back(BoxSurfaceTensor(h, c, kTarget, rng));
+      if (halves) halves->push_back(h);
+    }
+    *input = torch::stack(in);
+    *target = torch::stack(gt);
+  };
+  const std::vector<torch::Tensor> before = [&] {
+    std::vector<torch::Tensor> copy;
+    for (const auto& p : net->parameters()) copy.push_back(p.detach().clone());
+    return copy;
+  }();
+  torch::optim::Adam adam(params, torch::optim::AdamOptions(1e-2));
+  net->train();
+  const int kSteps = 300;
+  for (int step = 0; step < kSteps; ++step) {
+    if (step == 200) static_cast<torch::optim::AdamOptions&>(adam.param_groups()[0].options()).lr(3e-3);
+    torch::Tensor input, target;
+    make_batch(&input, &target, nullptr);
+    const internal::LossTerms loss = internal::Loss(net->Forward(input, 16, /*random_seeds=*/true), target, {});
+    adam.zero_grad();
+    loss.scale.backward();
+    adam.step();
+  }
+  net->eval();
+  // Only the scale header moved.
+  const auto after = net->named_parameters();
+  for (std::size_t i = 0; i < after.size(); ++i) {
+    const bool in_header = header.count(after[i].key().substr(0, after[i].key().find('.'))) > 0;
+    EXPECT_EQ(in_header, !torch::equal(after[i].value(), before[i])) << after[i].key();
+  }
+
+  torch::Tensor input, target;
+  std::vector<Eigen::Vector3f> halves;
+  make_batch(&input, &target, &halves);
+  torch::NoGradGuard no_grad;
+  const internal::ForwardOutput out = net->Forward(input, 16, /*random_seeds=*/false);
+  double worst = 0.0, mean = 0.0;
+  for (int b = 0; b < kBatch; ++b) {
+    for (int axis = 0; axis < 3; ++axis) {
+      const double estimate = out.extent_m[b][axis].item<double>(), truth = halves[b][axis];
+      const double error = std::abs(estimate - truth) / truth;
+      worst = std::max(worst, error);
+      mean += error / (3 * kBatch);
+      EXPECT_LT(error, 0.15) << "box " << b << " axis " << axis << ": estimate " << estimate << " m, true " << truth
+                             << " m";
+    }
+  }
+  std::printf("scale header after %d steps: held-out per-axis error mean %.1f %%, worst %.1f %%\n", kSteps,
+              100 * mean, 100 * worst);
 }
 
 class WeightsTest : public ::testing::Test {
