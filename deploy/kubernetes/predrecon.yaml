@@ -18,7 +18,10 @@ spec:
       containers:
         - name: server
           image: predrecon:latest          # built from deploy/Dockerfile
-          args: ["--listen=0.0.0.0:50051", "--services=spm,planner", "--grace_period_s=10"]
+          args: ["--listen=0.0.0.0:50051", "--services=spm,planner", "--grace_period_s=10",
+                 "--spm_weights=/usr/local/share/predrecon/models/spm.weights"]
+          env:
+            - {name: OMP_WAIT_POLICY, value: PASSIVE}   # spinning OpenMP barriers slow the SPM (docs/spm.md)
           ports:
             - {name: grpc, containerPort: 50051}
           readinessProbe:
