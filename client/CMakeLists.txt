@@ -1,1 +1,24 @@
-# client: lands with its own issue (see README.md, Status).
+# client: predrecon-fly, the flight client. predrecon_client holds the mission
+# loop, capture, coverage, dataset and report writers (no main); the
+# executable only turns flags into options.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc)
+
+add_library(predrecon_client STATIC
+  colmap.cc
+  coverage.cc
+  dataset.cc
+  mission.cc
+  oracle_predictor.cc
+  report.cc
+  services.cc
+  trajectory_follower.cc)
+target_include_directories(predrecon_client PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(predrecon_client SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(predrecon_client
+  PUBLIC predrecon_core predrecon_sim predrecon_spm predrecon_server_lib predrecon_grpc predrecon_pcl_io
+         absl::status absl::statusor absl::strings absl::str_format absl::time absl::flat_hash_map
+  PRIVATE ${OpenCV_LIBS} gRPC::grpc++ Threads::Threads)
+
+add_executable(predrecon-fly fly_main.cc)
+target_link_libraries(predrecon-fly PRIVATE predrecon_client predrecon_spm_engine predrecon_cli absl::strings
+  absl::str_format)

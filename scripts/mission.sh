@@ -1,19 +1,52 @@
 #!/usr/bin/env bash
-# The main job, `make mission`. The reconstruction mission itself (predrecon-fly
-# over the default scene) lands with issue 6; until then this runs what exists
-# and says so: it starts predrecon-server on a free loopback port, checks both
-# services' health and lists them through reflection with predrecon-probe,
-# then stops the server with SIGTERM and checks that it exited cleanly.
+# The main job, `make mission`: predrecon-fly flies a reconstruction mission
+# around the default scene (embedded services, the defaults of
+# docs/mission.md), then this prints the report's main figures and where the
+# outputs are. Extra arguments after the build folder go to predrecon-fly,
+# e.g. `bash scripts/mission.sh build --scene=palace --out=out/palace`.
+#
+# PREDRECON_MISSION_SMOKE=1 (the mission_script_smoke test) flies a short,
+# low-resolution mission around the box house instead.
+#
+# Without a predrecon-fly binary it falls back to what it did before the
+# client existed: start predrecon-server on a free loopback port, check both
+# services' health, list them through reflection, stop it with SIGTERM.
 set -euo pipefail
+# LibTorch's OpenMP threads must not spin (docs/spm.md).
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
 BUILD_DIR=${1:-build}
 BIN="$BUILD_DIR/bin"
 
 if [[ -x "$BIN/predrecon-fly" ]]; then
-  exec "$BIN/predrecon-fly" "${@:2}"
+  args=()
+  out="out/mission"
+  if [[ "${PREDRECON_MISSION_SMOKE:-0}" == 1 ]]; then
+    out="$BUILD_DIR/mission_smoke"
+    args=(--scene=box_house --max_flight_time_s=30 --image_width=160 --image_height=90 --coverage_density=4
+          --pictures=false --progress_period_s=10 "--out=$out")
+  fi
+  for a in "${@:2}"; do
+    [[ "$a" == --out=* ]] && out="${a#--out=}"
+  done
+  echo "[mission] predrecon-fly ${args[*]} ${*:2}"
+  start=$(date +%s)
+  "$BIN/predrecon-fly" "${args[@]}" "${@:2}"
+  end=$(date +%s)
+  report="$out/report.json"
+  if [[ ! -f "$report" ]]; then
+    echo "[mission] error: no report at $report" >&2
+    exit 1
+  fi
+  field() { sed -n "s/^  \"$1\": \(.*\),\$/\1/p" "$report" | head -n 1; }
+  echo "[mission] summary: scene $(field scene), completed $(field completed) ($(field stop_reason))"
+  echo "[mission]   path $(field path_length_m) m, flight $(field flight_time_s) s, images $(field images)," \
+       "coverage $(field coverage), planning cycles $(field planning_cycles), collisions $(field collisions)"
+  echo "[mission]   wall time $((end - start)) s on $(nproc) cores (load average $(cut -d' ' -f1-3 /proc/loadavg))"
+  echo "[mission] outputs: $out (report.json, images/, colmap/, manifest.csv, pictures/, mission.prmission)"
+  exit 0
 fi
 
-echo "[mission] the reconstruction mission (predrecon-fly) is not built yet: it lands with issue 6."
-echo "[mission] running what exists: the server, its health and its API."
+echo "[mission] predrecon-fly is not built; running what exists: the server, its health and its API."
 
 log=$(mktemp)
 trap 'rm -f "$log"; [[ -n "${pid:-}" ]] && kill "$pid" 2>/dev/null || true' EXIT
@@ -45,5 +78,3 @@ if [[ $rc -ne 0 ]]; then
   exit 1
 fi
 echo "[mission] predrecon-server stopped cleanly on SIGTERM (exit 0)."
-echo "[mission] Planner plans (the hierarchical planner, GHPR pending); SurfacePrediction"
-echo "[mission] validates requests and answers UNIMPLEMENTED until the SPM lands (issue 4); see README.md, Status."

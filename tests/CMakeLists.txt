@@ -40,3 +40,11 @@ add_subdirectory(spm_service)
 
 # SurfacePrediction over gRPC with the real inference engine (issue 4).
 predrecon_add_test(spm_server_test server/spm_server_test.cc predrecon_server_lib predrecon_spm_engine predrecon_grpc_std)
+
+# Tests of client/ (issue 6): the mission loop, capture, COLMAP, reports.
+add_subdirectory(client)
+
+# With predrecon-fly built, `make mission`'s script flies; the smoke test asks
+# for a short, low-resolution box-house mission (scripts/mission.sh).
+set_tests_properties(mission_script_smoke PROPERTIES ENVIRONMENT "PREDRECON_MISSION_SMOKE=1" TIMEOUT 300
+  PASS_REGULAR_EXPRESSION "\\[mission\\] outputs: ")

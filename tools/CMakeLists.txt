@@ -44,3 +44,8 @@ target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm
 add_executable(predrecon-bench-planner bench_planner_main.cc)
 target_link_libraries(predrecon-bench-planner PRIVATE predrecon_hierarchical_planner predrecon_sim predrecon_core
   predrecon_cli absl::str_format)
+
+# Offline replanning of recorded missions (issue 6; the planner benchmark's input, issue 5).
+add_executable(predrecon-replan replan_main.cc)
+target_link_libraries(predrecon-replan PRIVATE predrecon_client predrecon_core predrecon_cli absl::strings
+  absl::str_format)

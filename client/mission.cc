@@ -1,0 +1,1110 @@
+// The mission loop: sense, predict, plan, fly, capture; then the report.
+#include "client/mission.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <thread>
+#include <tuple>
+
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "absl/time/clock.h"
+#include "client/services.h"
+#include "client/trajectory_follower.h"
+#include "core/camera.h"
+#include "core/depth_integrator.h"
+#include "core/point_cloud_io.h"
+#include "core/proto_convert.h"
+#include "core/recorded_mission.h"
+#include "core/snapshot_codec.h"
+#include "core/status_macros.h"
+#include "core/validation.h"
+#include "core/voxel_map.h"
+#include "sim/renderer.h"
+#include "sim/uav.h"
+
+namespace predrecon::client {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
+
+std::string LoadAverage() {
+  std::ifstream in("/proc/loadavg");
+  std::string a, b, c;
+  if (!(in >> a >> b >> c)) return "unknown";
+  return absl::StrCat(a, " ", b, " ", c);
+}
+
+constexpr double kPredictionCell_m = 0.5;
+
+int64_t CellKey(const Eigen::Vector3i& c) {
+  return (int64_t{c.x()} & 0x1FFFFF) | ((int64_t{c.y()} & 0x1FFFFF) << 21) | ((int64_t{c.z()} & 0x1FFFFF) << 42);
+}
+
+Eigen::Vector3i CellOf(const Eigen::Vector3f& p) {
+  return (p / static_cast<float>(kPredictionCell_m)).array().floor().cast<int>();
+}
+
+absl::flat_hash_set<int64_t> Cells(const PointCloud3f& cloud) {
+  absl::flat_hash_set<int64_t> cells;
+  for (const auto& p : cloud.points_m) cells.insert(CellKey(CellOf(p)));
+  return cells;
+}
+
+// Share of `cloud`'s points with no point of `cells` in their cell or a neighbouring one.
+double UnmatchedShare(const PointCloud3f& cloud, const absl::flat_hash_set<int64_t>& cells) {
+  if (cloud.empty()) return 0.0;
+  int64_t unmatched = 0;
+  for (const auto& p : cloud.points_m) {
+    const Eigen::Vector3i c = CellOf(p);
+    bool near = false;
+    for (int dz = -1; dz <= 1 && !near; ++dz)
+      for (int dy = -1; dy <= 1 && !near; ++dy)
+        for (int dx = -1; dx <= 1 && !near; ++dx) near = cells.contains(CellKey(c + Eigen::Vector3i(dx, dy, dz)));
+    if (!near) ++unmatched;
+  }
+  return static_cast<double>(unmatched) / cloud.size();
+}
+
+const char* PlanStatusName(v1::PlanStatus s) {
+  switch (s) {
+    case v1::PLAN_STATUS_OK: return "OK";
+    case v1::PLAN_STATUS_APPROXIMATE: return "APPROXIMATE";
+    case v1::PLAN_STATUS_COMPLETE: return "COMPLETE";
+    case v1::PLAN_STATUS_NO_PATH: return "NO_PATH";
+    default: return "UNSPECIFIED";
+  }
+}
+
+bool HasTrajectory(const v1::Trajectory& t) { return t.sample_yaws_rad_size() > 0 || t.control_points_m_size() > 0; }
+
+class Mission {
+ public:
+  Mission(const sim::Scene& scene, MissionOptions options, MissionServices* services)
+      : scene_(scene), o_(std::move(options)), services_(services), capture_policy_(o_.capture) {}
+
+  absl::StatusOr<MissionResult> Run() {
+    wall_start_ = Clock::now();
+    load_start_ = LoadAverage();
+    RETURN_IF_ERROR(Setup());
+    Log(absl::StrCat("scene ", scene_.name, ", planner ", services_->planner_endpoint(), ", spm ",
+                     services_->spm_endpoint(), ", output ", o_.out_dir));
+    absl::Status flown = TakeOff();
+    if (flown.ok()) flown = Loop();
+    if (!flown.ok()) stop_reason_ = absl::StrCat("error: ", flown.message());
+    absl::Status written = Finish();
+    if (!flown.ok()) return flown;
+    if (!written.ok()) return written;
+    return result_;
+  }
+
+ private:
+  enum class RefKind { kTakeoff, kTrajectory, kHover };
+  enum class SpmState { kUnknown, kActive, kRetry, kOff };
+
+  double now() const { return uav_->time_s(); }
+
+  void Log(const std::string& line) {
+    const std::string text = absl::StrCat("[fly] ", line);
+    if (o_.log) {
+      o_.log(text);
+    } else {
+      std::cout << text << std::endl;
+    }
+  }
+
+  // --- Set-up ---------------------------------------------------------------
+
+  absl::Status Setup() {
+    RETURN_IF_ERROR(o_.Validate());
+    config_ = o_.config;
+    RETURN_IF_ERROR(ValidateMissionConfig(config_, "config"));
+    std::error_code ec;
+    std::filesystem::create_directories(o_.out_dir, ec);
+    if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", o_.out_dir, ": ", ec.message()));
+    RemoveStaleOutputs();
+
+    const v1::CameraModel& cap = config_.capture_camera();
+    config_.mutable_capture_camera()->set_width_px(o_.capture.width_px);
+    config_.mutable_capture_camera()->set_height_px(o_.capture.height_px);
+    capture_camera_ = PinholeCamera::FromFov(o_.capture.width_px, o_.capture.height_px, cap.hfov_rad(), cap.vfov_rad(),
+                                             cap.min_range_m(), cap.max_range_m());
+    capture_pitch_ = cap.pitch_rad();
+    if (o_.depth_fov_from_capture) {
+      v1::CameraModel* depth = config_.mutable_depth_camera();
+      depth->set_hfov_rad(cap.hfov_rad());
+      depth->set_vfov_rad(cap.vfov_rad());
+      depth->set_pitch_rad(cap.pitch_rad());
+      // Square pixels at the configured width.
+      depth->set_height_px(static_cast<uint32_t>(std::max(
+          1.0, std::round(depth->width_px() * std::tan(0.5 * cap.vfov_rad()) / std::tan(0.5 * cap.hfov_rad())))));
+    }
+    depth_camera_ = PinholeCamera::FromProto(config_.depth_camera());
+    depth_pitch_ = config_.depth_camera().pitch_rad();
+
+    auto renderer = sim::Renderer::Create(scene_);
+    if (!renderer.ok()) return renderer.status();
+    renderer_ = std::make_unique<sim::Renderer>(std::move(*renderer));
+
+    VoxelMapOptions map_options;
+    map_options.resolution_m = o_.map_resolution_m;
+    const Bounds3d flight = FromProto(config_.flight_bounds());
+    map_options.bounds_m = Bounds3d(flight.min() - Eigen::Vector3d(o_.map_margin_m, o_.map_margin_m, 0.0),
+                                    flight.max() + Eigen::Vector3d::Constant(o_.map_margin_m));
+    auto map = VoxelMap::Create(map_options);
+    if (!map.ok()) return map.status();
+    map_ = std::make_unique<VoxelMap>(std::move(*map));
+    DepthIntegratorOptions integrator_options;
+    integrator_options.pixel_stride = o_.depth_pixel_stride;
+    integrator_ = std::make_unique<DepthIntegrator>(integrator_options);
+
+    auto coverage = CoverageEvaluator::Create(renderer_.get(), scene_, capture_camera_, o_.coverage);
+    if (!coverage.ok()) return coverage.status();
+    coverage_ = std::make_unique<CoverageEvaluator>(std::move(*coverage));
+    auto dataset = DatasetWriter::Create(o_.out_dir, capture_camera_, capture_pitch_, o_.capture.write_images);
+    if (!dataset.ok()) return dataset.status();
+    dataset_ = std::make_unique<DatasetWriter>(std::move(*dataset));
+
+    if (o_.record) {
+      v1::RecordedMissionHeader header;
+      header.set_format_version(1);
+      header.set_drone_id(o_.drone_id);
+      header.set_scene(scene_.name);
+      header.set_method(absl::StrCat("hierarchical (planner ", services_->planner_endpoint(), ")"));
+      header.set_created_unix_ms(absl::ToUnixMillis(absl::Now()));
+      header.set_writer("predrecon-fly 0.1.0");
+      *header.mutable_config() = config_;
+      auto writer = RecordedMissionWriter::Create(o_.out_dir + "/mission.prmission", header);
+      if (!writer.ok()) return writer.status();
+      recorder_ = std::move(*writer);
+    }
+    trajectory_csv_.open(o_.out_dir + "/trajectory.csv");
+    if (!trajectory_csv_) return absl::UnavailableError(absl::StrCat("cannot write ", o_.out_dir, "/trajectory.csv"));
+    trajectory_csv_ << "time_s,x_m,y_m,z_m,yaw_rad,vx_mps,vy_mps,vz_mps,cycle,phase\n";
+    if (o_.prediction_every > 0) {
+      std::filesystem::create_directories(o_.out_dir + "/predictions", ec);
+      if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", o_.out_dir, "/predictions"));
+    }
+
+    // The start: on the ground, in front of the building, facing it.
+    const Bounds3d target = FromProto(config_.target_bounds());
+    Pose4 start;
+    if (o_.start_pose) {
+      start = *o_.start_pose;
+    } else {
+      start.position_m = {target.center().x(), target.min().y() - o_.start_standoff_m,
+                          config_.ground_height_m() + 0.3};
+      const Eigen::Vector3d to = target.center() - start.position_m;
+      start.yaw_rad = std::atan2(to.y(), to.x());
+    }
+    if (!map_->InMap(start.position_m)) {
+      return absl::InvalidArgumentError(absl::StrCat("start position (", start.position_m.x(), ", ",
+                                                     start.position_m.y(), ", ", start.position_m.z(),
+                                                     ") is outside the flight bounds"));
+    }
+    sim::UavState state;
+    state.position_m = start.position_m;
+    state.yaw_rad = start.yaw_rad;
+    sim::UavLimits limits;
+    limits.v_max_mps = config_.limits().max_velocity_mps();
+    limits.a_max_mps2 = config_.limits().max_acceleration_mps2();
+    limits.yaw_rate_max_radps = config_.limits().max_yaw_rate_radps();
+    auto uav = sim::Uav::Create(state, limits, renderer_.get());
+    if (!uav.ok()) return uav.status();
+    uav_ = std::make_unique<sim::Uav>(std::move(*uav));
+    last_position_ = start.position_m;
+    return absl::OkStatus();
+  }
+
+  // Images and predictions of an earlier mission in the same folder (our own
+  // file names only), so the folder describes this mission alone.
+  void RemoveStaleOutputs() {
+    std::error_code ec;
+    for (const auto& [folder, prefix, ext] : {std::tuple<std::string, std::string, std::string>{"images", "", ".png"},
+                                              {"predictions", "prediction_", ".ply"}}) {
+      const std::filesystem::path dir = std::filesystem::path(o_.out_dir) / folder;
+      if (!std::filesystem::is_directory(dir, ec)) continue;
+      for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+        const std::string name = entry.path().filename().string();
+        const bool ours = entry.is_regular_file(ec) && entry.path().extension() == ext &&
+                          name.rfind(prefix, 0) == 0 &&
+                          (!prefix.empty() || std::all_of(name.begin(), name.end() - ext.size(), ::isdigit));
+        if (ours) std::filesystem::remove(entry.path(), ec);
+      }
+    }
+  }
+
+  // --- Take-off -------------------------------------------------------------
+
+  absl::Status TakeOff() {
+    const Bounds3d target = FromProto(config_.target_bounds());
+    const double min_h = config_.ground_height_m() + config_.min_height_m();
+    double h = o_.takeoff_height_m > 0 ? o_.takeoff_height_m
+                                       : std::clamp(config_.ground_height_m() + 0.4 * target.sizes().z(), min_h + 0.5,
+                                                    config_.ground_height_m() + 6.0);
+    h = std::min(h, FromProto(config_.flight_bounds()).max().z() - 1.0);
+    const Pose4 start = uav_->pose();
+    std::vector<sim::TimedPose> poses;
+    double t = now();
+    poses.push_back({t, start});
+    Pose4 up = start;
+    up.position_m.z() = h;
+    t += std::max(0.5, std::abs(h - start.position_m.z()) / (0.6 * uav_->limits().v_max_mps));
+    poses.push_back({t, up});
+    // The yaw sweep: to one side, to the other, back, in steps of at most 1 rad.
+    const double rate = 0.8 * uav_->limits().yaw_rate_max_radps;
+    const double half = 0.5 * o_.initial_look_rad;
+    double yaw = start.yaw_rad;
+    for (double target_offset : {half, -half, 0.0}) {
+      const double goal = start.yaw_rad + target_offset;
+      while (std::abs(goal - yaw) > 1e-9) {
+        const double step = std::clamp(goal - yaw, -1.0, 1.0);
+        yaw += step;
+        t += std::abs(step) / rate;
+        Pose4 p = up;
+        p.yaw_rad = NormalizeAngle(yaw);
+        poses.push_back({t, p});
+      }
+    }
+    auto reference = sim::MakeReference(std::move(poses));
+    if (!reference.ok()) return reference.status();
+    ref_ = std::move(*reference);
+    ref_kind_ = RefKind::kTakeoff;
+    ref_end_s_ = t + 0.5;
+    ref_goal_ = up.position_m;
+    Log(absl::StrFormat("take-off to %.1f m and a %.0f deg look at the building", h, o_.initial_look_rad * 180 / M_PI));
+    RETURN_IF_ERROR(Sense());  // the first frame, on the ground
+    return Advance(ref_end_s_ - now());
+  }
+
+  // --- Flight and sensing -----------------------------------------------------
+
+  absl::Status Advance(double duration_s) {
+    const double end = now() + duration_s;
+    while (now() < end - 1e-9) {
+      const double dt = std::min(o_.sim_step_s, end - now());
+      if (dt < 1e-6) break;
+      RETURN_IF_ERROR(Step(dt));
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status Step(double dt) {
+    const Eigen::Vector3d v_before = uav_->state().velocity_mps;
+    RETURN_IF_ERROR(uav_->Step(dt, ref_(now() + dt)));
+    acceleration_ = (uav_->state().velocity_mps - v_before) / dt;
+    path_length_ += (uav_->state().position_m - last_position_).norm();
+    last_position_ = uav_->state().position_m;
+    if (uav_->collision_count() > reported_collisions_) {
+      reported_collisions_ = uav_->collision_count();
+      const sim::Collision& c = uav_->collisions().back();
+      Log(absl::StrFormat("collision at t %.2f s at (%.2f, %.2f, %.2f) with the %s", c.time_s, c.position_m.x(),
+                          c.position_m.y(), c.position_m.z(), c.is_ground ? "ground" : "building"));
+    }
+    return Sense();
+  }
+
+  absl::Status Sense() {
+    const Pose4 pose = uav_->pose();
+    if (now() >= next_depth_s_ - 1e-9) {
+      RETURN_IF_ERROR(Depth(pose));
+      next_depth_s_ = std::max(next_depth_s_ + o_.depth_period_s, now() + 0.5 * o_.depth_period_s);
+    }
+    if (capture_policy_.ShouldCapture(now(), pose)) RETURN_IF_ERROR(Capture(pose));
+    if (now() >= next_row_s_ - 1e-9) {
+      const auto& s = uav_->state();
+      const char* phase = ref_kind_ == RefKind::kTakeoff ? "takeoff" : ref_kind_ == RefKind::kHover ? "hover" : "plan";
+      trajectory_csv_ << absl::StrFormat("%.3f,%.4f,%.4f,%.4f,%.5f,%.4f,%.4f,%.4f,%d,%s\n", now(), s.position_m.x(),
+                                         s.position_m.y(), s.position_m.z(), s.yaw_rad, s.velocity_mps.x(),
+                                         s.velocity_mps.y(), s.velocity_mps.z(), cycles_, phase);
+      path_points_.push_back(s.position_m);
+      next_row_s_ = std::max(next_row_s_ + o_.trajectory_period_s, now() + 0.5 * o_.trajectory_period_s);
+    }
+    if (o_.progress_period_s > 0 && now() >= next_progress_s_ - 1e-9) {
+      Progress();
+      next_progress_s_ = std::max(next_progress_s_ + o_.progress_period_s, now() + 0.5 * o_.progress_period_s);
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status Depth(const Pose4& pose) {
+    auto t0 = Clock::now();
+    auto frame = renderer_->RenderDepth(depth_camera_, CameraPoseInWorld(pose, depth_pitch_));
+    if (!frame.ok()) return frame.status();
+    stats_.Add("depth_render", MsSince(t0));
+    t0 = Clock::now();
+    RETURN_IF_ERROR(integrator_->Integrate(*frame, map_.get()));
+    stats_.Add("integrate", MsSince(t0));
+    ++depth_frames_;
+    return absl::OkStatus();
+  }
+
+  absl::Status Capture(const Pose4& pose) {
+    const Eigen::Isometry3d T_W_C = CameraPoseInWorld(pose, capture_pitch_);
+    std::optional<sim::ColorImage> image;
+    if (o_.capture.write_images) {
+      const auto t0 = Clock::now();
+      auto rendered = renderer_->RenderColor(capture_camera_, T_W_C);
+      if (!rendered.ok()) return rendered.status();
+      image = std::move(*rendered);
+      stats_.Add("capture_render", MsSince(t0));
+    }
+    auto t0 = Clock::now();
+    auto added = dataset_->Add(now(), pose, image ? &*image : nullptr);
+    if (!added.ok()) return added.status();
+    if (o_.capture.write_images) stats_.Add("capture_write", MsSince(t0));
+    t0 = Clock::now();
+    coverage_->AddView(T_W_C);
+    stats_.Add("coverage_update", MsSince(t0));
+    capture_policy_.Taken(now(), pose);
+    capture_points_.push_back(pose.position_m);
+    return absl::OkStatus();
+  }
+
+  void Progress() {
+    const char* what = ref_kind_ == RefKind::kTakeoff ? "take-off"
+                       : ref_kind_ == RefKind::kHover ? "hovering"
+                       : have_prediction_             ? "covering"
+                                                      : "exploring";
+    Log(absl::StrFormat("t %6.1f s | path %6.1f m | images %4d | coverage %5.1f %% | cycle %3d | %s | wall %.0f s",
+                        now(), path_length_, static_cast<int>(dataset_->images().size()), 100.0 * coverage_->coverage(),
+                        cycles_, what, MsSince(wall_start_) / 1000.0));
+  }
+
+  // --- The loop ---------------------------------------------------------------
+
+  absl::Status Loop() {
+    while (!complete_) {
+      if (std::string reason = BudgetExhausted(); !reason.empty()) {
+        stop_reason_ = reason;
+        return absl::OkStatus();
+      }
+      if (SpmWanted() && now() >= next_predict_s_ - 1e-9) {
+        RETURN_IF_ERROR(Predict());
+        continue;
+      }
+      if (std::string trigger = ReplanTrigger(); !trigger.empty()) {
+        ++triggers_[trigger];
+        RETURN_IF_ERROR(Cycle());
+        continue;
+      }
+      RETURN_IF_ERROR(Step(o_.sim_step_s));
+    }
+    return absl::OkStatus();
+  }
+
+  std::string BudgetExhausted() const {
+    if (now() >= o_.max_flight_time_s) {
+      return absl::StrFormat("flight-time budget used up (%.0f s)", o_.max_flight_time_s);
+    }
+    if (o_.max_path_length_m > 0 && path_length_ >= o_.max_path_length_m) {
+      return absl::StrFormat("path-length budget used up (%.0f m)", o_.max_path_length_m);
+    }
+    if (o_.max_wall_time_s > 0 && MsSince(wall_start_) / 1000.0 >= o_.max_wall_time_s) {
+      return absl::StrFormat("wall-time budget used up (%.0f s)", o_.max_wall_time_s);
+    }
+    if (o_.max_cycles > 0 && cycles_ >= o_.max_cycles) return absl::StrCat("planning-cycle budget used up (", o_.max_cycles, ")");
+    if (o_.max_stall_s > 0 && best_uncovered_ >= 0 && now() - last_progress_s_ >= o_.max_stall_s) {
+      return absl::StrFormat(
+          "no progress for %.0f s: the planner's uncovered surface did not shrink below %.0f points and its covered "
+          "surface did not grow beyond %.0f voxels (+0.5 %%)",
+          o_.max_stall_s, best_uncovered_, best_covered_);
+    }
+    if (o_.max_failed_cycles > 0 && failed_in_row_ >= o_.max_failed_cycles) {
+      return absl::StrCat(failed_in_row_, " planning cycles in a row without a trajectory (last: ", last_failure_, ")");
+    }
+    return "";
+  }
+
+  std::string ReplanTrigger() const {
+    switch (ref_kind_) {
+      case RefKind::kTakeoff:
+        return now() >= ref_end_s_ - 1e-9 ? "initial" : "";
+      case RefKind::kHover:
+        return now() >= hover_until_s_ - 1e-9 ? "after_hover" : "";
+      case RefKind::kTrajectory:
+        if (prediction_changed_) return "prediction_changed";
+        if (now() >= ref_end_s_ && (uav_->state().position_m - ref_goal_).norm() <= o_.goal_reached_m) {
+          return "goal_reached";
+        }
+        if (now() >= ref_end_s_ + 2.0) return "goal_timeout";
+        if (now() - last_cycle_s_ >= o_.replan_period_s - 1e-9) return "period";
+        return "";
+    }
+    return "";
+  }
+
+  bool SpmWanted() const { return spm_state_ != SpmState::kOff; }
+
+  // --- Prediction -------------------------------------------------------------
+
+  absl::Status Predict() {
+    next_predict_s_ = now() + o_.predict_period_s;
+    const Bounds3d target = FromProto(config_.target_bounds());
+    const Bounds3d near_target(target.min() - Eigen::Vector3d::Constant(1.0), target.max() + Eigen::Vector3d::Constant(1.0));
+    PointCloud3f surface;
+    for (const Eigen::Vector3f& p : map_->SurfacePoints(false).points_m) {
+      if (p.z() > config_.ground_height_m() + 0.3 && near_target.contains(p.cast<double>())) surface.points_m.push_back(p);
+    }
+    if (surface.size() < 64) return absl::OkStatus();  // too little seen yet
+    surface = Downsample(surface, static_cast<std::size_t>(o_.spm_input_points), predictions_);
+    v1::PredictRequest request;
+    request.set_drone_id(o_.drone_id);
+    request.set_request_id(absl::StrCat("predict-", predictions_));
+    *request.mutable_partial_surface() = ToProto(surface);
+    *request.mutable_pose() = ToProto(uav_->pose());
+    const auto t0 = Clock::now();
+    absl::StatusOr<v1::PredictResponse> response =
+        services_->Predict(request, absl::Milliseconds(1000.0 * o_.predict_timeout_s));
+    const double ms = MsSince(t0);
+    stats_.Add("spm_rpc", ms);
+    ++predictions_;
+    RETURN_IF_ERROR(FlyWhileComputing(ms));
+    if (!response.ok()) {
+      const absl::StatusCode code = response.status().code();
+      if (code == absl::StatusCode::kUnimplemented) {
+        spm_state_ = SpmState::kOff;
+        Log(absl::StrCat("SurfacePrediction answered UNIMPLEMENTED (", response.status().message(),
+                         "): no surface prediction this mission; the planner explores instead (exploration mode)"));
+      } else if (code == absl::StatusCode::kUnavailable) {
+        if (spm_state_ != SpmState::kRetry) {
+          Log(absl::StrCat("SurfacePrediction is UNAVAILABLE (", response.status().message(), "): ",
+                           have_prediction_ ? "keeping the last prediction" : "exploring", " and retrying every ",
+                           o_.predict_period_s, " s"));
+        }
+        spm_state_ = SpmState::kRetry;
+      } else {
+        ++spm_errors_;
+        if (spm_errors_ <= 3) {
+          Log(absl::StrCat("SurfacePrediction failed (", response.status().ToString(), "); ",
+                           have_prediction_ ? "keeping the last prediction" : "exploring meanwhile"));
+        }
+      }
+      return absl::OkStatus();
+    }
+    if (response->timings().inference_ms() > 0) stats_.Add("spm_inference", response->timings().inference_ms());
+    auto cloud = FromProto(response->predicted_surface(), "predicted_surface");
+    if (!cloud.ok() || cloud->empty()) {
+      ++spm_errors_;
+      Log(absl::StrCat("SurfacePrediction returned ", cloud.ok() ? "an empty prediction" : cloud.status().ToString(),
+                       "; ignored"));
+      return absl::OkStatus();
+    }
+    if (spm_state_ != SpmState::kActive) {
+      Log(absl::StrCat("surface prediction from model ", response->model_id(), " ", response->model_version(), ": ",
+                       cloud->size(), " points; planning in coverage mode"));
+    }
+    spm_state_ = SpmState::kActive;
+    // Changed against the prediction the current plan used?
+    const double changed = have_prediction_
+                               ? std::max(UnmatchedShare(*cloud, plan_prediction_cells_),
+                                          UnmatchedShare(prediction_cloud_, Cells(*cloud)))
+                               : 1.0;
+    if (changed > o_.prediction_change_share) prediction_changed_ = true;
+    prediction_cloud_ = std::move(*cloud);
+    last_predict_request_ = std::move(request);
+    last_prediction_ = std::move(*response);
+    have_prediction_ = true;
+    if (o_.prediction_every > 0 && (predictions_written_++ % o_.prediction_every) == 0) {
+      const std::string path = absl::StrFormat("%s/predictions/prediction_%04d_cycle_%04d.ply", o_.out_dir,
+                                               predictions_ - 1, cycles_);
+      RETURN_IF_ERROR(WritePly(path, prediction_cloud_));
+    }
+    return absl::OkStatus();
+  }
+
+  // The drone flies on (its last trajectory, or hovering) while the client computes.
+  absl::Status FlyWhileComputing(double compute_ms) {
+    const double s = o_.compute_time_scale * compute_ms / 1000.0;
+    compute_in_flight_s_ += s;
+    return Advance(s);
+  }
+
+  // --- Planning ---------------------------------------------------------------
+
+  absl::Status Cycle() {
+    const int cycle = cycles_++;
+    const double request_time = now();
+    const Pose4 pose = uav_->pose();
+    v1::PlanRequest request;
+    request.set_drone_id(o_.drone_id);
+    request.set_request_id(absl::StrCat("cycle-", cycle));
+    const auto t0 = Clock::now();
+    auto snapshot = EncodeSnapshot(map_->ToSnapshotContent());
+    if (!snapshot.ok()) return snapshot.status();
+    const double encode_ms = MsSince(t0);
+    stats_.Add("snapshot_encode", encode_ms);
+    last_snapshot_bytes_ = static_cast<int64_t>(snapshot->ByteSizeLong());
+    *request.mutable_map() = std::move(*snapshot);
+    const bool coverage_mode = have_prediction_;
+    if (coverage_mode) *request.mutable_predicted_surface() = PredictionToSend();
+    *request.mutable_pose() = ToProto(pose);
+    ToProto(uav_->state().velocity_mps, request.mutable_velocity_mps());
+    ToProto(acceleration_, request.mutable_acceleration_mps2());
+    *request.mutable_last_global_direction() = last_global_direction_;
+    *request.mutable_config() = config_;
+    *request.mutable_params() = o_.planner_params;
+    request.set_mode(coverage_mode ? v1::PLAN_MODE_COVERAGE : v1::PLAN_MODE_EXPLORATION);
+    request.set_time_s(request_time);
+    ++(coverage_mode ? coverage_cycles_ : exploration_cycles_);
+
+    const auto t1 = Clock::now();
+    absl::StatusOr<v1::PlanResponse> response = services_->Plan(request, absl::Milliseconds(1000.0 * o_.plan_timeout_s));
+    const double plan_ms = MsSince(t1);
+    stats_.Add("plan_rpc", plan_ms);
+    RETURN_IF_ERROR(FlyWhileComputing(encode_ms + plan_ms));
+    last_cycle_s_ = now();
+
+    if (o_.log_cycles) {
+      if (response.ok()) {
+        const v1::Trajectory& tr = response->trajectory();
+        std::string goal = "none";
+        if (response->local_path_size() > 0) {
+          const v1::Pose& g = response->local_path(response->local_path_size() - 1).pose();
+          goal = absl::StrFormat("(%.2f, %.2f, %.2f, yaw %.2f)", g.position_m().x(), g.position_m().y(),
+                                 g.position_m().z(), g.yaw_rad());
+        }
+        Log(absl::StrFormat("cycle %d at t %.1f s from (%.2f, %.2f, %.2f, yaw %.2f): %s in %.0f ms, trajectory %.1f s "
+                            "(%d samples) to %s via %d local waypoints, uncovered %u predicted + %u observed: %s",
+                            cycle, request_time, pose.position_m.x(), pose.position_m.y(), pose.position_m.z(),
+                            pose.yaw_rad, PlanStatusName(response->status()), plan_ms, tr.duration_s(),
+                            tr.sample_yaws_rad_size(), goal, response->local_path_size(),
+                            response->uncovered().predicted_points(), response->uncovered().observed_points(),
+                            response->message()));
+      } else {
+        Log(absl::StrFormat("cycle %d at t %.1f s: %s in %.0f ms", cycle, request_time, response.status().ToString(),
+                            plan_ms));
+      }
+    }
+    absl::Status fatal;
+    if (!response.ok()) {
+      const absl::StatusCode code = response.status().code();
+      // No planner behind the address, or not allowed to use it: replanning cannot help. Anything else
+      // (deadline, unavailable, a planner's internal error, even INVALID_ARGUMENT about its own
+      // intermediate results) is one failed cycle; max_failed_cycles in a row end the mission.
+      if (code == absl::StatusCode::kUnimplemented || code == absl::StatusCode::kPermissionDenied ||
+          code == absl::StatusCode::kUnauthenticated) {
+        fatal = absl::Status(code, absl::StrCat("cycle ", cycle, ": ", response.status().message()));
+      } else {
+        Failed(cycle, absl::StrCat("call failed: ", response.status().ToString()));
+      }
+    } else {
+      const v1::PlannerTimings& t = response->timings();
+      stats_.Add("planner_decode", t.decode_ms());
+      stats_.Add("planner_uncovered", t.uncovered_ms());
+      stats_.Add("planner_internal_space", t.ghpr_ms());
+      stats_.Add("planner_clustering", t.clustering_ms());
+      stats_.Add("planner_viewpoints", t.viewpoints_ms());
+      stats_.Add("planner_cost_matrix", t.cost_matrix_ms());
+      stats_.Add("planner_atsp", t.atsp_ms());
+      stats_.Add("planner_local", t.local_ms());
+      stats_.Add("planner_trajectory", t.trajectory_ms());
+      stats_.Add("planner_total", t.total_ms());
+      last_message_ = response->message();
+      // Progress: less left to cover, or more of the map covered (in
+      // exploration the uncovered count grows with the map at first).
+      const double uncovered = response->uncovered().total_points();
+      const double covered = response->uncovered().covered_surface_voxels();
+      if (best_uncovered_ < 0 || uncovered < 0.98 * best_uncovered_ || covered > 1.005 * best_covered_ + 10) {
+        last_progress_s_ = now();
+      }
+      best_uncovered_ = best_uncovered_ < 0 ? uncovered : std::min(best_uncovered_, uncovered);
+      best_covered_ = std::max(best_covered_, covered);
+      if (response->complete() || response->status() == v1::PLAN_STATUS_COMPLETE) {
+        complete_ = true;
+        stop_reason_ = absl::StrCat("the planner reports complete (", response->message(), ")");
+        Log(absl::StrCat("cycle ", cycle, ": ", stop_reason_));
+      } else if ((response->status() == v1::PLAN_STATUS_OK || response->status() == v1::PLAN_STATUS_APPROXIMATE) &&
+                 HasTrajectory(response->trajectory())) {
+        auto trajectory = TrajectoryReference::Create(response->trajectory());
+        if (!trajectory.ok()) {
+          Failed(cycle, absl::StrCat("unusable trajectory: ", trajectory.status().message()));
+        } else if (IsStuck(pose, *trajectory)) {
+          failed_in_row_ = 0;
+          const bool sidestepped_here =
+              last_sidestep_from_ && (*last_sidestep_from_ - trajectory->final_position_m()).norm() < 0.5;
+          std::optional<Eigen::Vector3d> target = NextViewCluster(*response);
+          if (sidestepped_here && coverage_mode && target) {
+            // A second viewpoint did not help either: the planner cannot get
+            // that part from here. Leave it out of the prediction from now on.
+            given_up_.push_back(*target);
+            last_sidestep_from_.reset();
+            stuck_in_row_ = 0;
+            Log(absl::StrFormat("cycle %d: still uncovered after a side-step at the planner's next view; leaving the "
+                                "predicted surface within %.1f m of (%.2f, %.2f, %.2f) out of later requests",
+                                cycle, kGiveUpRadius_m, target->x(), target->y(), target->z()));
+            Hover(0.0);
+          } else {
+            last_sidestep_from_ = trajectory->final_position_m();
+            RETURN_IF_ERROR(SideStep(cycle, pose));
+          }
+        } else {
+          auto shared = std::make_shared<TrajectoryReference>(std::move(*trajectory));
+          ref_ = [shared](double t) { return shared->At(t); };
+          ref_kind_ = RefKind::kTrajectory;
+          ref_end_s_ = shared->end_time_s();
+          ref_goal_ = shared->final_position_m();
+          planned_length_m_ += shared->length_m();
+          if (failed_in_row_ > 0) {
+            Log(absl::StrCat("cycle ", cycle, ": a trajectory again after ", failed_in_row_, " failed cycle(s)"));
+          }
+          failed_in_row_ = 0;
+          last_global_direction_ = response->global_direction();
+          if (have_prediction_) plan_prediction_cells_ = Cells(prediction_cloud_);
+          prediction_changed_ = false;
+          if (response->approximate()) ++approximate_cycles_;
+        }
+      } else {
+        if (response->status() == v1::PLAN_STATUS_NO_PATH) ++no_path_cycles_;
+        Failed(cycle, absl::StrCat(PlanStatusName(response->status()), ": ", response->message()));
+        // NO_PATH again and again: in coverage mode, leave the predicted
+        // surface the planner cannot get to out of later requests (the next
+        // view's cluster, or every cluster when none has an admissible
+        // viewpoint); the map's own surface the planner keeps.
+        const bool unreachable = response->status() == v1::PLAN_STATUS_NO_PATH && response->clusters_size() > 0;
+        unreachable_in_row_ = unreachable ? unreachable_in_row_ + 1 : 0;
+        if (unreachable && coverage_mode && unreachable_in_row_ >= 3) {
+          std::vector<Eigen::Vector3d> parts;
+          if (std::optional<Eigen::Vector3d> nbv = NextViewCluster(*response)) {
+            parts.push_back(*nbv);
+          } else {
+            for (const v1::SurfaceCluster& c : response->clusters()) parts.push_back(FromProto(c.centroid_m()));
+          }
+          given_up_.insert(given_up_.end(), parts.begin(), parts.end());
+          Log(absl::StrFormat("cycle %d: NO_PATH %d times in a row; leaving the predicted surface within %.1f m of %d "
+                              "cluster(s) out of later requests",
+                              cycle, unreachable_in_row_, kGiveUpRadius_m, static_cast<int>(parts.size())));
+          unreachable_in_row_ = 0;
+        }
+      }
+    }
+    if (recorder_) {
+      v1::RecordedPlanningCycle record;
+      record.set_cycle(cycle);
+      record.set_time_s(request_time);
+      *record.mutable_true_pose() = ToProto(pose);
+      if (coverage_mode) {
+        *record.mutable_predict_request() = last_predict_request_;
+        *record.mutable_predict_response() = last_prediction_;
+      }
+      *record.mutable_plan_request() = std::move(request);
+      if (response.ok()) *record.mutable_plan_response() = *response;
+      record.set_plan_latency_ms(plan_ms);
+      RETURN_IF_ERROR(recorder_->Append(record));
+    }
+    return fatal;
+  }
+
+  // The plan leads where the drone already is, stuck_cycles times in a row.
+  bool IsStuck(const Pose4& pose, const TrajectoryReference& trajectory) {
+    const bool here = (trajectory.final_position_m() - pose.position_m).norm() < 0.5 &&
+                      YawDistance(trajectory.final_yaw_rad(), pose.yaw_rad) < 15.0 * M_PI / 180.0;
+    stuck_in_row_ = here ? stuck_in_row_ + 1 : 0;
+    return o_.stuck_cycles > 0 && stuck_in_row_ >= o_.stuck_cycles;
+  }
+
+  // True when a straight flight from a to b keeps the safety margin from
+  // every occupied voxel of the map and stays in the flight bounds, above
+  // the minimum height (unknown space counts as free, as the planner's does).
+  bool SegmentClear(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {
+    const Bounds3d flight = FromProto(config_.flight_bounds());
+    const double min_z = config_.ground_height_m() + config_.min_height_m();
+    if (!flight.contains(b) || b.z() < min_z) return false;
+    const double margin = std::max(config_.safety_margin_m(), 0.3);
+    const int r = static_cast<int>(std::ceil(margin / map_->resolution()));
+    const int steps = std::max(1, static_cast<int>(std::ceil((b - a).norm() / (0.5 * map_->resolution() * r))));
+    for (int i = 0; i <= steps; ++i) {
+      const Eigen::Vector3d q = a + (b - a) * (static_cast<double>(i) / steps);
+      const Eigen::Vector3i c = map_->VoxelIndex(q);
+      for (int dz = -r; dz <= r; ++dz)
+        for (int dy = -r; dy <= r; ++dy)
+          for (int dx = -r; dx <= r; ++dx) {
+            const Eigen::Vector3i v = c + Eigen::Vector3i(dx, dy, dz);
+            if (map_->IsOccupied(v) && (map_->VoxelCenter(v) - q).norm() < margin) return false;
+          }
+    }
+    return true;
+  }
+
+  // A short straight flight sideways (or up, or down), keeping the yaw, for a
+  // second viewpoint of what the drone looks at.
+  absl::Status SideStep(int cycle, const Pose4& pose) {
+    stuck_in_row_ = 0;
+    ++sidesteps_;
+    const Eigen::Vector3d left(-std::sin(pose.yaw_rad), std::cos(pose.yaw_rad), 0.0);
+    const Eigen::Vector3d dirs[] = {left, -left, Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitZ()};
+    static const char* const kNames[] = {"left", "right", "up", "down"};
+    const Eigen::Vector3d from = uav_->state().position_m;
+    for (int k = 0; k < 4; ++k) {
+      const int which = (sidestep_next_ + k) % 4;
+      const Eigen::Vector3d d = dirs[which];
+      const Eigen::Vector3d to = from + o_.sidestep_m * d;
+      if (!SegmentClear(from, to)) continue;
+      sidestep_next_ = (which + 1) % 4;
+      Pose4 goal = pose;
+      goal.position_m = to;
+      Pose4 start = uav_->pose();
+      const double duration = o_.sidestep_m / (0.5 * uav_->limits().v_max_mps) + 0.5;
+      auto reference = sim::MakeReference({{now(), start}, {now() + duration, goal}});
+      if (!reference.ok()) return reference.status();
+      ref_ = std::move(*reference);
+      ref_kind_ = RefKind::kTrajectory;
+      ref_end_s_ = now() + duration;
+      ref_goal_ = to;
+      Log(absl::StrFormat("cycle %d: the planner's next view is where the drone already is; side-stepping %.1f m "
+                          "(%s) for a second viewpoint",
+                          cycle, o_.sidestep_m, kNames[which]));
+      return absl::OkStatus();
+    }
+    Failed(cycle, "the next view is where the drone is, and no side-step is free");
+    return absl::OkStatus();
+  }
+
+  // The centroid of the cluster the plan's next best view was sampled for.
+  static std::optional<Eigen::Vector3d> NextViewCluster(const v1::PlanResponse& r) {
+    if (r.global_tour_size() == 0) return std::nullopt;
+    const uint32_t nbv = r.global_tour(0);
+    if (nbv >= static_cast<uint32_t>(r.global_viewpoints_size())) return std::nullopt;
+    const uint32_t id = r.global_viewpoints(nbv).cluster_id();
+    for (const v1::SurfaceCluster& c : r.clusters()) {
+      if (c.id() == id) return FromProto(c.centroid_m());
+    }
+    return std::nullopt;
+  }
+
+  // The prediction without the parts given up on.
+  v1::PointCloud PredictionToSend() const {
+    if (given_up_.empty()) return last_prediction_.predicted_surface();
+    PointCloud3f kept;
+    const bool normals = prediction_cloud_.has_normals();
+    for (std::size_t i = 0; i < prediction_cloud_.size(); ++i) {
+      const Eigen::Vector3d p = prediction_cloud_.points_m[i].cast<double>();
+      bool drop = false;
+      for (const Eigen::Vector3d& c : given_up_) drop = drop || (p - c).norm() < kGiveUpRadius_m;
+      if (drop) continue;
+      kept.points_m.push_back(prediction_cloud_.points_m[i]);
+      if (normals) kept.normals.push_back(prediction_cloud_.normals[i]);
+    }
+    return ToProto(kept);
+  }
+
+  void Hover(double seconds) {
+    const Pose4 here = uav_->pose();
+    ref_ = [here](double) {
+      sim::ReferencePoint r;
+      r.position_m = here.position_m;
+      r.yaw_rad = here.yaw_rad;
+      return r;
+    };
+    ref_kind_ = RefKind::kHover;
+    hover_until_s_ = now() + seconds;
+    ref_goal_ = here.position_m;
+  }
+
+  // No trajectory this cycle: hover where the drone is and replan soon.
+  void Failed(int cycle, const std::string& why) {
+    ++failed_cycles_;
+    ++failed_in_row_;
+    last_failure_ = why;
+    if (failed_in_row_ == 1 || failed_in_row_ % 5 == 0) {
+      Log(absl::StrFormat("cycle %d: no trajectory (%s); hovering %.1f s and replanning%s", cycle, why,
+                          o_.hover_before_replan_s,
+                          failed_in_row_ > 1 ? absl::StrCat(" [", failed_in_row_, " in a row]") : ""));
+    }
+    Hover(o_.hover_before_replan_s);
+  }
+
+  // --- Outputs ----------------------------------------------------------------
+
+  absl::Status Finish() {
+    absl::Status first;
+    auto keep = [&first](absl::Status s) {
+      if (first.ok() && !s.ok()) first = std::move(s);
+    };
+    trajectory_csv_.close();
+    keep(dataset_->Finish());
+    if (recorder_) keep(recorder_->Close());
+    keep(WritePly(o_.out_dir + "/map.ply", map_->SurfacePoints(true)));
+    const double wall_s = MsSince(wall_start_) / 1000.0;
+    result_.completed = complete_;
+    result_.stop_reason = stop_reason_;
+    result_.mode = coverage_cycles_ > 0 && exploration_cycles_ > 0 ? "coverage+exploration"
+                   : coverage_cycles_ > 0                          ? "coverage"
+                                                                   : "exploration";
+    result_.flight_time_s = now();
+    result_.path_length_m = path_length_;
+    result_.images = static_cast<int64_t>(dataset_->images().size());
+    result_.planning_cycles = cycles_;
+    result_.failed_cycles = failed_cycles_;
+    result_.collisions = uav_->collision_count();
+    result_.coverage = coverage_->coverage();
+    result_.out_dir = o_.out_dir;
+    result_.report_path = o_.out_dir + "/report.json";
+    if (o_.write_pictures) {
+      const auto t0 = Clock::now();
+      const std::string caption = absl::StrFormat("%s, path %.1f m, %d images, coverage %.1f %%", scene_.name,
+                                                  path_length_, static_cast<int>(result_.images),
+                                                  100.0 * coverage_->coverage());
+      keep(WritePathPictures(*renderer_, scene_, path_points_, capture_points_, caption, o_.out_dir + "/pictures",
+                             o_.pictures));
+      keep(WriteCoveragePictures(*renderer_, scene_, *coverage_, caption, o_.out_dir + "/pictures", o_.pictures));
+      pictures_ms_ = MsSince(t0);
+    }
+    result_.wall_time_s = MsSince(wall_start_) / 1000.0;
+    keep(WriteReport(wall_s));
+    Log(absl::StrFormat(
+        "%s: %s. path %.1f m, flight %.1f s, %d images, coverage %.1f %%, %d planning cycles (%d without a "
+        "trajectory), %d collisions, wall %.1f s",
+        complete_ ? "complete" : "stopped", stop_reason_, path_length_, now(), static_cast<int>(result_.images),
+        100.0 * coverage_->coverage(), cycles_, static_cast<int>(failed_cycles_), uav_->collision_count(),
+        result_.wall_time_s));
+    Log(absl::StrCat("outputs in ", o_.out_dir, " (report.json, images/, colmap/, pictures/)"));
+    return first;
+  }
+
+  absl::Status WriteReport(double wall_s) {
+    JsonWriter j;
+    j.BeginObject();
+    j.Add("scene", scene_.name).Add("drone_id", o_.drone_id);
+    j.Add("planner", services_->planner_endpoint()).Add("spm", services_->spm_endpoint());
+    j.Add("spm_model", have_prediction_ ? absl::StrCat(last_prediction_.model_id(), " ", last_prediction_.model_version())
+                                        : std::string("none"));
+    j.Add("mode", result_.mode);
+    j.Add("completed", complete_).Add("stop_reason", stop_reason_).Add("last_planner_message", last_message_);
+    j.Add("path_length_m", path_length_).Add("flight_time_s", now());
+    j.Add("images", result_.images).Add("planning_cycles", cycles_);
+    j.Add("coverage_cycles", coverage_cycles_).Add("exploration_cycles", exploration_cycles_);
+    j.Add("failed_cycles", failed_cycles_).Add("no_path_cycles", no_path_cycles_);
+    j.Add("approximate_cycles", approximate_cycles_).Add("sidesteps", sidesteps_);
+    j.Add("prediction_parts_given_up", static_cast<int64_t>(given_up_.size()));
+    j.Add("predictions", static_cast<int64_t>(predictions_)).Add("spm_errors", spm_errors_);
+    j.BeginObject("replan_triggers");
+    for (const auto& [name, count] : triggers_) j.Add(name, count);
+    j.EndObject();
+    j.Add("coverage", coverage_->coverage());
+    j.BeginObject("coverage_details");
+    const CoverageOptions& co = coverage_->options();
+    j.Add("definition",
+          "share of ground-truth exterior surface samples seen by >= min_views captured images (in the frustum, "
+          "within range, facing the camera within max_incidence_deg, unoccluded by ray cast) with two of them at "
+          ">= min_triangulation_angle_deg");
+    j.Add("samples", coverage_->total()).Add("covered", coverage_->covered_count());
+    j.Add("seen_by_one_image", coverage_->seen_count()).Add("seen_share", coverage_->seen_share());
+    j.Add("points_per_m2", co.points_per_m2).Add("min_views", co.min_views);
+    j.Add("min_triangulation_angle_deg", co.min_triangulation_angle_rad * 180 / M_PI);
+    j.Add("max_incidence_deg", co.max_incidence_angle_rad * 180 / M_PI);
+    j.Add("min_range_m", co.min_range_m).Add("max_range_m", co.max_range_m);
+    j.EndObject();
+    j.Add("collisions", static_cast<int64_t>(uav_->collision_count()));
+    j.BeginArray("collision_list");
+    for (std::size_t i = 0; i < uav_->collisions().size() && i < 20; ++i) {
+      const sim::Collision& c = uav_->collisions()[i];
+      j.BeginObject().Add("time_s", c.time_s).Add("x_m", c.position_m.x()).Add("y_m", c.position_m.y());
+      j.Add("z_m", c.position_m.z()).Add("with", c.is_ground ? "ground" : "building").EndObject();
+    }
+    j.EndArray();
+    j.BeginObject("compute_ms");
+    for (const std::string& stage : stats_.stages()) {
+      const LatencyStats::Summary s = stats_.Summarize(stage);
+      j.BeginObject(stage).Add("count", s.count).Add("p50", s.p50_ms).Add("p95", s.p95_ms);
+      j.Add("mean", s.mean_ms).Add("max", s.max_ms).Add("total", s.total_ms).EndObject();
+    }
+    j.EndObject();
+    j.Add("compute_time_in_flight_s", compute_in_flight_s_);
+    j.Add("compute_time_scale", o_.compute_time_scale);
+    j.Add("wall_time_s", wall_s).Add("pictures_ms", pictures_ms_);
+    j.Add("sim_seconds_per_wall_second", wall_s > 0 ? now() / wall_s : 0.0);
+    j.BeginObject("machine");
+    j.Add("hardware_threads", static_cast<int64_t>(std::thread::hardware_concurrency()));
+    j.Add("loadavg_start", load_start_).Add("loadavg_end", LoadAverage());
+    j.EndObject();
+    j.BeginObject("map");
+    j.Add("resolution_m", map_->resolution()).Add("occupied_voxels", map_->occupied_count());
+    j.Add("allocated_blocks", map_->allocated_blocks()).Add("depth_frames", depth_frames_);
+    j.Add("last_snapshot_bytes", last_snapshot_bytes_);
+    j.EndObject();
+    j.BeginObject("capture");
+    j.Add("width_px", o_.capture.width_px).Add("height_px", o_.capture.height_px);
+    j.Add("period_s", o_.capture.period_s).Add("distance_m", o_.capture.distance_m);
+    j.Add("angle_deg", o_.capture.angle_rad * 180 / M_PI).Add("images_written", o_.capture.write_images);
+    j.Add("fx", capture_camera_.fx).Add("fy", capture_camera_.fy).Add("cx", capture_camera_.cx).Add("cy", capture_camera_.cy);
+    j.EndObject();
+    j.BeginObject("files");
+    j.Add("images", "images/").Add("manifest", "manifest.csv").Add("colmap", "colmap/");
+    j.Add("trajectory", "trajectory.csv").Add("map", "map.ply");
+    j.Add("predictions", o_.prediction_every > 0 && have_prediction_ ? "predictions/" : "");
+    j.Add("record", o_.record ? "mission.prmission" : "");
+    j.Add("pictures", o_.write_pictures ? "pictures/" : "");
+    j.EndObject();
+    j.EndObject();
+    std::ofstream out(result_.report_path);
+    out << j.str();
+    if (!out) return absl::UnavailableError(absl::StrCat("cannot write ", result_.report_path));
+    return absl::OkStatus();
+  }
+
+  // Inputs.
+  const sim::Scene& scene_;
+  MissionOptions o_;
+  MissionServices* services_;
+  v1::MissionConfig config_;
+  PinholeCamera depth_camera_, capture_camera_;
+  double depth_pitch_ = 0.0, capture_pitch_ = 0.0;
+
+  // The world and the drone.
+  std::unique_ptr<sim::Renderer> renderer_;
+  std::unique_ptr<VoxelMap> map_;
+  std::unique_ptr<DepthIntegrator> integrator_;
+  std::unique_ptr<sim::Uav> uav_;
+  Eigen::Vector3d last_position_ = Eigen::Vector3d::Zero();
+  Eigen::Vector3d acceleration_ = Eigen::Vector3d::Zero();
+  double path_length_ = 0.0;
+  int reported_collisions_ = 0;
+  int64_t depth_frames_ = 0;
+
+  // What the drone follows.
+  sim::Reference ref_;
+  RefKind ref_kind_ = RefKind::kTakeoff;
+  double ref_end_s_ = 0.0;
+  Eigen::Vector3d ref_goal_ = Eigen::Vector3d::Zero();
+  double hover_until_s_ = 0.0;
+
+  // Schedules (mission time).
+  double next_depth_s_ = 0.0, next_row_s_ = 0.0, next_progress_s_ = 0.0, next_predict_s_ = 0.0;
+  double last_cycle_s_ = 0.0;
+
+  // Prediction.
+  SpmState spm_state_ = SpmState::kUnknown;
+  bool have_prediction_ = false;
+  bool prediction_changed_ = false;
+  PointCloud3f prediction_cloud_;
+  absl::flat_hash_set<int64_t> plan_prediction_cells_;
+  v1::PredictRequest last_predict_request_;
+  v1::PredictResponse last_prediction_;
+  int predictions_ = 0, predictions_written_ = 0;
+  int64_t spm_errors_ = 0;
+
+  // Planning.
+  int cycles_ = 0;
+  static constexpr double kGiveUpRadius_m = 2.0;
+  std::optional<Eigen::Vector3d> last_sidestep_from_;
+  std::vector<Eigen::Vector3d> given_up_;
+  int stuck_in_row_ = 0, sidestep_next_ = 0, unreachable_in_row_ = 0;
+  double best_uncovered_ = -1.0, best_covered_ = 0.0, last_progress_s_ = 0.0;
+  int64_t sidesteps_ = 0;
+  int64_t failed_cycles_ = 0, failed_in_row_ = 0, no_path_cycles_ = 0, approximate_cycles_ = 0;
+  int64_t coverage_cycles_ = 0, exploration_cycles_ = 0;
+  std::string last_failure_, last_message_;
+  v1::Vec3 last_global_direction_;
+  std::map<std::string, int64_t> triggers_;
+  bool complete_ = false;
+  std::string stop_reason_;
+  double planned_length_m_ = 0.0;
+  int64_t last_snapshot_bytes_ = 0;
+  double compute_in_flight_s_ = 0.0;
+
+  // Capture and outputs.
+  CapturePolicy capture_policy_;
+  std::unique_ptr<CoverageEvaluator> coverage_;
+  std::unique_ptr<DatasetWriter> dataset_;
+  std::unique_ptr<RecordedMissionWriter> recorder_;
+  std::ofstream trajectory_csv_;
+  std::vector<Eigen::Vector3d> path_points_, capture_points_;
+  LatencyStats stats_;
+  Clock::time_point wall_start_;
+  std::string load_start_;
+  double pictures_ms_ = 0.0;
+  MissionResult result_;
+};
+
+}  // namespace
+
+absl::Status MissionOptions::Validate() const {
+  auto positive = [](double v) { return std::isfinite(v) && v > 0; };
+  auto non_negative = [](double v) { return std::isfinite(v) && v >= 0; };
+  if (drone_id.empty() || drone_id.size() > 128) return absl::InvalidArgumentError("drone_id: 1-128 characters");
+  if (out_dir.empty()) return absl::InvalidArgumentError("out_dir: must not be empty");
+  if (!positive(max_flight_time_s)) return absl::InvalidArgumentError("max_flight_time_s: must be > 0");
+  if (!non_negative(max_path_length_m) || !non_negative(max_wall_time_s) || max_cycles < 0 || max_failed_cycles < 0) {
+    return absl::InvalidArgumentError("max_path_length_m, max_wall_time_s, max_cycles, max_failed_cycles: must be >= 0");
+  }
+  if (!positive(replan_period_s)) return absl::InvalidArgumentError("replan_period_s: must be > 0");
+  if (!positive(goal_reached_m)) return absl::InvalidArgumentError("goal_reached_m: must be > 0");
+  if (!positive(hover_before_replan_s)) return absl::InvalidArgumentError("hover_before_replan_s: must be > 0");
+  if (!positive(plan_timeout_s) || !positive(predict_timeout_s)) {
+    return absl::InvalidArgumentError("plan_timeout_s, predict_timeout_s: must be > 0");
+  }
+  if (!positive(predict_period_s)) return absl::InvalidArgumentError("predict_period_s: must be > 0");
+  if (!(prediction_change_share >= 0 && prediction_change_share <= 1)) {
+    return absl::InvalidArgumentError("prediction_change_share: must be in [0, 1]");
+  }
+  if (spm_input_points < 1 || spm_input_points > (1 << 20)) {
+    return absl::InvalidArgumentError("spm_input_points: must be in [1, 1048576]");
+  }
+  if (!non_negative(compute_time_scale)) return absl::InvalidArgumentError("compute_time_scale: must be >= 0");
+  if (!(sim_step_s > 0 && sim_step_s <= 0.2)) return absl::InvalidArgumentError("sim_step_s: must be in (0, 0.2]");
+  if (!(depth_period_s >= sim_step_s) || !std::isfinite(depth_period_s)) {
+    return absl::InvalidArgumentError("depth_period_s: must be finite and >= sim_step_s");
+  }
+  if (depth_pixel_stride < 1 || depth_pixel_stride > 16) {
+    return absl::InvalidArgumentError("depth_pixel_stride: must be in [1, 16]");
+  }
+  if (stuck_cycles < 0 || !positive(sidestep_m)) {
+    return absl::InvalidArgumentError("stuck_cycles: must be >= 0; sidestep_m: must be > 0");
+  }
+  if (!non_negative(max_stall_s)) return absl::InvalidArgumentError("max_stall_s: must be >= 0");
+  if (!non_negative(map_margin_m)) return absl::InvalidArgumentError("map_margin_m: must be >= 0");
+  if (!(map_resolution_m >= 0.02 && map_resolution_m <= 1.0)) {
+    return absl::InvalidArgumentError("map_resolution_m: must be in [0.02, 1]");
+  }
+  if (!non_negative(start_standoff_m) || !non_negative(takeoff_height_m)) {
+    return absl::InvalidArgumentError("start_standoff_m, takeoff_height_m: must be >= 0");
+  }
+  if (!(initial_look_rad >= 0 && initial_look_rad <= 2 * M_PI)) {
+    return absl::InvalidArgumentError("initial_look_rad: must be in [0, 2 pi]");
+  }
+  if (start_pose && (!start_pose->position_m.allFinite() || !std::isfinite(start_pose->yaw_rad))) {
+    return absl::InvalidArgumentError("start_pose: must be finite");
+  }
+  if (absl::Status s = capture.Validate(); !s.ok()) return s;
+  if (absl::Status s = coverage.Validate(); !s.ok()) return s;
+  if (write_pictures && (pictures.width_px < 64 || pictures.height_px < 64 || pictures.width_px > 8192 ||
+                         pictures.height_px > 8192 || !(pictures.hfov_rad > 0 && pictures.hfov_rad < M_PI))) {
+    return absl::InvalidArgumentError("pictures: width and height in [64, 8192], hfov in (0, pi)");
+  }
+  if (prediction_every < 0) return absl::InvalidArgumentError("prediction_every: must be >= 0");
+  if (!positive(trajectory_period_s)) return absl::InvalidArgumentError("trajectory_period_s: must be > 0");
+  if (!non_negative(progress_period_s)) return absl::InvalidArgumentError("progress_period_s: must be >= 0");
+  if (!config.has_target_bounds() || !config.has_flight_bounds()) {
+    return absl::InvalidArgumentError("config: needs target_bounds and flight_bounds (see MissionConfigForScene)");
+  }
+  return absl::OkStatus();
+}
+
+v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m,
+                                        double margin_z_m) {
+  const Bounds3d& b = scene.target_bounds;
+  *base.mutable_target_bounds() = ToProto(b);
+  const Eigen::Vector3d lo(b.min().x() - margin_xy_m, b.min().y() - margin_xy_m, base.ground_height_m());
+  const Eigen::Vector3d hi(b.max().x() + margin_xy_m, b.max().y() + margin_xy_m, b.max().z() + margin_z_m);
+  *base.mutable_flight_bounds() = ToProto(Bounds3d(lo, hi));
+  return base;
+}
+
+absl::StatusOr<MissionResult> RunMission(const sim::Scene& scene, const MissionOptions& options,
+                                         MissionServices* services) {
+  if (services == nullptr) return absl::InvalidArgumentError("RunMission: no services");
+  Mission mission(scene, options, services);
+  return mission.Run();
+}
+
+}  // namespace predrecon::client

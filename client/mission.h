@@ -1,0 +1,160 @@
+// The flight client's mission loop (predrecon-fly): one simulated drone flies
+// around a scene, mapping, predicting, planning and capturing, until the
+// planner says the building is covered or a budget runs out.
+//
+// The loop, in simulated (mission) time:
+//  1. Take-off and an initial look: climb in front of the building and sweep
+//     the camera, so the first map is not empty.
+//  2. Every depth_period_s the depth camera renders at the drone's pose and
+//     the frame is integrated into the VoxelMap; every capture the colour
+//     camera renders an image for the dataset (CapturePolicy).
+//  3. Every predict_period_s the map's surface (down-sampled to N_C points)
+//     goes to SurfacePrediction.Predict. UNIMPLEMENTED or UNAVAILABLE: the
+//     planner explores instead (PLAN_MODE_EXPLORATION), said once;
+//     UNAVAILABLE is retried. A prediction that differs from the one the
+//     current plan used triggers a replan.
+//  4. A planning cycle sends the map snapshot, the prediction, the pose,
+//     velocity, acceleration, last global direction and the time to
+//     Planner.Plan. Replans happen every replan_period_s, on reaching the
+//     local goal, when the prediction changes, and after hovering.
+//  5. Compute counts as flight: the drone keeps flying its last trajectory
+//     (or hovering) for the measured wall-clock time of the cycle (snapshot
+//     encoding + the RPCs) before the new trajectory applies.
+//  6. NO_PATH, no trajectory, or a failed call (deadline, unavailable): the
+//     drone hovers for hover_before_replan_s and replans; after
+//     max_failed_cycles such cycles in a row the mission stops.
+//  7. At the end: the dataset (images/, manifest.csv, colmap/), report.json,
+//     trajectory.csv, map.ply, prediction PLYs, pictures and the recorded
+//     mission (mission.prmission, every PlanRequest with its prediction and
+//     pose) in out_dir. docs/mission.md describes every file and field.
+//
+// Frames and units: world W (z up, metres, yaw about +z), seconds.
+// Thread-safety: RunMission is reentrant (one mission per call).
+#pragma once
+
+#include <functional>
+#include <optional>
+#include <string>
+
+#include "absl/status/status.h"
+#include "absl/status/statusor.h"
+#include "client/coverage.h"
+#include "client/dataset.h"
+#include "client/report.h"
+#include "core/geometry.h"
+#include "predrecon/v1/planner.pb.h"
+#include "sim/scene.h"
+
+namespace predrecon::client {
+
+class MissionServices;
+
+struct MissionOptions {
+  std::string drone_id = "drone-1";
+  std::string out_dir = "out/mission";
+  // Cameras, limits and bounds sent with every PlanRequest; see
+  // MissionConfigForScene. The capture camera's field of view and range are
+  // used with CaptureOptions' resolution.
+  v1::MissionConfig config;
+  v1::PlannerParams planner_params;
+
+  // Budgets; 0 means none (the flight-time budget must be set).
+  double max_flight_time_s = 1800.0;  // mission time from take-off
+  double max_path_length_m = 2000.0;
+  double max_wall_time_s = 0.0;
+  int max_cycles = 0;
+  int max_failed_cycles = 15;  // planning cycles in a row without a trajectory
+  // Stop when, for this long (seconds of mission time; 0: never), the
+  // planner's uncovered surface (PlanResponse.uncovered.total_points) has not
+  // shrunk below 98 % of its smallest value and its covered surface voxels
+  // have not grown beyond 100.5 % of their largest.
+  double max_stall_s = 180.0;
+
+  // Replanning.
+  double replan_period_s = 8.0;
+  double goal_reached_m = 0.3;          // local goal reached within this distance at the trajectory's end
+  double hover_before_replan_s = 1.0;   // after NO_PATH or a failed call
+  // When the planner's next view is where the drone already is (within
+  // 0.5 m and 15 deg) stuck_cycles times in a row, the drone side-steps
+  // sidestep_m (left, right, up, down in turn, where the map is free) so the
+  // surface it looks at gets a second, distinct viewpoint.
+  int stuck_cycles = 2;
+  double sidestep_m = 1.5;
+  double plan_timeout_s = 60.0;         // deadline of Planner.Plan
+  double predict_timeout_s = 30.0;      // deadline of SurfacePrediction.Predict
+  double predict_period_s = 2.0;        // mission time between predictions
+  // A new prediction "changes" when more than this share of its points lie
+  // in 0.5 m cells the previous one left empty (or the other way round).
+  double prediction_change_share = 0.1;
+  int spm_input_points = 8192;          // N_C sent to the SPM
+  // Compute time counts as flight time, times this factor (0: planning is
+  // instantaneous in mission time).
+  double compute_time_scale = 1.0;
+
+  // Simulation.
+  double sim_step_s = 0.05;
+  double depth_period_s = 0.4;          // 2.5 Hz mapping (0.34 m apart at v_max)
+  int depth_pixel_stride = 1;           // integrate every n-th pixel of the depth frame
+  double map_resolution_m = 0.1;
+  // The map reaches this far beyond the flight bounds (not below them), so a
+  // trajectory that bends slightly out of the flight bounds is still in the map.
+  double map_margin_m = 1.5;
+  // Map with the capture camera's field of view (an RGB-D capture camera; the
+  // depth camera's resolution and range are kept): the planner picks views by
+  // what the capture camera sees, so the map must see the same.
+  bool depth_fov_from_capture = true;
+  // Start: on the ground in front of the building (the -y side), start_standoff_m
+  // from its bounds, unless start_pose is given.
+  std::optional<Pose4> start_pose;
+  double start_standoff_m = 5.0;
+  double takeoff_height_m = 0.0;        // 0: 40 % of the building's height, within [min height + 0.5, 6] m
+  double initial_look_rad = 1.6;        // yaw sweep (total) after the climb
+
+  CaptureOptions capture;
+  CoverageOptions coverage;
+
+  // Outputs.
+  bool record = true;                   // mission.prmission
+  bool write_pictures = true;
+  PictureOptions pictures;
+  int prediction_every = 1;             // write every n-th prediction as PLY (0: none)
+  double trajectory_period_s = 0.1;     // rows of trajectory.csv
+  double progress_period_s = 10.0;      // mission time between progress lines (0: none)
+  bool log_cycles = false;              // one line per planning cycle (status, message, goal, compute)
+  // Where progress and notices go; null: stdout.
+  std::function<void(const std::string&)> log;
+
+  absl::Status Validate() const;
+};
+
+// `base` with the scene's target bounds and flight bounds around them: the
+// target bounds grown by margin_xy_m horizontally and up to margin_z_m above
+// the top, from the ground.
+v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m = 8.0,
+                                        double margin_z_m = 4.0);
+
+struct MissionResult {
+  bool completed = false;   // the planner said complete
+  std::string stop_reason;  // why the mission ended
+  std::string mode;         // "coverage", "exploration" or "coverage+exploration"
+  double flight_time_s = 0.0;
+  double path_length_m = 0.0;
+  int64_t images = 0;
+  int64_t planning_cycles = 0;
+  int64_t failed_cycles = 0;  // cycles without a trajectory (no path, failed calls)
+  int64_t collisions = 0;
+  double coverage = 0.0;      // share of ground-truth samples covered (coverage.h)
+  double wall_time_s = 0.0;
+  std::string out_dir;
+  std::string report_path;
+};
+
+// Flies one mission in `scene` with `services`. Errors: kInvalidArgument for
+// bad options; kUnavailable when outputs cannot be written; a planner that
+// rejects the requests (INVALID_ARGUMENT, UNIMPLEMENTED) ends the mission with
+// that error after writing what was collected. Budgets and repeated planning
+// failures end it normally (see MissionResult::stop_reason).
+absl::StatusOr<MissionResult> RunMission(const sim::Scene& scene, const MissionOptions& options,
+                                         MissionServices* services);
+
+}  // namespace predrecon::client

@@ -1,0 +1,5 @@
+# Tests of client/ (tests/client/<module>_test.cc), with predrecon_add_test from tests/CMakeLists.txt.
+predrecon_add_test(client_colmap_test colmap_test.cc predrecon_client)
+predrecon_add_test(client_trajectory_follower_test trajectory_follower_test.cc predrecon_client)
+predrecon_add_test(client_report_test report_test.cc predrecon_client)
+predrecon_add_test(client_mission_test mission_test.cc predrecon_client)

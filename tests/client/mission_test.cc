@@ -1,0 +1,408 @@
+// End-to-end missions of the flight client over in-process gRPC: the box
+// house covered by the real planner; a planner that finds no path; an SPM that
+// is not there; the dataset (COLMAP model and manifest) and the recording
+// read back; clear errors for unreachable services.
+#include "client/mission.h"
+
+#include <google/protobuf/struct.pb.h>
+#include <google/protobuf/util/json_util.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <mutex>
+#include <sstream>
+
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include "absl/strings/match.h"
+#include "client/colmap.h"
+#include "client/dataset.h"
+#include "client/oracle_predictor.h"
+#include "client/services.h"
+#include "core/camera.h"
+#include "core/mission_config.h"
+#include "core/proto_convert.h"
+#include "core/recorded_mission.h"
+#include "planner_service/planner.h"
+#include "sim/building_generator.h"
+#include "sim/ground_truth.h"
+#include "spm_service/surface_predictor.h"
+
+namespace predrecon::client {
+namespace {
+
+using ::testing::HasSubstr;
+
+std::string TempFolder(const std::string& name) {
+  const std::string dir = ::testing::TempDir() + "/mission_test_" + name;
+  std::filesystem::remove_all(dir);
+  return dir;
+}
+
+sim::Scene BoxHouse() {
+  auto scene = sim::BuiltInScene("box_house");
+  EXPECT_TRUE(scene.ok()) << scene.status();
+  return *scene;
+}
+
+// Small and fast: low-resolution cameras, a coarse ground truth.
+MissionOptions FastOptions(const sim::Scene& scene, const std::string& out, std::vector<std::string>* log) {
+  MissionOptions o;
+  v1::MissionConfig config = DefaultMissionConfig();
+  auto* depth = config.mutable_depth_camera();
+  depth->set_width_px(160);
+  depth->set_height_px(120);
+  config.mutable_capture_camera()->set_pitch_rad(-0.3);  // as predrecon-fly's default
+  o.config = MissionConfigForScene(scene, config, 7.0, 4.0);
+  o.out_dir = out;
+  o.capture.width_px = 160;
+  o.capture.height_px = 90;
+  o.coverage.points_per_m2 = 6;
+  o.pictures.width_px = 320;
+  o.pictures.height_px = 240;
+  o.max_flight_time_s = 600;
+  o.progress_period_s = 20;
+  o.log = [log](const std::string& line) {
+    log->push_back(line);
+    std::cout << line << std::endl;
+  };
+  return o;
+}
+
+bool Contains(const std::vector<std::string>& log, const std::string& what) {
+  for (const auto& line : log)
+    if (line.find(what) != std::string::npos) return true;
+  return false;
+}
+
+google::protobuf::Struct ReadJson(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  google::protobuf::Struct parsed;
+  EXPECT_TRUE(google::protobuf::util::JsonStringToMessage(text.str(), &parsed).ok()) << text.str();
+  return parsed;
+}
+
+// A trajectory from the request's pose, `dx` metres along x in 2 s, sampled.
+v1::Trajectory Nudge(const planner::PlanInput& in, double dx) {
+  v1::Trajectory t;
+  t.set_start_time_s(in.time_s);
+  t.set_duration_s(2.0);
+  t.set_sample_period_s(0.1);
+  for (int k = 0; k <= 20; ++k) {
+    const double s = k / 20.0;
+    t.add_sample_positions_m(in.pose.position_m.x() + dx * s);
+    t.add_sample_positions_m(in.pose.position_m.y());
+    t.add_sample_positions_m(in.pose.position_m.z());
+    t.add_sample_velocities_mps(k == 20 ? 0.0 : dx / 2.0);
+    t.add_sample_velocities_mps(0.0);
+    t.add_sample_velocities_mps(0.0);
+    t.add_sample_yaws_rad(in.pose.yaw_rad);
+  }
+  return t;
+}
+
+// A scripted planner: NO_PATH for the first `no_path` calls, then `moves`
+// short trajectories, then COMPLETE. Records what it was asked.
+class ScriptedPlanner : public planner::Planner {
+ public:
+  ScriptedPlanner(int no_path, int moves) : no_path_(no_path), moves_(moves) {}
+  absl::StatusOr<v1::PlanResponse> Plan(const planner::PlanInput& in, const StopCondition&) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    const int call = calls_++;
+    modes_.push_back(in.mode);
+    predicted_points_.push_back(in.predicted_surface.size());
+    positions_.push_back(in.pose.position_m);
+    times_.push_back(in.time_s);
+    v1::PlanResponse r;
+    r.mutable_timings()->set_uncovered_ms(1.0);
+    if (call < no_path_) {
+      r.set_status(v1::PLAN_STATUS_NO_PATH);
+      r.set_message("scripted: no admissible viewpoint");
+    } else if (call < no_path_ + moves_) {
+      r.set_status(v1::PLAN_STATUS_OK);
+      *r.mutable_trajectory() = Nudge(in, 0.5);
+    } else {
+      r.set_status(v1::PLAN_STATUS_COMPLETE);
+      r.set_complete(true);
+      r.set_message("scripted: done");
+    }
+    return r;
+  }
+  int calls() const { return calls_; }
+  std::mutex mu_;
+  std::vector<v1::PlanMode> modes_;
+  std::vector<std::size_t> predicted_points_;
+  std::vector<Eigen::Vector3d> positions_;
+  std::vector<double> times_;
+
+ private:
+  const int no_path_, moves_;
+  std::atomic<int> calls_{0};
+};
+
+// A predictor that is still loading.
+class LoadingPredictor : public spm::SurfacePredictor {
+ public:
+  absl::StatusOr<spm::Prediction> Predict(const spm::PredictionInput&, const StopCondition&) override {
+    ++calls_;
+    return absl::UnavailableError("model still loading");
+  }
+  absl::StatusOr<spm::ModelDescription> Describe() const override { return absl::UnavailableError("loading"); }
+  std::atomic<int> calls_{0};
+};
+
+TEST(MissionTest, DefaultOptionsValidateWithASceneConfig) {
+  const sim::Scene scene = BoxHouse();
+  MissionOptions o;
+  EXPECT_EQ(o.Validate().code(), absl::StatusCode::kInvalidArgument);  // no bounds yet
+  o.config = MissionConfigForScene(scene, DefaultMissionConfig());
+  EXPECT_TRUE(o.Validate().ok()) << o.Validate();
+  o.replan_period_s = 0;
+  EXPECT_THAT(std::string(o.Validate().message()), HasSubstr("replan_period_s"));
+}
+
+TEST(MissionTest, UnreachablePlannerIsAClearError) {
+  ServiceOptions s;
+  s.planner_address = "127.0.0.1:1";
+  s.connect_timeout = absl::Milliseconds(500);
+  auto services = MissionServices::Connect(s);
+  ASSERT_FALSE(services.ok());
+  EXPECT_EQ(services.status().code(), absl::StatusCode::kUnavailable);
+  EXPECT_THAT(std::string(services.status().message()), HasSubstr("planner service at 127.0.0.1:1 is unreachable"));
+}
+
+// The real hierarchical planner over in-process gRPC, with the ground truth
+// standing in for the SPM (no trained network ships yet; with the server's
+// default SPM the mission explores, see ExploresWhenTheSpmIsNotThere).
+TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
+  const sim::Scene scene = BoxHouse();
+  const std::string out = TempFolder("e2e");
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, out, &log);
+  o.depth_period_s = 0.4;
+  o.max_flight_time_s = 300;
+  o.max_stall_s = 60;
+  auto world = sim::Renderer::Create(scene);
+  ASSERT_TRUE(world.ok());
+  sim::SurfaceSamplingOptions sampling;
+  sampling.count = 8192;
+  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
+  ASSERT_TRUE(truth.ok());
+  OraclePredictor predictor(*truth);
+  ServiceOptions s;
+  s.predictor = &predictor;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok()) << services.status();
+  const absl::Time start = absl::Now();
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  std::cout << "box house: " << result->stop_reason << ", coverage " << result->coverage << ", path "
+            << result->path_length_m << " m, " << result->images << " images, " << result->planning_cycles
+            << " cycles, wall " << absl::ToDoubleSeconds(absl::Now() - start) << " s" << std::endl;
+  // The mission ends by itself, before the flight-time budget: the planner
+  // says complete, or what it has left stops shrinking or has no path (the
+  // hierarchical planner of this build leaves a few parts; docs/mission.md).
+  EXPECT_FALSE(absl::StrContains(result->stop_reason, "budget")) << result->stop_reason;
+  EXPECT_GE(result->coverage, 0.75);  // 0.85-0.89 measured
+  EXPECT_LE(result->collisions, 1);
+  EXPECT_EQ(result->mode, "coverage");
+  EXPECT_TRUE(Contains(log, "coverage"));  // progress lines
+
+  // The report.
+  const google::protobuf::Struct report = ReadJson(out + "/report.json");
+  const auto& f = report.fields();
+  for (const char* key : {"path_length_m", "flight_time_s", "images", "planning_cycles", "coverage", "collisions",
+                          "compute_ms", "coverage_details"}) {
+    EXPECT_TRUE(f.contains(key)) << key;
+  }
+  EXPECT_NEAR(f.at("path_length_m").number_value(), result->path_length_m, 1e-3);
+  EXPECT_EQ(f.at("images").number_value(), result->images);
+  const auto& compute = f.at("compute_ms").struct_value().fields();
+  for (const char* stage : {"plan_rpc", "planner_total", "planner_viewpoints", "spm_rpc", "integrate"}) {
+    ASSERT_TRUE(compute.contains(stage)) << stage;
+    EXPECT_TRUE(compute.at(stage).struct_value().fields().contains("p95")) << stage;
+  }
+  // The other outputs.
+  for (const char* file : {"trajectory.csv", "map.ply", "manifest.csv", "colmap/cameras.txt", "colmap/images.txt",
+                           "colmap/points3D.txt", "mission.prmission", "pictures/path_top.png",
+                           "pictures/path_side.png", "pictures/path_oblique.png", "pictures/coverage_top.png",
+                           "pictures/coverage_front.png", "pictures/coverage_back.png", "images/000001.png"}) {
+    EXPECT_TRUE(std::filesystem::exists(out + "/" + file)) << file;
+  }
+
+  // The COLMAP model parses back and matches the manifest and the images.
+  auto model = ReadColmapText(out + "/colmap");
+  ASSERT_TRUE(model.ok()) << model.status();
+  auto manifest = ReadManifest(out + "/manifest.csv");
+  ASSERT_TRUE(manifest.ok()) << manifest.status();
+  ASSERT_EQ(model->images.size(), static_cast<std::size_t>(result->images));
+  ASSERT_EQ(manifest->size(), model->images.size());
+  ASSERT_EQ(model->cameras.size(), 1u);
+  EXPECT_EQ(model->cameras[0].width_px, 160);
+  EXPECT_EQ(model->cameras[0].height_px, 90);
+  for (std::size_t i = 0; i < manifest->size(); ++i) {
+    const ManifestRow& row = (*manifest)[i];
+    const ColmapImage& im = model->images[i];
+    EXPECT_EQ(im.name, row.name);
+    EXPECT_TRUE(std::filesystem::exists(out + "/images/" + im.name)) << im.name;
+    const Eigen::Isometry3d T = im.T_W_C();
+    EXPECT_LT((T.translation() - row.camera_center_m).norm(), 1e-5) << im.name;
+    EXPECT_LT((T.translation() - row.pose.position_m).norm(), 1e-5) << im.name;  // camera at the body origin
+    const Eigen::Isometry3d expected = CameraPoseInWorld(row.pose, -0.3);
+    EXPECT_LT((T.linear() - expected.linear()).norm(), 1e-6) << im.name;
+    EXPECT_LT(std::abs(Eigen::Quaterniond(T.linear()).angularDistance(row.q_W_C)), 1e-6) << im.name;
+    if (i > 0) {
+      EXPECT_GT(row.time_s, (*manifest)[i - 1].time_s);
+    }
+  }
+  // Every planning request is in the recording.
+  auto reader = RecordedMissionReader::Open(out + "/mission.prmission");
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  EXPECT_EQ((*reader)->header().scene(), "box_house");
+  v1::RecordedPlanningCycle cycle;
+  int cycles = 0;
+  while (true) {
+    auto more = (*reader)->Next(&cycle);
+    ASSERT_TRUE(more.ok()) << more.status();
+    if (!*more) break;
+    EXPECT_EQ(cycle.cycle(), static_cast<uint64_t>(cycles));
+    EXPECT_GT(cycle.plan_request().map().payload().size(), 0u);
+    EXPECT_EQ(cycle.plan_request().mode(), v1::PLAN_MODE_COVERAGE);
+    EXPECT_GT(cycle.predict_response().predicted_surface().xyz_f32le().size(), 0u);
+    EXPECT_NEAR(cycle.plan_request().pose().position_m().x(), cycle.true_pose().position_m().x(), 1e-9);
+    EXPECT_NEAR(cycle.plan_request().time_s(), cycle.time_s(), 1e-9);
+    EXPECT_GT(cycle.plan_latency_ms(), 0.0);
+    ++cycles;
+  }
+  EXPECT_EQ(cycles, result->planning_cycles);
+  const double wall_s = absl::ToDoubleSeconds(absl::Now() - start);
+  EXPECT_LT(wall_s, 600.0) << "far slower than measured (docs/mission.md)";
+}
+
+// A planner that finds no path: the drone hovers and replans, and then goes
+// on when paths come back; planning time counts as flight time.
+TEST(MissionTest, HoversAndReplansWhenThePlannerFindsNoPath) {
+  const sim::Scene scene = BoxHouse();
+  const std::string out = TempFolder("no_path");
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, out, &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.hover_before_replan_s = 1.0;
+  ScriptedPlanner planner(/*no_path=*/4, /*moves=*/2);
+  ServiceOptions s;
+  s.planner = &planner;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok()) << services.status();
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  EXPECT_EQ(planner.calls(), 4 + 2 + 1);
+  EXPECT_EQ(result->planning_cycles, 7);
+  EXPECT_EQ(result->failed_cycles, 4);
+  EXPECT_TRUE(Contains(log, "no trajectory (NO_PATH: scripted: no admissible viewpoint); hovering"));
+  // The server's default SPM answers UNIMPLEMENTED: exploration, said once.
+  EXPECT_TRUE(Contains(log, "UNIMPLEMENTED"));
+  EXPECT_TRUE(Contains(log, "exploration mode"));
+  EXPECT_EQ(result->mode, "exploration");
+  for (v1::PlanMode mode : planner.modes_) EXPECT_EQ(mode, v1::PLAN_MODE_EXPLORATION);
+  EXPECT_TRUE(Contains(log, "a trajectory again after 4 failed cycle(s)"));
+  // While hovering the drone stayed put; the replans came at least the hover time apart.
+  for (int i = 1; i < 4; ++i) {
+    EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
+    EXPECT_GE(planner.times_[i] - planner.times_[i - 1], 1.0 - 1e-6) << i;
+  }
+  // The two nudges moved it along x.
+  EXPECT_GT(planner.positions_[6].x() - planner.positions_[4].x(), 0.6);
+  EXPECT_EQ(result->collisions, 0);
+}
+
+TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("never"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.max_failed_cycles = 5;
+  ScriptedPlanner planner(/*no_path=*/1000, 0);
+  ServiceOptions s;
+  s.planner = &planner;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok());
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_FALSE(result->completed);
+  EXPECT_EQ(result->planning_cycles, 5);
+  EXPECT_THAT(result->stop_reason, HasSubstr("5 planning cycles in a row without a trajectory"));
+  EXPECT_TRUE(std::filesystem::exists(o.out_dir + "/report.json"));
+}
+
+// SPM UNAVAILABLE (still loading): the planner is asked to explore, without a
+// prediction; the client keeps asking the SPM and says so once.
+TEST(MissionTest, ExploresWhileTheSpmIsUnavailable) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("spm_unavailable"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.predict_period_s = 0.5;
+  LoadingPredictor predictor;
+  ScriptedPlanner planner(0, 4);
+  ServiceOptions s;
+  s.planner = &planner;
+  s.predictor = &predictor;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok());
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE(result->completed);
+  EXPECT_EQ(result->mode, "exploration");
+  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
+    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_EXPLORATION) << i;
+    EXPECT_EQ(planner.predicted_points_[i], 0u) << i;
+  }
+  EXPECT_GT(predictor.calls_.load(), 3);  // retried
+  int notices = 0;
+  for (const auto& line : log) notices += line.find("UNAVAILABLE") != std::string::npos;
+  EXPECT_EQ(notices, 1);
+}
+
+// With a prediction (the ground truth standing in for the SPM) the planner
+// is asked for coverage with the predicted surface.
+TEST(MissionTest, SendsThePredictionInCoverageMode) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("oracle"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  auto world = sim::Renderer::Create(scene);
+  ASSERT_TRUE(world.ok());
+  sim::SurfaceSamplingOptions sampling;
+  sampling.count = 2000;
+  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
+  ASSERT_TRUE(truth.ok());
+  OraclePredictor predictor(*truth);
+  ScriptedPlanner planner(0, 2);
+  ServiceOptions s;
+  s.planner = &planner;
+  s.predictor = &predictor;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok());
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(result->mode, "coverage");
+  ASSERT_FALSE(planner.modes_.empty());
+  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
+    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_COVERAGE);
+    EXPECT_EQ(planner.predicted_points_[i], 2000u);
+  }
+  EXPECT_TRUE(Contains(log, "oracle-ground-truth"));
+  EXPECT_FALSE(std::filesystem::is_empty(o.out_dir + "/predictions"));
+}
+
+}  // namespace
+}  // namespace predrecon::client
