@@ -335,7 +335,18 @@ class HierarchicalPlanner final : public Planner {
     problem.unknown_is_free = true;
     auto trajectory = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
     timings->set_trajectory_ms(Ms(t, Clock::now()));
-    if (!trajectory.ok()) return trajectory.status();
+    std::string trajectory_error;
+    if (!trajectory.ok()) {
+      // Out of time or cancelled: say so. Anything else (e.g. a diverged
+      // optimisation) is this plan's failure, not the request's: no path now.
+      if (absl::IsDeadlineExceeded(trajectory.status()) || absl::IsCancelled(trajectory.status())) {
+        return trajectory.status();
+      }
+      trajectory_error = absl::StrCat("; trajectory optimisation failed: ", trajectory.status().message());
+      TrajectoryResult failed;
+      failed.summary.status = TrajectoryStatus::kFailed;
+      trajectory = std::move(failed);
+    }
     const TrajectorySummary& ts = trajectory->summary;
     if (ts.status != TrajectoryStatus::kFailed) {
       auto* out = response.mutable_trajectory();
@@ -363,7 +374,7 @@ class HierarchicalPlanner final : public Planner {
     const std::string what = absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(),
                                           " uncovered points in ", clusters.size(), " clusters, ", viewpoints.size(),
                                           " viewpoints; trajectory ", TrajectoryStatusName(ts.status), " (",
-                                          ts.duration_s, " s)");
+                                          ts.duration_s, " s)", trajectory_error);
     switch (ts.status) {
       case TrajectoryStatus::kOk:
         response.set_status(v1::PLAN_STATUS_OK);

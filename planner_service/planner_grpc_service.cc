@@ -1,5 +1,8 @@
 #include "planner_service/planner_grpc_service.h"
 
+#include <exception>
+
+#include "absl/strings/str_cat.h"
 #include "absl/time/clock.h"
 #include "core/grpc/grpc_status.h"
 #include "core/proto_convert.h"
@@ -36,7 +39,13 @@ grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRe
   input.mode = request->mode();
   input.time_s = request->time_s();
 
-  absl::StatusOr<v1::PlanResponse> plan = planner_->Plan(input, stop);
+  // A planner bug must not reach gRPC as an anonymous UNKNOWN: name it.
+  absl::StatusOr<v1::PlanResponse> plan = absl::InternalError("planner did not run");
+  try {
+    plan = planner_->Plan(input, stop);
+  } catch (const std::exception& e) {
+    plan = absl::InternalError(absl::StrCat("planner failed: ", e.what()));
+  }
   if (!plan.ok()) return ToGrpcStatus(plan.status());
   // Never a late answer: past the deadline the client has given up anyway.
   if (absl::Status s = stop.Check("planning"); !s.ok()) return ToGrpcStatus(s);
