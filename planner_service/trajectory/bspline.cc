@@ -211,6 +211,8 @@ SampledTrajectory SampleTrajectory(const SplineTrajectory& trajectory, double pe
   out.period_s = period_s;
   if (!PositiveFinite(period_s) || trajectory.position.empty() || trajectory.yaw.empty()) return out;
   const double duration = trajectory.duration_s();
+  // At most a million samples (a guard against a runaway duration).
+  if (!std::isfinite(duration) || duration / period_s > 1e6) return out;
   const int count = static_cast<int>(std::ceil(duration / period_s - 1e-9)) + 1;
   out.positions_m.reserve(count);
   out.velocities_mps.reserve(count);

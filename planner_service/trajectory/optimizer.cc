@@ -505,6 +505,14 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
     }
   }
   SetBoundary(problem, start_yaw, goal_yaw, &s);
+  // A diverged optimisation (non-finite control points, or retiming that
+  // ran away) is a failed trajectory, not an error of the request.
+  if (!s.q.allFinite() || !s.y.allFinite() || !std::isfinite(s.dt) || s.dt <= 0.0 || s.dt > 1e3) {
+    summary.status = TrajectoryStatus::kFailed;
+    summary.message = "the optimisation diverged (non-finite control points or knot span)";
+    summary.time_ms = MsSince(t0);
+    return result;
+  }
 
   ASSIGN_OR_RETURN(result.trajectory.position, UniformBSpline::Create(s.q, s.p, s.dt));
   ASSIGN_OR_RETURN(result.trajectory.yaw, UniformBSpline::Create(s.y, s.py, s.dt));
