@@ -44,6 +44,9 @@ predrecon_add_test(spm_server_test server/spm_server_test.cc predrecon_server_li
 # Tests of client/ (issue 6): the mission loop, capture, COLMAP, reports.
 add_subdirectory(client)
 
+# Tests of tools/ (issue 7): reconstruction metrics and the CPU MVS.
+add_subdirectory(tools)
+
 # With predrecon-fly built, `make mission`'s script flies; the smoke test asks
 # for a short, low-resolution box-house mission (scripts/mission.sh).
 set_tests_properties(mission_script_smoke PROPERTIES ENVIRONMENT "PREDRECON_MISSION_SMOKE=1" TIMEOUT 300

@@ -40,12 +40,18 @@ add_executable(predrecon-eval-spm spm_eval_main.cc)
 target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_spm_baselines
   predrecon_sim predrecon_pcl_io predrecon_cli absl::strings absl::str_format)
 
+# Offline replanning of recorded missions (issue 6; the planner benchmark's input, issue 5).
+add_executable(predrecon-replan replan_main.cc)
+target_link_libraries(predrecon-replan PRIVATE predrecon_client predrecon_core predrecon_cli absl::strings
+  absl::str_format)
+
 # Planner latency per stage, with and without the per-drone cache (issue 5; docs/benchmarks.md).
 add_executable(predrecon-bench-planner bench_planner_main.cc)
 target_link_libraries(predrecon-bench-planner PRIVATE predrecon_hierarchical_planner predrecon_sim predrecon_core
   predrecon_cli absl::str_format)
 
-# Offline replanning of recorded missions (issue 6; the planner benchmark's input, issue 5).
-add_executable(predrecon-replan replan_main.cc)
-target_link_libraries(predrecon-replan PRIVATE predrecon_client predrecon_core predrecon_cli absl::strings
+# Reconstruction quality: CPU MVS and Tanks-and-Temples scores (issue 7).
+add_subdirectory(recon)
+add_executable(predrecon-eval-recon eval_recon_main.cc)
+target_link_libraries(predrecon-eval-recon PRIVATE predrecon_recon predrecon_sim predrecon_cli absl::strings
   absl::str_format)

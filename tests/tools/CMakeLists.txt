@@ -1,0 +1,17 @@
+# Tests of tools/ (tests/tools/<module>_test.cc), with predrecon_add_test from tests/CMakeLists.txt.
+# Reconstruction quality (issue 7): metrics and the CPU MVS on a rendered orbit.
+predrecon_add_test(recon_metrics_test recon_metrics_test.cc predrecon_recon predrecon_sim)
+predrecon_add_test(recon_mvs_test recon_mvs_test.cc predrecon_recon predrecon_sim predrecon_client)
+
+# predrecon-eval-recon end to end: a clear error for a missing dataset, and a
+# small ideal orbit of box_house scored (160 x 120, 2 x 12 views).
+add_test(NAME eval_recon_missing_dataset
+  COMMAND predrecon-eval-recon --dataset=${CMAKE_BINARY_DIR}/no_such_dataset --scene=box_house
+          --out=${CMAKE_BINARY_DIR}/eval_recon_missing)
+set_tests_properties(eval_recon_missing_dataset PROPERTIES TIMEOUT 60
+  PASS_REGULAR_EXPRESSION "NOT_FOUND: no dataset folder")
+add_test(NAME eval_recon_orbit_smoke
+  COMMAND predrecon-eval-recon --orbit --scene=box_house --orbit_width=160 --orbit_height=120 --orbit_views=12
+          --threads=2 --dataset=${CMAKE_BINARY_DIR}/eval_recon_orbit --out=${CMAKE_BINARY_DIR}/eval_recon_orbit/recon)
+set_tests_properties(eval_recon_orbit_smoke PROPERTIES TIMEOUT 120
+  PASS_REGULAR_EXPRESSION "precision [0-9.]+ %  recall [0-9.]+ %  F-score [0-9.]+ %")
