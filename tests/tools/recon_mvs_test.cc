@@ -7,6 +7,8 @@
 // and clear errors for missing or malformed datasets.
 #include "tools/recon/mvs.h"
 
+#include <unistd.h>
+
 #include <chrono>
 #include <cstdio>
 #include <filesystem>
@@ -36,13 +38,19 @@ struct Orbit {
   double height_m = 0;
 };
 
+// A folder of this test process's own: ctest runs each test as a process of
+// its own, two at a time, and they must not rewrite each other's datasets.
+std::string ProcessTempDir(const std::string& name) {
+  return testing::TempDir() + "/" + name + "_" + std::to_string(getpid());
+}
+
 // Renders the orbit once per test process: box_house, 320 x 240, 16 views
 // on each of two rings (at 0.4 and 1.5 building heights, on an ellipse 5 m
 // off the bounds), written as a dataset through client/colmap.h.
 const Orbit& TheOrbit() {
   static const Orbit* orbit = [] {
     auto* o = new Orbit;
-    o->folder = testing::TempDir() + "/recon_orbit_box_house";
+    o->folder = ProcessTempDir("recon_orbit_box_house");
     fs::remove_all(o->folder);
     auto scene = sim::BuiltInScene("box_house");
     EXPECT_TRUE(scene.ok());
@@ -118,7 +126,7 @@ TEST(ReconMvsTest, NeighboursAreNearbyViewsInTheTriangulationBand) {
 }
 
 TEST(ReconMvsTest, DepthRangesComeFromTheMissionMapWhenThereIsOne) {
-  const std::string folder = testing::TempDir() + "/recon_orbit_with_map";
+  const std::string folder = ProcessTempDir("recon_orbit_with_map");
   fs::remove_all(folder);
   fs::copy(TheOrbit().folder, folder, fs::copy_options::recursive);
   PointCloud3f map;
@@ -199,7 +207,7 @@ TEST(ReconMvsTest, RunsAtReducedResolution) {
 }
 
 TEST(ReconMvsTest, MissingOrMalformedDatasetsGiveClearErrors) {
-  const std::string root = testing::TempDir() + "/recon_bad_datasets";
+  const std::string root = ProcessTempDir("recon_bad_datasets");
   fs::remove_all(root);
   fs::create_directories(root);
   EXPECT_EQ(LoadDataset(root + "/nope").status().code(), absl::StatusCode::kNotFound);
