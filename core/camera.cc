@@ -1,3 +1,4 @@
+#include <algorithm>
 #include "core/camera.h"
 
 #include <cmath>
@@ -48,6 +49,13 @@ Eigen::Isometry3d CameraPoseInWorld(const Pose4& pose, double pitch_rad) {
   T_W_C.linear() = R_W_B * R_B_C;
   T_W_C.translation() = pose.position_m;
   return T_W_C;
+}
+
+double LowestViewableNormalZ(double pitch_rad, double vfov_rad, double max_incidence_rad) {
+  // Directions from the surface back to the camera rise at least
+  // -(pitch + vfov / 2); the normal may be max_incidence_rad below that.
+  const double lowest = -(pitch_rad + 0.5 * vfov_rad) - max_incidence_rad;
+  return lowest <= -0.5 * M_PI ? -1.0 : std::sin(std::min(lowest, 0.5 * M_PI));
 }
 
 }  // namespace predrecon

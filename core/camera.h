@@ -58,4 +58,11 @@ struct DepthFrame {
   float at(int col, int row) const { return depth_m[static_cast<std::size_t>(row) * camera.width_px + col]; }
 };
 
+// The lowest normal z a capture camera can see at an incidence of at most
+// max_incidence_rad: the camera's rays rise at most pitch + vfov / 2 above the
+// horizon (yaw is free), so a surface facing further down than
+// max_incidence_rad past that is seen only at a grazing angle, useless for
+// multi-view stereo. In [-1, 1].
+double LowestViewableNormalZ(double pitch_rad, double vfov_rad, double max_incidence_rad);
+
 }  // namespace predrecon

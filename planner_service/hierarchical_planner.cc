@@ -26,6 +26,10 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
+// The largest angle between a surface's normal and the direction to a camera
+// that still counts as seeing it (for the unviewable-surface filter).
+constexpr double kMaxIncidence_rad = 60.0 * M_PI / 180.0;
+
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
 // Frontier voxels (free, next to unknown) as "surface" to explore, with the
@@ -129,6 +133,10 @@ class HierarchicalPlanner final : public Planner {
                          (in.mode == v1::PLAN_MODE_UNSPECIFIED && in.predicted_surface.empty());
     UncoveredOptions uncovered_options;
     uncovered_options.ground_height_m = config.ground_height_m();
+    // Surfaces the capture camera sees only at grazing angles (> 60 deg off
+    // their normal) are not asked for: no viewpoint could cover them.
+    uncovered_options.min_normal_z = LowestViewableNormalZ(config.capture_camera().pitch_rad(),
+                                                       config.capture_camera().vfov_rad(), kMaxIncidence_rad);
     UncoveredSurface uncovered = ExtractUncoveredSurface(*map, explore ? PointCloud3f() : in.predicted_surface,
                                                          uncovered_options);
     if (explore) {
@@ -372,7 +380,9 @@ class HierarchicalPlanner final : public Planner {
       }
     }
     const std::string what = absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(),
-                                          " uncovered points in ", clusters.size(), " clusters, ", viewpoints.size(),
+                                          " uncovered points in ", clusters.size(), " clusters (", uncovered.hidden_points,
+                                          " predicted points hidden behind the map's surface and ",
+                                          uncovered.unviewable_points, " facing the ground left out), ", viewpoints.size(),
                                           " viewpoints; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s)", trajectory_error);
     switch (ts.status) {

@@ -1,7 +1,9 @@
 #include "planner_service/uncovered.h"
 
 #include <cmath>
+#include <algorithm>
 #include <memory>
+#include <optional>
 
 #include <Eigen/Eigenvalues>
 
@@ -16,6 +18,8 @@ absl::Status UncoveredOptions::Validate() const {
     return absl::InvalidArgumentError("ground_height_m, ground_margin_m: must be finite, margin >= 0");
   }
   if (covered_views < 1) return absl::InvalidArgumentError("covered_views: must be >= 1");
+  if (!(hidden_radius_m >= 0)) return absl::InvalidArgumentError("hidden_radius_m: must be >= 0");
+  if (!(min_normal_z >= -1.0 && min_normal_z <= 1.0)) return absl::InvalidArgumentError("min_normal_z: must be in [-1, 1]");
   return absl::OkStatus();
 }
 
@@ -45,6 +49,22 @@ Eigen::Vector3f NormalAt(const std::vector<Eigen::Vector3f>& points, const inter
   return normal.allFinite() ? normal : Eigen::Vector3f::Zero();
 }
 
+// True when the way out of p along its outward normal meets an occupied
+// voxel within radius_m: p lies behind (inside) a surface the map has seen.
+bool OccludedAlongNormal(const VoxelMap& map, const Eigen::Vector3d& p, const Eigen::Vector3f& normal, double radius_m) {
+  if (normal.squaredNorm() < 0.25f) return false;
+  const Eigen::Vector3d n = normal.cast<double>().normalized();
+  const double step = 0.5 * map.resolution();
+  for (double t = step; t <= radius_m + 1e-9; t += step) {
+    if (map.IsOccupied(map.VoxelIndex(p + t * n))) return true;
+  }
+  return false;
+}
+
+bool FacesGround(const Eigen::Vector3f& normal, double min_normal_z) {
+  return min_normal_z > -1.0 && normal.squaredNorm() > 0.25f && normal.normalized().z() < min_normal_z;
+}
+
 }  // namespace
 
 std::vector<Eigen::Vector3f> EstimateNormals(const std::vector<Eigen::Vector3f>& points, double radius_m,
@@ -72,7 +92,12 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
       ++out.covered_surface_voxels;
       continue;
     }
-    out.points.push_back({p, map.SurfaceNormal(v), false});
+    const Eigen::Vector3f normal = map.SurfaceNormal(v);
+    if (FacesGround(normal, options.min_normal_z)) {
+      ++out.unviewable_points;
+      continue;
+    }
+    out.points.push_back({p, normal, false});
     ++out.observed_points;
   }
 
@@ -110,6 +135,14 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
         // Point the normal out of the internal space.
         const Eigen::Vector3d probe = pd + normal.cast<double>() * map.resolution() * 3;
         if (inside(probe)) normal = -normal;
+      }
+      if (options.hidden_radius_m > 0 && OccludedAlongNormal(map, pd, normal, options.hidden_radius_m)) {
+        ++out.hidden_points;
+        continue;
+      }
+      if (FacesGround(normal, options.min_normal_z)) {
+        ++out.unviewable_points;
+        continue;
       }
       out.points.push_back({p, normal, true});
       ++out.predicted_points;

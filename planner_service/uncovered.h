@@ -32,6 +32,15 @@ struct UncoveredOptions {
   double ground_margin_m = 0.15;
   // A surface voxel is covered once seen from this many distinct viewpoints.
   int covered_views = 2;
+  // A predicted point whose way out along its outward normal meets an
+  // occupied voxel within hidden_radius_m lies behind a surface the map has
+  // seen: the prediction's thickness, or an interior no camera can see. It is
+  // dropped (0: keep every point).
+  double hidden_radius_m = 1.2;
+  // Points whose outward normal has a z component below this face the ground
+  // too steeply for any capture view (under eaves and canopies): dropped.
+  // -1 keeps all; LowestViewableNormalZ (core/camera.h) gives the bound for a camera.
+  double min_normal_z = -1.0;
   absl::Status Validate() const;
 };
 
@@ -47,7 +56,10 @@ struct UncoveredSurface {
   int64_t observed_points = 0;
   int64_t observed_surface_voxels = 0;  // occupied voxels of the target (above ground)
   int64_t covered_surface_voxels = 0;   // of those, seen from >= covered_views viewpoints
+  int64_t hidden_points = 0;            // predicted points dropped behind the observed surface
+  int64_t unviewable_points = 0;        // points dropped for facing the ground (min_normal_z)
 };
+
 
 // `inside` (optional) tells whether a point lies in the internal space S_I;
 // normals of predicted points are then flipped to point out of it.

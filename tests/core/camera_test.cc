@@ -43,5 +43,15 @@ TEST(CameraTest, OpticalAxisFollowsYawAndPitch) {
   EXPECT_GT(forward.x(), 0);
 }
 
+TEST(CameraTest, LowestViewableNormalZ) {
+  // Level camera, 60 deg vertical field of view: rays rise 30 deg; at most
+  // 60 deg incidence a normal may point 90 deg down: everything is viewable.
+  EXPECT_DOUBLE_EQ(LowestViewableNormalZ(0.0, M_PI / 3, M_PI / 3), -1.0);
+  // Pitched 17 deg down: rays rise 13 deg; 60 deg incidence reaches 73 deg below the horizon.
+  EXPECT_NEAR(LowestViewableNormalZ(-17 * M_PI / 180, M_PI / 3, M_PI / 3), -std::sin(73 * M_PI / 180), 1e-12);
+  // A camera looking far down sees no surface facing down at all.
+  EXPECT_GT(LowestViewableNormalZ(-80 * M_PI / 180, M_PI / 6, M_PI / 6), 0.0);
+}
+
 }  // namespace
 }  // namespace predrecon

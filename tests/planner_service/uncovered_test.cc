@@ -103,5 +103,45 @@ TEST(UncoveredTest, NormalsOfASphereFaceOutward) {
   for (std::size_t i = 0; i < pts.size(); ++i) EXPECT_GT(normals[i].dot(pts[i].normalized()), 0.95f);
 }
 
+// A prediction of a box behind an observed wall (x = 5.05): its front face
+// 0.5 m inside the wall, its back face 3 m behind, a floor facing the ground.
+TEST(UncoveredTest, DropsPredictionBehindTheObservedSurfaceAndFacingTheGround) {
+  VoxelMapOptions o;
+  o.bounds_m = Bounds3d(Eigen::Vector3d(-1, -6, 0), Eigen::Vector3d(10, 6, 5));
+  auto map = VoxelMap::Create(o).value();
+  DepthIntegrator integrator;
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(WallFrame({0.05, 0.05, 2.05}, 5.05), &map).ok());
+  PointCloud3f prediction;
+  auto add = [&](const std::vector<Eigen::Vector3f>& pts) {
+    prediction.points_m.insert(prediction.points_m.end(), pts.begin(), pts.end());
+  };
+  add(Plane(5.55f, -1.0f, 1.0f, 1.5f, 3.0f));  // inside the wall the camera saw
+  add(Plane(8.05f, -1.0f, 1.0f, 1.5f, 3.0f));  // the unseen back: to cover
+  std::vector<Eigen::Vector3f> floor;
+  for (float x = 6.25f; x <= 7.35f; x += 0.1f)  // beyond the faces' normal radius
+    for (float y = -1.0f; y <= 1.0f; y += 0.1f) floor.emplace_back(x, y, 1.2f);
+  add(floor);  // faces the ground
+
+  UncoveredOptions keep_all;
+  keep_all.hidden_radius_m = 0.0;
+  const UncoveredSurface all = ExtractUncoveredSurface(map, prediction, keep_all);
+  EXPECT_EQ(all.hidden_points, 0);
+  EXPECT_EQ(all.unviewable_points, 0);
+
+  UncoveredOptions filtered;
+  filtered.min_normal_z = -0.9;
+  const UncoveredSurface kept = ExtractUncoveredSurface(map, prediction, filtered);
+  EXPECT_GT(kept.hidden_points, 200) << "the front face lies behind the wall";
+  EXPECT_GT(kept.unviewable_points, 150) << "the floor faces the ground";
+  int64_t back = 0;
+  for (const auto& p : kept.points) {
+    if (!p.predicted) continue;
+    EXPECT_GT(p.position_m.x(), 7.9f) << "only the unseen back face is left at " << p.position_m.transpose();
+    back += p.position_m.x() > 7.9f ? 1 : 0;
+  }
+  EXPECT_GT(back, 200);
+  EXPECT_EQ(kept.predicted_points + kept.hidden_points + kept.unviewable_points, all.predicted_points);
+}
+
 }  // namespace
 }  // namespace predrecon::planner
