@@ -54,6 +54,16 @@ ABSL_FLAG(double, camera_pitch_deg, -17.0,
 ABSL_FLAG(std::string, planner_params, "",
           "PlannerParams overrides in protobuf text format, e.g. \"max_global_clusters: 20 astar_time_budget_ms: 2\"");
 ABSL_FLAG(std::string, drone_id, "drone-1", "drone id sent with every request");
+ABSL_FLAG(std::string, prior, "predicted",
+          "what the coverage planner covers: 'predicted' (SurfacePrediction, exploring while there is none), "
+          "'observed_map' (the map's own surface: coverage without a prediction) or 'orbit_map' (a predefined orbit "
+          "first, then its map as a fixed coarse model: explore-then-exploit); the last two call no SPM");
+ABSL_FLAG(bool, orbit_first, false, "fly the predefined orbit after the take-off (implied by --prior=orbit_map)");
+ABSL_FLAG(double, orbit_standoff_m, 6.0, "distance of the predefined orbit from the building's footprint, metres");
+ABSL_FLAG(double, orbit_height_share, 0.6, "height of the predefined orbit, share of the building's height");
+ABSL_FLAG(double, start_azimuth_deg, -90,
+          "where the drone starts: direction from the building's centre, degrees about +z (-90: the -y side)");
+ABSL_FLAG(std::string, method, "", "name of the method flown, for the report and the recording (empty: derived)");
 ABSL_FLAG(double, max_flight_time_s, 1800, "mission-time budget, seconds of simulated flight");
 ABSL_FLAG(double, max_path_length_m, 2000, "path-length budget, metres (0: none)");
 ABSL_FLAG(double, max_wall_time_s, 0, "wall-clock budget, seconds (0: none)");
@@ -134,6 +144,21 @@ int main(int argc, char** argv) {
     }
   }
   options.drone_id = absl::GetFlag(FLAGS_drone_id);
+  options.method = absl::GetFlag(FLAGS_method);
+  if (const std::string prior = absl::GetFlag(FLAGS_prior); prior == "predicted") {
+    options.prior = predrecon::client::PriorSource::kPredicted;
+  } else if (prior == "observed_map") {
+    options.prior = predrecon::client::PriorSource::kObservedMap;
+  } else if (prior == "orbit_map") {
+    options.prior = predrecon::client::PriorSource::kOrbitMap;
+  } else {
+    std::cerr << "predrecon-fly: --prior must be predicted, observed_map or orbit_map, not '" << prior << "'\n";
+    return 2;
+  }
+  options.orbit_first = absl::GetFlag(FLAGS_orbit_first) || options.prior == predrecon::client::PriorSource::kOrbitMap;
+  options.orbit.standoff_m = absl::GetFlag(FLAGS_orbit_standoff_m);
+  options.orbit.height_share = absl::GetFlag(FLAGS_orbit_height_share);
+  options.start_azimuth_rad = absl::GetFlag(FLAGS_start_azimuth_deg) * M_PI / 180.0;
   options.out_dir = absl::GetFlag(FLAGS_out);
   options.max_flight_time_s = absl::GetFlag(FLAGS_max_flight_time_s);
   options.max_path_length_m = absl::GetFlag(FLAGS_max_path_length_m);
@@ -186,7 +211,8 @@ int main(int argc, char** argv) {
   std::unique_ptr<predrecon::spm::InferenceEngine> engine;
   const std::string weights = absl::GetFlag(FLAGS_spm_weights);
   const bool default_weights = weights == "models/spm.weights";
-  if (service_options.spm_address.empty() && service_options.predictor == nullptr && weights != "none" &&
+  const bool wants_spm = options.prior == predrecon::client::PriorSource::kPredicted;
+  if (wants_spm && service_options.spm_address.empty() && service_options.predictor == nullptr && weights != "none" &&
       !(default_weights && !std::filesystem::exists(weights))) {
     predrecon::spm::InferenceEngineOptions engine_options;
     engine_options.weights_path = weights;

@@ -179,7 +179,7 @@ class Mission {
       header.set_format_version(1);
       header.set_drone_id(o_.drone_id);
       header.set_scene(scene_.name);
-      header.set_method(absl::StrCat("hierarchical (planner ", services_->planner_endpoint(), ")"));
+      header.set_method(absl::StrCat(MethodName(), ": hierarchical (planner ", services_->planner_endpoint(), ")"));
       header.set_created_unix_ms(absl::ToUnixMillis(absl::Now()));
       header.set_writer("predrecon-fly 0.1.0");
       *header.mutable_config() = config_;
@@ -201,8 +201,13 @@ class Mission {
     if (o_.start_pose) {
       start = *o_.start_pose;
     } else {
-      start.position_m = {target.center().x(), target.min().y() - o_.start_standoff_m,
-                          config_.ground_height_m() + 0.3};
+      // Along the azimuth, start_standoff_m beyond where the ray leaves the footprint.
+      const Eigen::Vector2d u(std::cos(o_.start_azimuth_rad), std::sin(o_.start_azimuth_rad));
+      const Eigen::Vector2d half = 0.5 * target.sizes().head<2>();
+      const double exit = std::min(std::abs(u.x()) > 1e-9 ? half.x() / std::abs(u.x()) : 1e18,
+                                   std::abs(u.y()) > 1e-9 ? half.y() / std::abs(u.y()) : 1e18);
+      const Eigen::Vector2d xy = target.center().head<2>() + u * (exit + o_.start_standoff_m);
+      start.position_m = {xy.x(), xy.y(), config_.ground_height_m() + 0.3};
       const Eigen::Vector3d to = target.center() - start.position_m;
       start.yaw_rad = std::atan2(to.y(), to.x());
     }
@@ -275,15 +280,86 @@ class Mission {
         poses.push_back({t, p});
       }
     }
+    Log(absl::StrFormat("take-off to %.1f m and a %.0f deg look at the building", h, o_.initial_look_rad * 180 / M_PI));
+    Eigen::Vector3d goal = up.position_m;
+    if (o_.orbit_first) goal = AppendOrbit(&poses, &t);
     auto reference = sim::MakeReference(std::move(poses));
     if (!reference.ok()) return reference.status();
     ref_ = std::move(*reference);
     ref_kind_ = RefKind::kTakeoff;
     ref_end_s_ = t + 0.5;
-    ref_goal_ = up.position_m;
-    Log(absl::StrFormat("take-off to %.1f m and a %.0f deg look at the building", h, o_.initial_look_rad * 180 / M_PI));
+    ref_goal_ = goal;
     RETURN_IF_ERROR(Sense());  // the first frame, on the ground
     return Advance(ref_end_s_ - now());
+  }
+
+  // The predefined orbit (OrbitOptions) after the poses so far: a straight
+  // climb or descent to the loop's nearest point, then once round. Returns
+  // where it ends.
+  Eigen::Vector3d AppendOrbit(std::vector<sim::TimedPose>* poses, double* t) {
+    const Bounds3d target = FromProto(config_.target_bounds());
+    const Bounds3d flight = FromProto(config_.flight_bounds());
+    // Inside the flight bounds, 1 m clear of their sides.
+    const double room = std::min({target.min().x() - flight.min().x(), flight.max().x() - target.max().x(),
+                                  target.min().y() - flight.min().y(), flight.max().y() - target.max().y()});
+    const double d = std::max(1.0, std::min(o_.orbit.standoff_m, room - 1.0));
+    const double z = std::clamp(config_.ground_height_m() + o_.orbit.height_share * target.sizes().z(),
+                                config_.ground_height_m() + config_.min_height_m() + 0.5, flight.max().z() - 1.0);
+    const double w = target.sizes().x(), l = target.sizes().y();
+    const double x0 = target.min().x(), x1 = target.max().x(), y0 = target.min().y(), y1 = target.max().y();
+    const double arc = 0.5 * M_PI * d;
+    const double length = 2 * (w + l) + 4 * arc;
+    // The loop by arc length from (x0, y0 - d), anticlockwise; yaw faces the footprint.
+    auto at = [&](double s_m) -> Pose4 {
+      s_m = std::fmod(std::fmod(s_m, length) + length, length);
+      const double edges[4] = {w, l, w, l};
+      const Eigen::Vector2d corners[4] = {{x1, y0}, {x1, y1}, {x0, y1}, {x0, y0}};
+      const Eigen::Vector2d starts[4] = {{x0, y0 - d}, {x1 + d, y0}, {x1, y1 + d}, {x0 - d, y1}};
+      const Eigen::Vector2d dirs[4] = {{1, 0}, {0, 1}, {-1, 0}, {0, -1}};
+      Pose4 p;
+      for (int k = 0; k < 4; ++k) {
+        const double a0 = -0.5 * M_PI + 0.5 * M_PI * k;  // outward normal of edge k
+        if (s_m <= edges[k]) {
+          const Eigen::Vector2d xy = starts[k] + dirs[k] * s_m;
+          p.position_m = {xy.x(), xy.y(), z};
+          p.yaw_rad = NormalizeAngle(a0 + M_PI);
+          return p;
+        }
+        s_m -= edges[k];
+        if (s_m <= arc) {
+          const double a = a0 + s_m / d;
+          const Eigen::Vector2d xy = corners[k] + d * Eigen::Vector2d(std::cos(a), std::sin(a));
+          p.position_m = {xy.x(), xy.y(), z};
+          p.yaw_rad = NormalizeAngle(a + M_PI);
+          return p;
+        }
+        s_m -= arc;
+      }
+      p.position_m = {x0, y0 - d, z};  // s_m == length up to rounding
+      p.yaw_rad = 0.5 * M_PI;
+      return p;
+    };
+    const Eigen::Vector3d from = poses->back().pose.position_m;
+    double s0 = 0.0, best = 1e18;
+    for (double s_m = 0.0; s_m < length; s_m += 0.25) {
+      const double dist = (at(s_m).position_m - from).norm();
+      if (dist < best) best = dist, s0 = s_m;
+    }
+    const double v = o_.orbit.speed_share * uav_->limits().v_max_mps;
+    const double yaw_rate = 0.8 * uav_->limits().yaw_rate_max_radps;
+    Pose4 last = poses->back().pose;
+    auto add = [&](const Pose4& p) {
+      const double dt = std::max({(p.position_m - last.position_m).norm() / v,
+                                  std::abs(NormalizeAngle(p.yaw_rad - last.yaw_rad)) / yaw_rate, 1e-3});
+      *t += dt;
+      poses->push_back({*t, p});
+      last = p;
+    };
+    add(at(s0));
+    const double step = 0.5;
+    for (double s_m = step; s_m <= length + 1e-9; s_m += step) add(at(s0 + s_m));
+    Log(absl::StrFormat("predefined orbit: %.0f m at %.1f m from the building's footprint, %.1f m high", length, d, z));
+    return last.position_m;
   }
 
   // --- Flight and sensing -----------------------------------------------------
@@ -328,6 +404,10 @@ class Mission {
                                          s.velocity_mps.y(), s.velocity_mps.z(), cycles_, phase);
       path_points_.push_back(s.position_m);
       next_row_s_ = std::max(next_row_s_ + o_.trajectory_period_s, now() + 0.5 * o_.trajectory_period_s);
+    }
+    if (now() >= next_timeline_s_ - 1e-9) {
+      timeline_.push_back({now(), path_length_, coverage_->coverage(), static_cast<int64_t>(dataset_->images().size())});
+      next_timeline_s_ = std::max(next_timeline_s_ + o_.timeline_period_s, now() + 0.5 * o_.timeline_period_s);
     }
     if (o_.progress_period_s > 0 && now() >= next_progress_s_ - 1e-9) {
       Progress();
@@ -394,6 +474,7 @@ class Mission {
       }
       if (std::string trigger = ReplanTrigger(); !trigger.empty()) {
         ++triggers_[trigger];
+        if (trigger == "goal_reached" && flown_nbv_) ++nbv_reached_[NbvKey(*flown_nbv_)];
         RETURN_IF_ERROR(Cycle());
         continue;
       }
@@ -457,6 +538,7 @@ class Mission {
     }
     if (surface.size() < 64) return absl::OkStatus();  // too little seen yet
     surface = Downsample(surface, static_cast<std::size_t>(o_.spm_input_points), predictions_);
+    if (o_.prior != PriorSource::kPredicted) return UseMapAsPrior(std::move(surface));
     v1::PredictRequest request;
     request.set_drone_id(o_.drone_id);
     request.set_request_id(absl::StrCat("predict-", predictions_));
@@ -513,6 +595,37 @@ class Mission {
     prediction_cloud_ = std::move(*cloud);
     last_predict_request_ = std::move(request);
     last_prediction_ = std::move(*response);
+    have_prediction_ = true;
+    if (o_.prediction_every > 0 && (predictions_written_++ % o_.prediction_every) == 0) {
+      const std::string path = absl::StrFormat("%s/predictions/prediction_%04d_cycle_%04d.ply", o_.out_dir,
+                                               predictions_ - 1, cycles_);
+      RETURN_IF_ERROR(WritePly(path, prediction_cloud_));
+    }
+    return absl::OkStatus();
+  }
+
+  // kObservedMap and kOrbitMap: the map's own surface is M_P, no service call.
+  absl::Status UseMapAsPrior(PointCloud3f surface) {
+    ++predictions_;
+    const bool first = !have_prediction_;
+    if (o_.prior == PriorSource::kOrbitMap) {
+      spm_state_ = SpmState::kOff;  // the coarse model of the orbit, kept from now on
+      Log(absl::StrCat("coarse model from the predefined orbit: ", surface.size(),
+                       " map surface points; planning the coverage of it from now on"));
+    } else if (first) {
+      Log(absl::StrCat("no surface prediction: the map's own surface (", surface.size(),
+                       " points, refreshed every ", o_.predict_period_s, " s) is what the planner covers"));
+    }
+    const double changed = have_prediction_
+                               ? std::max(UnmatchedShare(surface, plan_prediction_cells_),
+                                          UnmatchedShare(prediction_cloud_, Cells(surface)))
+                               : 1.0;
+    if (changed > o_.prediction_change_share) prediction_changed_ = true;
+    last_prediction_.Clear();
+    last_prediction_.set_model_id(o_.prior == PriorSource::kOrbitMap ? "orbit-map" : "observed-map");
+    *last_prediction_.mutable_predicted_surface() = ToProto(surface);
+    last_predict_request_.Clear();
+    prediction_cloud_ = std::move(surface);
     have_prediction_ = true;
     if (o_.prediction_every > 0 && (predictions_written_++ % o_.prediction_every) == 0) {
       const std::string path = absl::StrFormat("%s/predictions/prediction_%04d_cycle_%04d.ply", o_.out_dir,
@@ -660,6 +773,21 @@ class Mission {
           failed_in_row_ = 0;
           last_global_direction_ = response->global_direction();
           if (have_prediction_) plan_prediction_cells_ = Cells(prediction_cloud_);
+          flown_nbv_ = NextViewCluster(*response);
+          // The drone already reached a view of this part max_nbv_reached times
+          // and it is still the next one: the prediction there is something the
+          // camera cannot see (inside the building, behind a canopy). Leave it
+          // out of later requests; this trajectory is flown all the same.
+          if (coverage_mode && flown_nbv_ && o_.max_nbv_reached > 0 &&
+              nbv_reached_[NbvKey(*flown_nbv_)] >= o_.max_nbv_reached) {
+            given_up_.push_back(*flown_nbv_);
+            nbv_reached_.erase(NbvKey(*flown_nbv_));
+            Log(absl::StrFormat("cycle %d: the next view's part (%.2f, %.2f, %.2f) is still uncovered after reaching "
+                                "its view %d times; leaving the predicted surface within %.1f m of it out of later "
+                                "requests",
+                                cycle, flown_nbv_->x(), flown_nbv_->y(), flown_nbv_->z(), o_.max_nbv_reached,
+                                kGiveUpRadius_m));
+          }
           prediction_changed_ = false;
           if (response->approximate()) ++approximate_cycles_;
         }
@@ -834,6 +962,7 @@ class Mission {
     keep(dataset_->Finish());
     if (recorder_) keep(recorder_->Close());
     keep(WritePly(o_.out_dir + "/map.ply", map_->SurfacePoints(true)));
+    keep(WriteTimeline());
     const double wall_s = MsSince(wall_start_) / 1000.0;
     result_.completed = complete_;
     result_.stop_reason = stop_reason_;
@@ -871,10 +1000,30 @@ class Mission {
     return first;
   }
 
+  // coverage_timeline.csv: coverage, path and images against mission time,
+  // every timeline_period_s and at the end.
+  absl::Status WriteTimeline() {
+    timeline_.push_back({now(), path_length_, coverage_->coverage(), static_cast<int64_t>(dataset_->images().size())});
+    std::ofstream out(o_.out_dir + "/coverage_timeline.csv");
+    out << "time_s,path_length_m,coverage,images\n";
+    for (const TimelineRow& r : timeline_) {
+      out << absl::StrFormat("%.2f,%.3f,%.5f,%d\n", r.time_s, r.path_m, r.coverage, r.images);
+    }
+    if (!out) return absl::UnavailableError(absl::StrCat("cannot write ", o_.out_dir, "/coverage_timeline.csv"));
+    return absl::OkStatus();
+  }
+
+  std::string MethodName() const {
+    if (!o_.method.empty()) return o_.method;
+    return absl::StrCat(PriorSourceName(o_.prior), o_.orbit_first ? "+orbit" : "");
+  }
+
   absl::Status WriteReport(double wall_s) {
     JsonWriter j;
     j.BeginObject();
     j.Add("scene", scene_.name).Add("drone_id", o_.drone_id);
+    j.Add("method", MethodName()).Add("prior", PriorSourceName(o_.prior)).Add("orbit_first", o_.orbit_first);
+    j.Add("start_azimuth_deg", o_.start_azimuth_rad * 180 / M_PI);
     j.Add("planner", services_->planner_endpoint()).Add("spm", services_->spm_endpoint());
     j.Add("spm_model", have_prediction_ ? absl::StrCat(last_prediction_.model_id(), " ", last_prediction_.model_version())
                                         : std::string("none"));
@@ -891,7 +1040,20 @@ class Mission {
     for (const auto& [name, count] : triggers_) j.Add(name, count);
     j.EndObject();
     j.Add("coverage", coverage_->coverage());
+    // The same over the surface a capture view can see at <= 60 deg off its
+    // normal (the planner's bound, core/camera.h: LowestViewableNormalZ): without
+    // the undersides of eaves and canopies, which face the ground.
+    const double min_nz = LowestViewableNormalZ(capture_pitch_, config_.capture_camera().vfov_rad(), 60.0 * M_PI / 180.0);
+    int64_t viewable = 0, viewable_covered = 0;
+    const PointCloud3f& samples = coverage_->samples();
+    for (std::size_t i = 0; i < samples.size(); ++i) {
+      if (samples.has_normals() && samples.normals[i].z() < min_nz) continue;
+      ++viewable;
+      viewable_covered += coverage_->covered()[i] ? 1 : 0;
+    }
+    j.Add("coverage_viewable", viewable > 0 ? static_cast<double>(viewable_covered) / viewable : 0.0);
     j.BeginObject("coverage_details");
+    j.Add("viewable_samples", viewable).Add("viewable_min_normal_z", min_nz);
     const CoverageOptions& co = coverage_->options();
     j.Add("definition",
           "share of ground-truth exterior surface samples seen by >= min_views captured images (in the frustum, "
@@ -940,7 +1102,7 @@ class Mission {
     j.EndObject();
     j.BeginObject("files");
     j.Add("images", "images/").Add("manifest", "manifest.csv").Add("colmap", "colmap/");
-    j.Add("trajectory", "trajectory.csv").Add("map", "map.ply");
+    j.Add("trajectory", "trajectory.csv").Add("map", "map.ply").Add("coverage_timeline", "coverage_timeline.csv");
     j.Add("predictions", o_.prediction_every > 0 && have_prediction_ ? "predictions/" : "");
     j.Add("record", o_.record ? "mission.prmission" : "");
     j.Add("pictures", o_.write_pictures ? "pictures/" : "");
@@ -980,6 +1142,12 @@ class Mission {
 
   // Schedules (mission time).
   double next_depth_s_ = 0.0, next_row_s_ = 0.0, next_progress_s_ = 0.0, next_predict_s_ = 0.0;
+  double next_timeline_s_ = 0.0;
+  struct TimelineRow {
+    double time_s, path_m, coverage;
+    int64_t images;
+  };
+  std::vector<TimelineRow> timeline_;
   double last_cycle_s_ = 0.0;
 
   // Prediction.
@@ -998,6 +1166,13 @@ class Mission {
   static constexpr double kGiveUpRadius_m = 2.0;
   std::optional<Eigen::Vector3d> last_sidestep_from_;
   std::vector<Eigen::Vector3d> given_up_;
+  // The next view's cluster of the trajectory being flown, and how often the
+  // drone reached a view of each cluster (keyed by its 1 m cell).
+  std::optional<Eigen::Vector3d> flown_nbv_;
+  std::map<std::tuple<int, int, int>, int> nbv_reached_;
+  static std::tuple<int, int, int> NbvKey(const Eigen::Vector3d& c) {
+    return {static_cast<int>(std::floor(c.x())), static_cast<int>(std::floor(c.y())), static_cast<int>(std::floor(c.z()))};
+  }
   int stuck_in_row_ = 0, sidestep_next_ = 0, unreachable_in_row_ = 0;
   double best_uncovered_ = -1.0, best_covered_ = 0.0, last_progress_s_ = 0.0;
   int64_t sidesteps_ = 0;
@@ -1028,7 +1203,24 @@ class Mission {
 
 }  // namespace
 
+const char* PriorSourceName(PriorSource source) {
+  switch (source) {
+    case PriorSource::kPredicted: return "predicted";
+    case PriorSource::kObservedMap: return "observed_map";
+    case PriorSource::kOrbitMap: return "orbit_map";
+  }
+  return "unknown";
+}
+
 absl::Status MissionOptions::Validate() const {
+  if (prior == PriorSource::kOrbitMap && !orbit_first) {
+    return absl::InvalidArgumentError("prior: orbit_map needs orbit_first (the coarse model comes from the orbit)");
+  }
+  if (!(orbit.standoff_m > 0 && orbit.height_share > 0 && orbit.speed_share > 0 && orbit.speed_share <= 1)) {
+    return absl::InvalidArgumentError("orbit: standoff_m and height_share must be > 0, speed_share in (0, 1]");
+  }
+  if (!std::isfinite(start_azimuth_rad)) return absl::InvalidArgumentError("start_azimuth_rad: must be finite");
+  if (!(timeline_period_s > 0)) return absl::InvalidArgumentError("timeline_period_s: must be > 0");
   auto positive = [](double v) { return std::isfinite(v) && v > 0; };
   auto non_negative = [](double v) { return std::isfinite(v) && v >= 0; };
   if (drone_id.empty() || drone_id.size() > 128) return absl::InvalidArgumentError("drone_id: 1-128 characters");

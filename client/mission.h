@@ -32,6 +32,7 @@
 // Thread-safety: RunMission is reentrant (one mission per call).
 #pragma once
 
+#include <cmath>
 #include <functional>
 #include <optional>
 #include <string>
@@ -49,8 +50,43 @@ namespace predrecon::client {
 
 class MissionServices;
 
+// Where the coverage planner's surface M_P comes from.
+enum class PriorSource {
+  // SurfacePrediction.Predict on the map's surface (ours); exploration while
+  // the service has no prediction.
+  kPredicted,
+  // The map's own surface, refreshed every predict_period_s: coverage planning
+  // without a surface prediction (the "no SPM" ablation). No Predict calls.
+  kObservedMap,
+  // The map's surface after a predefined orbit (orbit_first), kept for the
+  // rest of the mission: explore-then-exploit, as Plan3D (the paper's
+  // baseline: a predefined flight for a coarse model, then the global path by
+  // the same planner). No Predict calls.
+  kOrbitMap,
+};
+const char* PriorSourceName(PriorSource source);
+
+// A predefined orbit around the target: a loop at standoff_m from its
+// footprint (straight along the sides, quarter circles round the corners),
+// at height_share of the building's height, facing the building, at
+// speed_share of the velocity limit. It starts at the loop's point nearest
+// the drone after the take-off and goes once round, anticlockwise.
+struct OrbitOptions {
+  double standoff_m = 6.0;
+  double height_share = 0.6;
+  double speed_share = 0.8;
+};
+
 struct MissionOptions {
   std::string drone_id = "drone-1";
+  // A name for the method flown, written into report.json and the recording
+  // (e.g. "ours", "exploration"); empty: derived from the prior and the mode.
+  std::string method;
+  PriorSource prior = PriorSource::kPredicted;
+  // Fly the predefined orbit after the take-off, before planning (required
+  // by kOrbitMap, allowed with the others).
+  bool orbit_first = false;
+  OrbitOptions orbit;
   std::string out_dir = "out/mission";
   // Cameras, limits and bounds sent with every PlanRequest; see
   // MissionConfigForScene. The capture camera's field of view and range are
@@ -80,6 +116,10 @@ struct MissionOptions {
   // surface it looks at gets a second, distinct viewpoint.
   int stuck_cycles = 2;
   double sidestep_m = 1.5;
+  // In coverage mode, when the drone has reached the view of a cluster this
+  // many times and the planner still sends it there first, that part of the
+  // prediction is left out of later requests (0: never).
+  int max_nbv_reached = 2;
   double plan_timeout_s = 60.0;         // deadline of Planner.Plan
   double predict_timeout_s = 30.0;      // deadline of SurfacePrediction.Predict
   double predict_period_s = 2.0;        // mission time between predictions
@@ -107,6 +147,9 @@ struct MissionOptions {
   // from its bounds, unless start_pose is given.
   std::optional<Pose4> start_pose;
   double start_standoff_m = 5.0;
+  // Direction of the start from the building's centre, radians about +z
+  // (-pi/2: the -y side). Benchmarks vary it between seeds.
+  double start_azimuth_rad = -M_PI / 2;
   double takeoff_height_m = 0.0;        // 0: 40 % of the building's height, within [min height + 0.5, 6] m
   double initial_look_rad = 1.6;        // yaw sweep (total) after the climb
 
@@ -120,6 +163,7 @@ struct MissionOptions {
   int prediction_every = 1;             // write every n-th prediction as PLY (0: none)
   double trajectory_period_s = 0.1;     // rows of trajectory.csv
   double progress_period_s = 10.0;      // mission time between progress lines (0: none)
+  double timeline_period_s = 5.0;       // rows of coverage_timeline.csv (mission time)
   bool log_cycles = false;              // one line per planning cycle (status, message, goal, compute)
   // Where progress and notices go; null: stdout.
   std::function<void(const std::string&)> log;

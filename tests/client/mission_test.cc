@@ -8,6 +8,7 @@
 #include <google/protobuf/util/json_util.h>
 
 #include <atomic>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <mutex>
@@ -402,6 +403,104 @@ TEST(MissionTest, SendsThePredictionInCoverageMode) {
   }
   EXPECT_TRUE(Contains(log, "oracle-ground-truth"));
   EXPECT_FALSE(std::filesystem::is_empty(o.out_dir + "/predictions"));
+}
+
+// Explore-then-exploit (Plan3D-like): the predefined orbit first, then the
+// map after it as a fixed coarse model; no SurfacePrediction call.
+TEST(MissionTest, OrbitMapPriorFliesTheOrbitThenCoversItsMap) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("orbit_map"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.prior = PriorSource::kOrbitMap;
+  o.orbit_first = true;
+  o.method = "plan3d";
+  o.predict_period_s = 0.5;
+  LoadingPredictor predictor;
+  ScriptedPlanner planner(0, 4);
+  ServiceOptions s;
+  s.planner = &planner;
+  s.predictor = &predictor;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok());
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(predictor.calls_.load(), 0);
+  EXPECT_EQ(result->mode, "coverage");
+  ASSERT_GE(planner.modes_.size(), 2u);
+  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
+    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_COVERAGE) << i;
+    EXPECT_GT(planner.predicted_points_[i], 500u) << i;
+    EXPECT_EQ(planner.predicted_points_[i], planner.predicted_points_[0]) << "the coarse model stays fixed";
+  }
+  EXPECT_TRUE(Contains(log, "predefined orbit"));
+  // Once round at 6 m from the footprint before the first plan.
+  const Bounds3d target = scene.target_bounds;
+  const double loop = 2 * (target.sizes().x() + target.sizes().y()) + 2 * M_PI * o.orbit.standoff_m;
+  EXPECT_GT(result->path_length_m, 0.95 * loop);
+  EXPECT_GT(planner.times_[0], loop / o.config.limits().max_velocity_mps());
+  const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
+  EXPECT_EQ(report.fields().at("method").string_value(), "plan3d");
+  EXPECT_EQ(report.fields().at("prior").string_value(), "orbit_map");
+  EXPECT_GT(report.fields().at("coverage").number_value(), 0.3) << "an orbit sees most walls";
+}
+
+// The "no SPM" ablation: the map's own surface is what the planner covers.
+TEST(MissionTest, ObservedMapPriorSendsTheMapsSurfaceWithoutCallingTheSpm) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("observed_map"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.prior = PriorSource::kObservedMap;
+  o.start_azimuth_rad = 0.0;  // the +x side
+  LoadingPredictor predictor;
+  ScriptedPlanner planner(0, 3);
+  ServiceOptions s;
+  s.planner = &planner;
+  s.predictor = &predictor;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok());
+  auto result = RunMission(scene, o, services->get());
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_EQ(predictor.calls_.load(), 0);
+  ASSERT_FALSE(planner.modes_.empty());
+  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
+    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_COVERAGE) << i;
+    EXPECT_GT(planner.predicted_points_[i], 0u) << i;
+  }
+  EXPECT_GT(planner.positions_[0].x(), scene.target_bounds.max().x()) << "started on the +x side";
+  // The coverage timeline: rows in time order, coverage never falling, the last one the report's.
+  std::ifstream timeline(o.out_dir + "/coverage_timeline.csv");
+  std::string line;
+  std::getline(timeline, line);
+  EXPECT_EQ(line, "time_s,path_length_m,coverage,images");
+  double t_prev = -1, c_prev = 0, c_last = -1;
+  int rows = 0;
+  while (std::getline(timeline, line)) {
+    double t, path, c;
+    int images;
+    ASSERT_EQ(std::sscanf(line.c_str(), "%lf,%lf,%lf,%d", &t, &path, &c, &images), 4) << line;
+    EXPECT_GE(t, t_prev);
+    EXPECT_GE(c, c_prev);
+    t_prev = t, c_prev = c, c_last = c;
+    ++rows;
+  }
+  EXPECT_GE(rows, 2);
+  EXPECT_NEAR(c_last, result->coverage, 1e-4);
+}
+
+TEST(MissionTest, OrbitMapPriorNeedsTheOrbit) {
+  const sim::Scene scene = BoxHouse();
+  MissionOptions o;
+  o.config = MissionConfigForScene(scene, DefaultMissionConfig());
+  o.prior = PriorSource::kOrbitMap;
+  EXPECT_THAT(o.Validate().message(), HasSubstr("orbit_first"));
+  o.orbit_first = true;
+  EXPECT_TRUE(o.Validate().ok());
+  o.orbit.speed_share = 1.5;
+  EXPECT_THAT(o.Validate().message(), HasSubstr("speed_share"));
 }
 
 }  // namespace
