@@ -55,3 +55,5 @@ add_subdirectory(recon)
 add_executable(predrecon-eval-recon eval_recon_main.cc)
 target_link_libraries(predrecon-eval-recon PRIVATE predrecon_recon predrecon_sim predrecon_cli absl::strings
   absl::str_format)
+add_executable(predrecon-bench-missions bench_missions_main.cc)
+target_link_libraries(predrecon-bench-missions PRIVATE predrecon_recon predrecon_cli absl::strings absl::str_format)

@@ -39,11 +39,14 @@
 #include "tools/recon/metrics.h"
 #include "tools/recon/mvs.h"
 #include "tools/recon/orbit.h"
+#include "tools/recon/report_json.h"
 
 ABSL_FLAG(std::string, dataset, "", "mission dataset folder (images/, colmap/; predrecon-fly writes it)");
 ABSL_FLAG(std::string, scene, "", "ground truth: built-in scene (palace, village_house, box_house)");
 ABSL_FLAG(std::string, mesh, "", "ground truth: an .obj / .ply building mesh (placed on the ground as predrecon-fly does)");
 ABSL_FLAG(std::string, out, "", "output folder (created)");
+ABSL_FLAG(std::string, report, "",
+          "a mission's report.json: the scores go into it as \"reconstruction\" (replacing earlier ones)");
 ABSL_FLAG(int, threads, 0, "worker threads (0: all cores)");
 ABSL_FLAG(double, scale, 1.0, "image scale for matching, in (0.05, 1] (0.5: half width and height)");
 ABSL_FLAG(int, max_images, 0, "use at most this many images, evenly spaced (0: all)");
@@ -269,6 +272,13 @@ int main(int argc, char** argv) {
     std::ofstream file(out + "/metrics.json");
     file << json;
     if (!file) return Fail(absl::UnavailableError("cannot write " + out + "/metrics.json"));
+  }
+  if (const std::string report = absl::GetFlag(FLAGS_report); !report.empty()) {
+    auto metrics_object = recon::ReadJsonObject(out + "/metrics.json");
+    if (!metrics_object.ok()) return Fail(metrics_object.status());
+    (*metrics_object->mutable_fields())["metrics_file"].set_string_value(out + "/metrics.json");
+    if (absl::Status s = recon::MergeIntoJsonFile(report, "reconstruction", *metrics_object); !s.ok()) return Fail(s);
+    std::printf("added the scores to %s\n", report.c_str());
   }
   std::printf("precision %.1f %%  recall %.1f %%  F-score %.1f %%  (threshold %.3g m, voxel %.3g m)\n",
               100 * ev->precision, 100 * ev->recall, 100 * ev->f_score, metrics.threshold_m, metrics.voxel_m);
