@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <vector>
+#include <thread>
 #include <random>
 
 #include "absl/strings/str_cat.h"
@@ -108,18 +110,60 @@ bool IsExteriorSurfacePoint(const Renderer& world, const Eigen::Vector3d& p_W, c
   return inside_votes < 2;
 }
 
+std::vector<Eigen::Vector3d> OutsideViewpoints(const Bounds3d& bounds, int count) {
+  std::vector<Eigen::Vector3d> views;
+  if (bounds.isEmpty() || count <= 0) return views;
+  const double r = 0.5 * bounds.sizes().norm() + 4.0;
+  const Eigen::Vector3d c(bounds.center().x(), bounds.center().y(), bounds.min().z() + 0.5);
+  for (int i = 0; i < count; ++i) {
+    const double z = (i + 0.5) / count;
+    const double ring = std::sqrt(1.0 - z * z);
+    const double phi = i * M_PI * (3.0 - std::sqrt(5.0));  // the golden angle
+    views.push_back(c + r * Eigen::Vector3d(ring * std::cos(phi), ring * std::sin(phi), z));
+  }
+  return views;
+}
+
+bool IsVisibleFromOutside(const Renderer& world, const Eigen::Vector3d& p_W, const Eigen::Vector3d& n_W,
+                          const std::vector<Eigen::Vector3d>& views) {
+  const Eigen::Vector3d q = p_W + 0.02 * n_W;
+  for (const Eigen::Vector3d& v : views) {
+    Eigen::Vector3d d = v - q;
+    const double length = d.norm();
+    if (length < 1e-6) continue;
+    d /= length;
+    if (d.dot(n_W) < 0.1) continue;  // more than 84 deg off the normal
+    if (!world.Raycast(q, d, length)) return true;
+  }
+  return false;
+}
+
 absl::StatusOr<PointCloud3f> SampleExteriorSurface(const Renderer& world, const TriangleMesh& target,
                                                    const SurfaceSamplingOptions& options) {
   SurfaceSampler sampler(target, options.seed);
   RETURN_IF_ERROR(CheckInputs(target, options, sampler.area()));
   PointCloud3f cloud;
   Eigen::Vector3d p, normal;
+  const std::vector<Eigen::Vector3d> views = OutsideViewpoints(target.Bounds(), options.outside_views);
+  auto exterior = [&](const Eigen::Vector3d& point, const Eigen::Vector3d& n) {
+    return IsExteriorSurfacePoint(world, point, n) && (views.empty() || IsVisibleFromOutside(world, point, n, views));
+  };
   if (options.count == 0) {
     ASSIGN_OR_RETURN(const int64_t n, TargetCount(options, sampler.area()));
-    for (int64_t i = 0; i < n; ++i) {
-      sampler.Draw(&p, &normal);
-      if (IsExteriorSurfacePoint(world, p, normal)) Push(p, normal, &cloud);
+    // Drawn in order (deterministic), tested on every core.
+    std::vector<Eigen::Vector3d> points(n), normals(n);
+    for (int64_t i = 0; i < n; ++i) sampler.Draw(&points[i], &normals[i]);
+    std::vector<uint8_t> keep(n, 0);
+    const int threads = static_cast<int>(std::clamp<int64_t>(std::thread::hardware_concurrency(), 1, 16));
+    std::vector<std::thread> pool;
+    for (int t = 0; t < threads; ++t) {
+      pool.emplace_back([&, t] {
+        for (int64_t i = t; i < n; i += threads) keep[i] = exterior(points[i], normals[i]) ? 1 : 0;
+      });
     }
+    for (auto& th : pool) th.join();
+    for (int64_t i = 0; i < n; ++i)
+      if (keep[i]) Push(points[i], normals[i], &cloud);
     if (n > 100 && cloud.size() * 50 < static_cast<std::size_t>(n)) {
       return absl::FailedPreconditionError(absl::StrCat("only ", cloud.size(), " of ", n,
                                                         " samples lie on the exterior: is `world` built "
@@ -135,7 +179,7 @@ absl::StatusOr<PointCloud3f> SampleExteriorSurface(const Renderer& world, const 
                                                         "from a scene holding this mesh?"));
     }
     sampler.Draw(&p, &normal);
-    if (IsExteriorSurfacePoint(world, p, normal)) Push(p, normal, &cloud);
+    if (exterior(p, normal)) Push(p, normal, &cloud);
   }
   return cloud;
 }

@@ -20,6 +20,11 @@ struct SurfaceSamplingOptions {
   double points_per_m2 = 100.0;  // density, used when count == 0
   int64_t count = 0;             // > 0: exactly this many points
   uint64_t seed = 0;
+  // SampleExteriorSurface also requires a sample to be visible from at least
+  // one of this many viewpoints on a dome round the target (0: off): floors
+  // and ceilings of closed storeys pass the ray test of
+  // IsExteriorSurfacePoint but no camera outside can see them.
+  int outside_views = 160;
 
   // OK, or kInvalidArgument: density not positive/finite (with count 0),
   // count negative or above 100 million.
@@ -39,7 +44,18 @@ absl::StatusOr<PointCloud3f> SampleSurface(const TriangleMesh& mesh, const Surfa
 // overlapping parts, or under the building, are not.
 bool IsExteriorSurfacePoint(const Renderer& world, const Eigen::Vector3d& p_W, const Eigen::Vector3d& n_W);
 
-// SampleSurface restricted to the exterior (IsExteriorSurfacePoint), with
+// Viewpoints on a dome round `bounds`: a Fibonacci hemisphere of radius
+// half the diagonal + 4 m about the centre, from 0.5 m above the bounds'
+// bottom up.
+std::vector<Eigen::Vector3d> OutsideViewpoints(const Bounds3d& bounds, int count);
+
+// True when p_W (normal n_W) is seen unoccluded from one of `views`, at
+// most 84 deg off its normal.
+bool IsVisibleFromOutside(const Renderer& world, const Eigen::Vector3d& p_W, const Eigen::Vector3d& n_W,
+                          const std::vector<Eigen::Vector3d>& views);
+
+// SampleSurface restricted to the exterior (IsExteriorSurfacePoint and,
+// with options.outside_views, IsVisibleFromOutside), with
 // `world` rendering the scene that holds `target`. With a density the
 // result has that density on the exterior surface; with a count, samples
 // are drawn until `count` pass. Errors: those of SampleSurface;

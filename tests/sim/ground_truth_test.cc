@@ -126,6 +126,38 @@ TEST(GroundTruthTest, ExteriorSamplesDropHiddenFaces) {
   EXPECT_FALSE(IsExteriorSurfacePoint(*world, wall->point_W, -wall->normal_W));
 }
 
+// The palace's storeys are closed boxes: their floors and ceilings pass the
+// ray test of IsExteriorSurfacePoint, yet no camera outside sees them. With
+// outside_views they are left out.
+TEST(GroundTruthTest, ExteriorSamplesAreVisibleFromOutside) {
+  auto scene = BuiltInScene("palace");
+  ASSERT_TRUE(scene.ok());
+  auto world = Renderer::Create(*scene);
+  ASSERT_TRUE(world.ok());
+  // An independent, denser set of outside viewpoints to check against.
+  const std::vector<Eigen::Vector3d> check = OutsideViewpoints(scene->target_bounds, 500);
+  ASSERT_EQ(check.size(), 500u);
+  for (const auto& v : check) EXPECT_FALSE(scene->target_bounds.contains(v));
+  auto invisible_share = [&](const PointCloud3f& cloud) {
+    int invisible = 0;
+    for (std::size_t i = 0; i < cloud.size(); ++i) {
+      invisible += !IsVisibleFromOutside(*world, cloud.points_m[i].cast<double>(), cloud.normals[i].cast<double>(), check);
+    }
+    return static_cast<double>(invisible) / cloud.size();
+  };
+  SurfaceSamplingOptions options;
+  options.points_per_m2 = 2.0;
+  options.seed = 3;
+  options.outside_views = 0;
+  auto ray_test_only = SampleExteriorSurface(*world, scene->target, options);
+  options.outside_views = 160;
+  auto visible = SampleExteriorSurface(*world, scene->target, options);
+  ASSERT_TRUE(ray_test_only.ok() && visible.ok());
+  EXPECT_GT(invisible_share(*ray_test_only), 0.3) << "the storeys' floors and ceilings";
+  EXPECT_LT(invisible_share(*visible), 0.01);
+  EXPECT_GT(visible->size(), ray_test_only->size() / 3);
+}
+
 TEST(GroundTruthTest, RejectsBadOptions) {
   auto scene = BuiltInScene("box_house");
   SurfaceSamplingOptions options;
