@@ -586,15 +586,20 @@ class Mission {
                        cloud->size(), " points; planning in coverage mode"));
     }
     spm_state_ = SpmState::kActive;
-    // Changed against the prediction the current plan used?
-    const double changed = have_prediction_
-                               ? std::max(UnmatchedShare(*cloud, plan_prediction_cells_),
-                                          UnmatchedShare(prediction_cloud_, Cells(*cloud)))
-                               : 1.0;
-    if (changed > o_.prediction_change_share) prediction_changed_ = true;
-    prediction_cloud_ = std::move(*cloud);
     last_predict_request_ = std::move(request);
     last_prediction_ = std::move(*response);
+    return Accept(std::move(*cloud));
+  }
+
+  // A new M_P (last_prediction_ and last_predict_request_ already set): a
+  // replan when it changed against the one the current plan used, and its PLY.
+  absl::Status Accept(PointCloud3f cloud) {
+    const double changed = have_prediction_
+                               ? std::max(UnmatchedShare(cloud, plan_prediction_cells_),
+                                          UnmatchedShare(prediction_cloud_, Cells(cloud)))
+                               : 1.0;
+    if (changed > o_.prediction_change_share) prediction_changed_ = true;
+    prediction_cloud_ = std::move(cloud);
     have_prediction_ = true;
     if (o_.prediction_every > 0 && (predictions_written_++ % o_.prediction_every) == 0) {
       const std::string path = absl::StrFormat("%s/predictions/prediction_%04d_cycle_%04d.ply", o_.out_dir,
@@ -616,23 +621,11 @@ class Mission {
       Log(absl::StrCat("no surface prediction: the map's own surface (", surface.size(),
                        " points, refreshed every ", o_.predict_period_s, " s) is what the planner covers"));
     }
-    const double changed = have_prediction_
-                               ? std::max(UnmatchedShare(surface, plan_prediction_cells_),
-                                          UnmatchedShare(prediction_cloud_, Cells(surface)))
-                               : 1.0;
-    if (changed > o_.prediction_change_share) prediction_changed_ = true;
     last_prediction_.Clear();
     last_prediction_.set_model_id(o_.prior == PriorSource::kOrbitMap ? "orbit-map" : "observed-map");
     *last_prediction_.mutable_predicted_surface() = ToProto(surface);
     last_predict_request_.Clear();
-    prediction_cloud_ = std::move(surface);
-    have_prediction_ = true;
-    if (o_.prediction_every > 0 && (predictions_written_++ % o_.prediction_every) == 0) {
-      const std::string path = absl::StrFormat("%s/predictions/prediction_%04d_cycle_%04d.ply", o_.out_dir,
-                                               predictions_ - 1, cycles_);
-      RETURN_IF_ERROR(WritePly(path, prediction_cloud_));
-    }
-    return absl::OkStatus();
+    return Accept(std::move(surface));
   }
 
   // The drone flies on (its last trajectory, or hovering) while the client computes.

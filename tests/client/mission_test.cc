@@ -156,6 +156,17 @@ class LoadingPredictor : public spm::SurfacePredictor {
   std::atomic<int> calls_{0};
 };
 
+// One mission with these embedded implementations (null: the server's default).
+absl::StatusOr<MissionResult> FlyWith(const sim::Scene& scene, const MissionOptions& o, planner::Planner* planner,
+                                      spm::SurfacePredictor* predictor) {
+  ServiceOptions s;
+  s.planner = planner;
+  s.predictor = predictor;
+  auto services = MissionServices::Connect(s);
+  if (!services.ok()) return services.status();
+  return RunMission(scene, o, services->get());
+}
+
 TEST(MissionTest, DefaultOptionsValidateWithASceneConfig) {
   const sim::Scene scene = BoxHouse();
   MissionOptions o;
@@ -353,12 +364,7 @@ TEST(MissionTest, ExploresWhileTheSpmIsUnavailable) {
   o.predict_period_s = 0.5;
   LoadingPredictor predictor;
   ScriptedPlanner planner(0, 4);
-  ServiceOptions s;
-  s.planner = &planner;
-  s.predictor = &predictor;
-  auto services = MissionServices::Connect(s);
-  ASSERT_TRUE(services.ok());
-  auto result = RunMission(scene, o, services->get());
+  auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_TRUE(result->completed);
   EXPECT_EQ(result->mode, "exploration");
@@ -388,12 +394,7 @@ TEST(MissionTest, SendsThePredictionInCoverageMode) {
   ASSERT_TRUE(truth.ok());
   OraclePredictor predictor(*truth);
   ScriptedPlanner planner(0, 2);
-  ServiceOptions s;
-  s.planner = &planner;
-  s.predictor = &predictor;
-  auto services = MissionServices::Connect(s);
-  ASSERT_TRUE(services.ok());
-  auto result = RunMission(scene, o, services->get());
+  auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(result->mode, "coverage");
   ASSERT_FALSE(planner.modes_.empty());
@@ -416,15 +417,12 @@ TEST(MissionTest, OrbitMapPriorFliesTheOrbitThenCoversItsMap) {
   o.prior = PriorSource::kOrbitMap;
   o.orbit_first = true;
   o.method = "plan3d";
+  o.orbit.standoff_m = 3.0;  // a short loop: a short test
+  o.orbit.speed_share = 1.0;
   o.predict_period_s = 0.5;
   LoadingPredictor predictor;
   ScriptedPlanner planner(0, 4);
-  ServiceOptions s;
-  s.planner = &planner;
-  s.predictor = &predictor;
-  auto services = MissionServices::Connect(s);
-  ASSERT_TRUE(services.ok());
-  auto result = RunMission(scene, o, services->get());
+  auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(predictor.calls_.load(), 0);
   EXPECT_EQ(result->mode, "coverage");
@@ -435,7 +433,7 @@ TEST(MissionTest, OrbitMapPriorFliesTheOrbitThenCoversItsMap) {
     EXPECT_EQ(planner.predicted_points_[i], planner.predicted_points_[0]) << "the coarse model stays fixed";
   }
   EXPECT_TRUE(Contains(log, "predefined orbit"));
-  // Once round at 6 m from the footprint before the first plan.
+  // Once round at 3 m from the footprint before the first plan.
   const Bounds3d target = scene.target_bounds;
   const double loop = 2 * (target.sizes().x() + target.sizes().y()) + 2 * M_PI * o.orbit.standoff_m;
   EXPECT_GT(result->path_length_m, 0.95 * loop);
@@ -457,12 +455,7 @@ TEST(MissionTest, ObservedMapPriorSendsTheMapsSurfaceWithoutCallingTheSpm) {
   o.start_azimuth_rad = 0.0;  // the +x side
   LoadingPredictor predictor;
   ScriptedPlanner planner(0, 3);
-  ServiceOptions s;
-  s.planner = &planner;
-  s.predictor = &predictor;
-  auto services = MissionServices::Connect(s);
-  ASSERT_TRUE(services.ok());
-  auto result = RunMission(scene, o, services->get());
+  auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(predictor.calls_.load(), 0);
   ASSERT_FALSE(planner.modes_.empty());
