@@ -30,6 +30,9 @@ using Clock = std::chrono::steady_clock;
 // that still counts as seeing it (for the unviewable-surface filter).
 constexpr double kMaxIncidence_rad = 60.0 * M_PI / 180.0;
 
+// Share of the safety margin a trajectory must keep to be accepted.
+constexpr double kValidationShareOfMargin = 0.6;
+
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
 // Frontier voxels (free, next to unknown) as "surface" to explore, with the
@@ -340,6 +343,11 @@ class HierarchicalPlanner final : public Planner {
     problem.limits.max_yaw_rate_radps = config.limits().max_yaw_rate_radps();
     problem.clearance_m = std::min(config.safety_margin_m(), esdf_options.max_distance_m);
     problem.desired_clearance_m = std::min(std::max(problem.clearance_m, 0.8), esdf_options.max_distance_m);
+    // Rejected only below 60 % of the margin (0.3 m of 0.5): the viewpoints
+    // and A* paths keep the full margin, but the smooth curve through them
+    // came 0.40-0.45 m from a wall in narrow places, and the same NO_PATH
+    // then repeated until the mission gave up (3 of 10 benchmark runs).
+    problem.validation_clearance_m = kValidationShareOfMargin * problem.clearance_m;
     problem.unknown_is_free = true;
     auto trajectory = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
     timings->set_trajectory_ms(Ms(t, Clock::now()));

@@ -315,6 +315,9 @@ absl::Status TrajectoryProblem::Validate() const {
   if (!std::isfinite(desired_clearance_m) || desired_clearance_m < clearance_m) {
     return absl::InvalidArgumentError("desired_clearance_m: must be finite and >= clearance_m");
   }
+  if (!std::isfinite(validation_clearance_m) || validation_clearance_m < 0 || validation_clearance_m > clearance_m) {
+    return absl::InvalidArgumentError("validation_clearance_m: must be in [0, clearance_m]");
+  }
   return absl::OkStatus();
 }
 
@@ -533,7 +536,8 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
 
   // Validation.
   PathOptions path_options;
-  path_options.clearance_m = problem.clearance_m;
+  const double check_clearance = problem.validation_clearance_m > 0 ? problem.validation_clearance_m : problem.clearance_m;
+  path_options.clearance_m = check_clearance;
   path_options.unknown_is_free = problem.unknown_is_free;
   const PathFinder finder(problem.map, problem.esdf, path_options);
   const double v_tol = problem.limits.max_velocity_mps * (1 + options.limit_tolerance);
@@ -591,7 +595,7 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
       summary.message = absl::StrFormat("not traversable at t = %.2f s (%.2f, %.2f, %.2f): %s", summary.failure_time_s,
                                         bad.x(), bad.y(), bad.z(), why);
       if (clearance >= 0) {
-        absl::StrAppendFormat(&summary.message, " (clearance %.2f m < %.2f m)", clearance, problem.clearance_m);
+        absl::StrAppendFormat(&summary.message, " (clearance %.2f m < %.2f m)", clearance, check_clearance);
       }
     }
     prev = p;

@@ -69,6 +69,11 @@ struct TrajectoryProblem {
   double clearance_m = 0.5;
   // Desired clearance (soft), metres; >= clearance_m.
   double desired_clearance_m = 0.8;
+  // The clearance the final check demands (a collision below it), metres;
+  // 0: clearance_m. The optimisation still aims at clearance_m and
+  // desired_clearance_m; this only decides what is rejected, so a trajectory
+  // that bends 0.1 m inside the margin in a narrow place is not thrown away.
+  double validation_clearance_m = 0.0;
   // May the trajectory cross unknown space? (as PathOptions::unknown_is_free)
   bool unknown_is_free = false;
 

@@ -68,11 +68,12 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
   EXPECT_GE(plan->clusters_size(), 5);
   ASSERT_GE(plan->global_viewpoints_size(), 5);
   EXPECT_EQ(plan->global_tour_size(), plan->global_viewpoints_size());
-  // Viewpoints outside the house (its bounds grown by the safety margin), all around it.
+  // Viewpoints outside the house (its bounds grown by the safety margin, less
+  // one voxel: the internal space is a 0.1 m grid), all around it.
   int sides[4] = {0, 0, 0, 0};
   for (const auto& v : plan->global_viewpoints()) {
     const Eigen::Vector3d p(v.pose().position_m().x(), v.pose().position_m().y(), v.pose().position_m().z());
-    const bool inside = std::abs(p.x()) < 3.15 + 0.5 && std::abs(p.y()) < 2.6 + 0.5 && p.z() < 4.9 + 0.5;
+    const bool inside = std::abs(p.x()) < 3.15 + 0.4 && std::abs(p.y()) < 2.6 + 0.4 && p.z() < 4.9 + 0.4;
     EXPECT_FALSE(inside) << p.transpose() << " cluster " << v.cluster_id() << " at " << plan->clusters(v.cluster_id()).centroid_m().ShortDebugString() << " n " << plan->clusters(v.cluster_id()).normal().ShortDebugString();
     sides[(p.x() > 0) * 2 + (p.y() > 0)]++;
     EXPECT_GT(v.visibility_ratio(), 0.0);

@@ -438,6 +438,22 @@ TEST(OptimizeTrajectoryTest, StraightThroughAClosedWallIsACollision) {
   EXPECT_FALSE(r.summary.message.empty());
 }
 
+// A corridor 0.9 m wide: no curve along it keeps 0.5 m from both walls.
+// Validated at the margin it is a collision; at 0.3 m it is accepted.
+TEST(OptimizeTrajectoryTest, ValidationClearanceDecidesWhatIsRejected) {
+  const World world({9, 6, 2.4}, [](const Eigen::Vector3i& v) { return v.x() == 40 || v.x() == 49; });
+  TrajectoryProblem problem = world.Problem(Poses({{4.5, 1.0, 1.2, M_PI / 2}, {4.5, 5.0, 1.2, M_PI / 2}}));
+  const TrajectoryResult strict = OptimizeTrajectory(problem, TestOptions()).value();
+  EXPECT_EQ(strict.summary.status, TrajectoryStatus::kCollision) << Describe(strict);
+  problem.validation_clearance_m = 0.3;
+  const TrajectoryResult relaxed = OptimizeTrajectory(problem, TestOptions()).value();
+  EXPECT_TRUE(relaxed.ok()) << Describe(relaxed);
+  EXPECT_GE(relaxed.summary.min_clearance_m, 0.3);
+  EXPECT_LT(relaxed.summary.min_clearance_m, 0.5);
+  problem.validation_clearance_m = 0.6;  // above clearance_m
+  EXPECT_FALSE(OptimizeTrajectory(problem, TestOptions()).ok());
+}
+
 TEST(OptimizeTrajectoryTest, YawFollowsTheWaypointYaws) {
   const World world({12, 4, 3}, [](const Eigen::Vector3i&) { return false; });
   const std::vector<Pose4> wps =
