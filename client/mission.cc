@@ -808,6 +808,14 @@ class Mission {
         }
       }
     }
+    if (unstick_) {
+      unstick_ = false;
+      ASSIGN_OR_RETURN(const bool moved,
+                       StepAside(cycle, pose,
+                                 absl::StrCat(failed_in_row_, " planning cycles in a row without a trajectory; moving"),
+                                 "so the planner starts from elsewhere"));
+      if (!moved) Log(absl::StrCat("cycle ", cycle, ": no free side-step; hovering"));
+    }
     if (recorder_) {
       v1::RecordedPlanningCycle record;
       record.set_cycle(cycle);
@@ -860,6 +868,16 @@ class Mission {
   // second viewpoint of what the drone looks at.
   absl::Status SideStep(int cycle, const Pose4& pose) {
     stuck_in_row_ = 0;
+    ASSIGN_OR_RETURN(const bool moved,
+                     StepAside(cycle, pose, "the planner's next view is where the drone already is; side-stepping",
+                               "for a second viewpoint"));
+    if (!moved) Failed(cycle, "the next view is where the drone is, and no side-step is free");
+    return absl::OkStatus();
+  }
+
+  // A short straight flight sideways, up or down (the first of them that
+  // keeps the safety margin); false when none does.
+  absl::StatusOr<bool> StepAside(int cycle, const Pose4& pose, const std::string& why, const std::string& what_for) {
     ++sidesteps_;
     const Eigen::Vector3d left(-std::sin(pose.yaw_rad), std::cos(pose.yaw_rad), 0.0);
     const Eigen::Vector3d dirs[] = {left, -left, Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitZ()};
@@ -881,13 +899,10 @@ class Mission {
       ref_kind_ = RefKind::kTrajectory;
       ref_end_s_ = now() + duration;
       ref_goal_ = to;
-      Log(absl::StrFormat("cycle %d: the planner's next view is where the drone already is; side-stepping %.1f m "
-                          "(%s) for a second viewpoint",
-                          cycle, o_.sidestep_m, kNames[which]));
-      return absl::OkStatus();
+      Log(absl::StrFormat("cycle %d: %s %.1f m (%s) %s", cycle, why, o_.sidestep_m, kNames[which], what_for));
+      return true;
     }
-    Failed(cycle, "the next view is where the drone is, and no side-step is free");
-    return absl::OkStatus();
+    return false;
   }
 
   // The centroid of the cluster the plan's next best view was sampled for.
@@ -942,6 +957,9 @@ class Mission {
                           failed_in_row_ > 1 ? absl::StrCat(" [", failed_in_row_, " in a row]") : ""));
     }
     Hover(o_.hover_before_replan_s);
+    // The planner answers the same state the same way: every
+    // unstick_after_failures failures in a row, move before asking again.
+    if (o_.unstick_after_failures > 0 && failed_in_row_ % o_.unstick_after_failures == 0) unstick_ = true;
   }
 
   // --- Outputs ----------------------------------------------------------------
@@ -1159,6 +1177,7 @@ class Mission {
   static constexpr double kGiveUpRadius_m = 2.0;
   std::optional<Eigen::Vector3d> last_sidestep_from_;
   std::vector<Eigen::Vector3d> given_up_;
+  bool unstick_ = false;  // step aside before the next cycle (repeated failures)
   // The next view's cluster of the trajectory being flown, and how often the
   // drone reached a view of each cluster (keyed by its 1 m cell).
   std::optional<Eigen::Vector3d> flown_nbv_;
@@ -1243,6 +1262,7 @@ absl::Status MissionOptions::Validate() const {
   if (depth_pixel_stride < 1 || depth_pixel_stride > 16) {
     return absl::InvalidArgumentError("depth_pixel_stride: must be in [1, 16]");
   }
+  if (unstick_after_failures < 0) return absl::InvalidArgumentError("unstick_after_failures: must be >= 0");
   if (stuck_cycles < 0 || !positive(sidestep_m)) {
     return absl::InvalidArgumentError("stuck_cycles: must be >= 0; sidestep_m: must be > 0");
   }

@@ -100,6 +100,10 @@ struct MissionOptions {
   double max_wall_time_s = 0.0;
   int max_cycles = 0;
   int max_failed_cycles = 15;  // planning cycles in a row without a trajectory
+  // Every this many failed cycles in a row the drone side-steps (as below)
+  // before replanning: the planner answers the same state the same way, so
+  // hovering in place repeats a NO_PATH (0: only hover).
+  int unstick_after_failures = 5;
   // Stop when, for this long (seconds of mission time; 0: never), the
   // planner's uncovered surface (PlanResponse.uncovered.total_points) has not
   // shrunk below 98 % of its smallest value and its covered surface voxels

@@ -353,6 +353,24 @@ TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
   EXPECT_TRUE(std::filesystem::exists(o.out_dir + "/report.json"));
 }
 
+// The planner answers the same state the same way: after 5 NO_PATH in a row
+// the drone side-steps, so the 6th request comes from elsewhere.
+TEST(MissionTest, MovesAfterRepeatedNoPath) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("unstick"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  ScriptedPlanner planner(/*no_path=*/7, /*moves=*/1);
+  auto result = FlyWith(scene, o, &planner, nullptr);
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  ASSERT_GE(planner.positions_.size(), 7u);
+  for (int i = 1; i < 5; ++i) EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
+  EXPECT_GT((planner.positions_[5] - planner.positions_[4]).norm(), 0.5 * o.sidestep_m) << "moved before the 6th";
+  EXPECT_TRUE(Contains(log, "5 planning cycles in a row without a trajectory; moving"));
+}
+
 // SPM UNAVAILABLE (still loading): the planner is asked to explore, without a
 // prediction; the client keeps asking the SPM and says so once.
 TEST(MissionTest, ExploresWhileTheSpmIsUnavailable) {
