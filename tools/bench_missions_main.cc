@@ -9,8 +9,8 @@
 //   predrecon-bench-missions --report_only                     tables and plot from the runs so far
 //
 // Resumable: a run whose report.json exists is not flown again, a run whose
-// report has "reconstruction" is not scored again; kill it and start it again
-// with the same flags. Runs go to OUT/<scene>/<method>/seed<k>/ (fly.log,
+// report has "reconstruction" from the same image count and scale is not
+// scored again; kill it and start it again with the same flags. Runs go to OUT/<scene>/<method>/seed<k>/ (fly.log,
 // recon.log beside the mission's outputs).
 //
 // Methods (one harness, same camera, limits and budgets):
@@ -66,11 +66,13 @@ ABSL_FLAG(double, max_flight_time_s, 1200, "flight-time budget of every mission,
 ABSL_FLAG(double, max_path_length_m, 1500, "path-length budget of every mission, metres");
 ABSL_FLAG(std::string, fly_args, "", "extra flags for every predrecon-fly run (same for all methods)");
 ABSL_FLAG(bool, recon, true, "score every dataset with predrecon-eval-recon");
-ABSL_FLAG(int, recon_max_images, 160, "images per reconstruction, evenly spaced (0: all)");
+ABSL_FLAG(int, recon_max_images, 400,
+          "images per reconstruction, evenly spaced (0: all); runs scored with another count are scored again");
 ABSL_FLAG(double, recon_scale, 0.5, "image scale of the reconstruction's matching");
 ABSL_FLAG(int, recon_threads, 2, "threads of each reconstruction");
 ABSL_FLAG(bool, report_only, false, "fly and score nothing: tables and plot from the runs in --out");
 ABSL_FLAG(std::string, doc, "docs/mission_benchmark.md", "the Markdown table to write (empty: none)");
+ABSL_FLAG(std::string, note, "", "a sentence for the doc's header (e.g. which commit flew the runs)");
 ABSL_FLAG(std::string, plot, "docs/images/mission_benchmark/coverage_vs_time.png",
           "the coverage-against-time plot to write (empty: none)");
 
@@ -191,7 +193,15 @@ std::string Execute(const Run& run, const std::string& bin) {
   if (absl::GetFlag(FLAGS_recon)) {
     auto object = predrecon::recon::ReadJsonObject(report);
     if (!object.ok()) return std::string(object.status().message());
-    if (NumberAt(*object, "reconstruction.f_score", -1) < 0) {
+    // Scored already, with as many images as asked for? (Else score again: a
+    // run scored with other settings is replaced.)
+    const int max_images = absl::GetFlag(FLAGS_recon_max_images);
+    const double in_dataset = NumberAt(*object, "images", 0);
+    const double wanted = max_images > 0 ? std::min<double>(max_images, in_dataset) : in_dataset;
+    const bool scored = NumberAt(*object, "reconstruction.f_score", -1) >= 0 &&
+                        NumberAt(*object, "reconstruction.images", -1) == wanted &&
+                        NumberAt(*object, "reconstruction.scale", -1) == absl::GetFlag(FLAGS_recon_scale);
+    if (!scored) {
       const std::string command = absl::StrCat(
           Quote(bin + "/predrecon-eval-recon"), " --dataset=", Quote(run.dir), " --scene=", Quote(run.scene),
           " --out=", Quote(run.dir + "/recon"), " --report=", Quote(report),
@@ -410,7 +420,8 @@ int main(int argc, char** argv) {
       absl::StrFormat("at most %d evenly spaced images at scale %g", absl::GetFlag(FLAGS_recon_max_images),
                       absl::GetFlag(FLAGS_recon_scale)),
       " (docs/reconstruction.md). Machine: ", machine.empty() ? "unknown" : machine,
-      "; missions flown ", absl::GetFlag(FLAGS_jobs), " at a time.\n\n");
+      "; missions flown ", absl::GetFlag(FLAGS_jobs), " at a time.",
+      absl::GetFlag(FLAGS_note).empty() ? "" : absl::StrCat(" ", absl::GetFlag(FLAGS_note)), "\n\n");
   absl::StrAppend(&doc, "Methods:\n\n");
   for (const Method* m : methods) {
     absl::StrAppend(&doc, "- `", m->name, "`", m->paper_name.empty() ? "" : absl::StrCat(" (paper: ", m->paper_name, ")"),
