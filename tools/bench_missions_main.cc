@@ -27,6 +27,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -242,17 +243,38 @@ std::string Range(const Stats& s, double scale = 1.0, const char* f = "%.1f") {
 struct Aggregate {
   Stats path, time, coverage, recall, precision, f, collisions, wall;
   int runs = 0, completed = 0, scored = 0;
+  // Per run: coverage against mission time and path (coverage_timeline.csv).
+  std::vector<std::vector<std::array<double, 3>>> timelines;
 };
 
-std::vector<std::pair<double, double>> ReadTimeline(const std::string& path) {
-  std::vector<std::pair<double, double>> rows;
+// Mean over the runs of the first time and path at which coverage reached
+// `level`; NAN when a run never did.
+std::pair<double, double> TimeAndPathTo(const Aggregate& a, double level) {
+  Stats t, p;
+  for (const auto& rows : a.timelines) {
+    bool reached = false;
+    for (const auto& r : rows) {
+      if (r[2] >= level) {
+        t.Add(r[0]);
+        p.Add(r[1]);
+        reached = true;
+        break;
+      }
+    }
+    if (!reached) return {NAN, NAN};
+  }
+  return {t.Mean(), p.Mean()};
+}
+
+std::vector<std::array<double, 3>> ReadTimeline(const std::string& path) {
+  std::vector<std::array<double, 3>> rows;
   std::ifstream in(path);
   std::string line;
   std::getline(in, line);  // header
   while (std::getline(in, line)) {
     std::vector<std::string> f = absl::StrSplit(line, ',');
     if (f.size() < 3) continue;
-    rows.push_back({std::atof(f[0].c_str()), std::atof(f[2].c_str())});
+    rows.push_back({std::atof(f[0].c_str()), std::atof(f[1].c_str()), std::atof(f[2].c_str())});
   }
   return rows;
 }
@@ -393,9 +415,10 @@ int main(int argc, char** argv) {
         series.label = m->name;
         series.rgb = m->rgb;
         series.dashed = m->ablation;
-        for (const auto& [t, c] : ReadTimeline(run.dir + "/coverage_timeline.csv")) {
-          series.x.push_back(t);
-          series.y.push_back(100 * c);
+        a.timelines.push_back(ReadTimeline(run.dir + "/coverage_timeline.csv"));
+        for (const auto& row : a.timelines.back()) {
+          series.x.push_back(row[0]);
+          series.y.push_back(100 * row[2]);
         }
         if (!series.x.empty()) panel.series.push_back(std::move(series));
       }
@@ -431,7 +454,7 @@ int main(int argc, char** argv) {
   for (const std::string& scene : scenes) {
     absl::StrAppend(&doc, "\n## ", scene, "\n\n",
                     "| method | prior model | path (m) | time (s) | coverage (%) | recall (%) | precision (%) | F-score (%) | "
-                    "collisions | runs | paper path (m) | paper time (s) | paper R / P / F (%) |\n"
+                    "collisions (all runs) | runs | paper path (m) | paper time (s) | paper R / P / F (%) |\n"
                     "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for (const Method* m : methods) {
       const Aggregate& a = table[{scene, m->name}];
@@ -439,7 +462,8 @@ int main(int argc, char** argv) {
       absl::StrAppend(&doc, absl::StrFormat(
                                 "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %d | %s | %s | %s |\n", m->name,
                                 m->prior_model ? "yes" : "no", Range(a.path), Range(a.time), Range(a.coverage),
-                                Range(a.recall), Range(a.precision), Range(a.f), Fmt(a.collisions.Mean(), "%.0f"), a.runs,
+                                Range(a.recall), Range(a.precision), Range(a.f),
+                                Fmt(a.collisions.Mean() * a.collisions.values.size(), "%.0f"), a.runs,
                                 paper ? Fmt(paper->path) : "", paper ? Fmt(paper->time) : "",
                                 paper ? absl::StrFormat("%.2f / %.2f / %.2f", paper->recall, paper->precision, paper->f)
                                       : ""));
@@ -461,6 +485,30 @@ int main(int argc, char** argv) {
                     ratio("exploration", false), "× (goal ≤ 0.55×; the paper ", paper_ratio("FUEL"),
                     "). Against the prior-based planner: path ", ratio("capp", true), "×, time ", ratio("capp", false),
                     "× (goal ≤ 1.0×; the paper ", paper_ratio("CAPP"), ").\n");
+    // At equal coverage: the highest 5 % step every compared method reached.
+    double level = 1.0;
+    for (const Method* m : methods) {
+      const Aggregate& a = table[{scene, m->name}];
+      if (m->ablation || a.runs == 0) continue;
+      double lowest = 1.0;
+      for (double c : a.coverage.values) lowest = std::min(lowest, c / 100.0);
+      level = std::min(level, std::floor(lowest * 20.0) / 20.0);
+    }
+    if (level > 0 && level < 1) {
+      absl::StrAppend(&doc, absl::StrFormat("\nTo %.0f %% coverage (the highest level every run of the compared methods "
+                                            "reached), mean time / path:", 100 * level));
+      for (const Method* m : methods) {
+        const auto [t, p] = TimeAndPathTo(table[{scene, m->name}], level);
+        if (std::isfinite(t)) absl::StrAppend(&doc, absl::StrFormat(" %s %.0f s / %.0f m;", m->name, t, p));
+      }
+      const auto ours_to = TimeAndPathTo(table[{scene, "ours"}], level);
+      const auto expl_to = TimeAndPathTo(table[{scene, "exploration"}], level);
+      if (std::isfinite(ours_to.first) && std::isfinite(expl_to.first)) {
+        absl::StrAppend(&doc, absl::StrFormat(" ours against exploration %.2f× the time, %.2f× the path.",
+                                              ours_to.first / expl_to.first, ours_to.second / expl_to.second));
+      }
+      absl::StrAppend(&doc, "\n");
+    }
   }
   if (!absl::GetFlag(FLAGS_plot).empty()) {
     absl::StrAppend(&doc, "\n## Coverage against flight time\n\nSolid: the compared methods; dashed: the ablations; one "
