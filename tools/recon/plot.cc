@@ -40,7 +40,7 @@ absl::Status WriteLinePlot(const std::string& path, const std::vector<PlotPanel>
   const int legend_h = 60;
   const int W = o.panel_width_px, H = o.panel_height_px;
   cv::Mat image(H + legend_h, W * static_cast<int>(panels.size()), CV_8UC3, cv::Scalar(255, 255, 255));
-  const int left = 70, right = 20, top = 40, bottom = 55;
+  const int left = 70, right = 20, top = 56, bottom = 55;
   const double font = 0.5;
   for (std::size_t k = 0; k < panels.size(); ++k) {
     const int x0 = static_cast<int>(k) * W + left, x1 = static_cast<int>(k + 1) * W - right;
@@ -64,11 +64,11 @@ absl::Status WriteLinePlot(const std::string& path, const std::vector<PlotPanel>
                   cv::Scalar(60, 60, 60), 1, cv::LINE_AA);
     }
     cv::rectangle(image, cv::Point(x0, y0), cv::Point(x1, y1), cv::Scalar(80, 80, 80), 1);
-    cv::putText(image, panels[k].title, cv::Point(x0, y0 - 14), cv::FONT_HERSHEY_SIMPLEX, 0.65, cv::Scalar(0, 0, 0), 1,
+    cv::putText(image, panels[k].title, cv::Point(x0, 24), cv::FONT_HERSHEY_SIMPLEX, 0.65, cv::Scalar(0, 0, 0), 1,
                 cv::LINE_AA);
     cv::putText(image, o.x_label, cv::Point((x0 + x1) / 2 - 40, H - 12), cv::FONT_HERSHEY_SIMPLEX, font,
                 cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
-    cv::putText(image, o.y_label, cv::Point(static_cast<int>(k) * W + 6, y0 - 14 + 0), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+    cv::putText(image, o.y_label, cv::Point(static_cast<int>(k) * W + 6, y0 - 10), cv::FONT_HERSHEY_SIMPLEX, 0.45,
                 cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
     for (const PlotSeries& s : panels[k].series) {
       for (std::size_t i = 1; i < s.x.size(); ++i) {
