@@ -19,7 +19,6 @@
 #include <google/protobuf/text_format.h>
 
 #include "absl/flags/flag.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "client/mission.h"
 #include "client/oracle_predictor.h"
@@ -96,15 +95,7 @@ ABSL_FLAG(double, connect_timeout_s, 5, "how long to wait for a remote service, 
 namespace {
 
 absl::StatusOr<predrecon::sim::Scene> LoadScene() {
-  const int64_t seed = absl::GetFlag(FLAGS_seed);
-  if (seed >= 0) return predrecon::sim::RandomScene(static_cast<uint64_t>(seed));
-  const std::string name = absl::GetFlag(FLAGS_scene);
-  if (absl::EndsWithIgnoreCase(name, ".obj") || absl::EndsWithIgnoreCase(name, ".ply")) {
-    predrecon::sim::SceneOptions options;
-    options.place_on_ground = true;
-    return predrecon::sim::LoadSceneFromFile(name, options);
-  }
-  return predrecon::sim::BuiltInScene(name);
+  return predrecon::sim::LoadNamedScene(absl::GetFlag(FLAGS_scene), absl::GetFlag(FLAGS_seed));
 }
 
 int Fail(const absl::Status& status) {

@@ -1054,7 +1054,7 @@ class Mission {
     // The same over the surface a capture view can see at <= 60 deg off its
     // normal (the planner's bound, core/camera.h: LowestViewableNormalZ): without
     // the undersides of eaves and canopies, which face the ground.
-    const double min_nz = LowestViewableNormalZ(capture_pitch_, config_.capture_camera().vfov_rad(), 60.0 * M_PI / 180.0);
+    const double min_nz = LowestViewableNormalZ(capture_pitch_, config_.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
     int64_t viewable = 0, viewable_covered = 0;
     const PointCloud3f& samples = coverage_->samples();
     for (std::size_t i = 0; i < samples.size(); ++i) {

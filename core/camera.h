@@ -64,5 +64,8 @@ struct DepthFrame {
 // max_incidence_rad past that is seen only at a grazing angle, useless for
 // multi-view stereo. In [-1, 1].
 double LowestViewableNormalZ(double pitch_rad, double vfov_rad, double max_incidence_rad);
+// The incidence bound the planner's unviewable-surface filter and the
+// mission report's coverage_viewable share: 60 degrees off the normal.
+inline constexpr double kMaxViewIncidence_rad = 60.0 * 3.14159265358979323846 / 180.0;
 
 }  // namespace predrecon

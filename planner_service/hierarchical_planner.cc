@@ -26,10 +26,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-// The largest angle between a surface's normal and the direction to a camera
-// that still counts as seeing it (for the unviewable-surface filter).
-constexpr double kMaxIncidence_rad = 60.0 * M_PI / 180.0;
-
 // Share of the safety margin a trajectory must keep to be accepted.
 constexpr double kValidationShareOfMargin = 0.6;
 
@@ -139,7 +135,7 @@ class HierarchicalPlanner final : public Planner {
     // Surfaces the capture camera sees only at grazing angles (> 60 deg off
     // their normal) are not asked for: no viewpoint could cover them.
     uncovered_options.min_normal_z = LowestViewableNormalZ(config.capture_camera().pitch_rad(),
-                                                       config.capture_camera().vfov_rad(), kMaxIncidence_rad);
+                                                       config.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
     UncoveredSurface uncovered = ExtractUncoveredSurface(*map, explore ? PointCloud3f() : in.predicted_surface,
                                                          uncovered_options);
     if (explore) {

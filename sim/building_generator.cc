@@ -7,6 +7,7 @@
 #include <cmath>
 #include <random>
 
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/status_macros.h"
@@ -698,6 +699,16 @@ absl::StatusOr<Scene> BuiltInScene(const std::string& name) {
 absl::StatusOr<Scene> RandomScene(uint64_t seed) {
   ASSIGN_OR_RETURN(TriangleMesh mesh, GenerateBuilding(RandomBuildingSpec(seed)));
   return MakeScene(absl::StrCat("random_", seed), std::move(mesh));
+}
+
+absl::StatusOr<Scene> LoadNamedScene(const std::string& name, int64_t seed, bool place_on_ground) {
+  if (seed >= 0) return RandomScene(static_cast<uint64_t>(seed));
+  if (absl::EndsWithIgnoreCase(name, ".obj") || absl::EndsWithIgnoreCase(name, ".ply")) {
+    SceneOptions options;
+    options.place_on_ground = place_on_ground;
+    return LoadSceneFromFile(name, options);
+  }
+  return BuiltInScene(name);
 }
 
 }  // namespace predrecon::sim

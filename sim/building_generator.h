@@ -82,5 +82,9 @@ absl::StatusOr<BuildingSpec> BuiltInBuildingSpec(const std::string& name);
 absl::StatusOr<Scene> BuiltInScene(const std::string& name);
 // A scene of RandomBuildingSpec(seed), named "random_<seed>".
 absl::StatusOr<Scene> RandomScene(uint64_t seed);
+// The scene a tool's --scene and --seed name: RandomScene(seed) for seed >= 0,
+// else an .obj / .ply mesh file (LoadSceneFromFile, centred on the ground when
+// place_on_ground), else BuiltInScene(name).
+absl::StatusOr<Scene> LoadNamedScene(const std::string& name, int64_t seed = -1, bool place_on_ground = true);
 
 }  // namespace predrecon::sim

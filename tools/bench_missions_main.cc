@@ -222,12 +222,12 @@ struct Stats {
   void Add(double v) {
     if (std::isfinite(v)) values.push_back(v);
   }
-  double Mean() const {
-    if (values.empty()) return NAN;
+  double Sum() const {
     double s = 0;
     for (double v : values) s += v;
-    return s / values.size();
+    return s;
   }
+  double Mean() const { return values.empty() ? NAN : Sum() / values.size(); }
   double Min() const { return values.empty() ? NAN : *std::min_element(values.begin(), values.end()); }
   double Max() const { return values.empty() ? NAN : *std::max_element(values.begin(), values.end()); }
 };
@@ -463,7 +463,7 @@ int main(int argc, char** argv) {
                                 "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %d | %s | %s | %s |\n", m->name,
                                 m->prior_model ? "yes" : "no", Range(a.path), Range(a.time), Range(a.coverage),
                                 Range(a.recall), Range(a.precision), Range(a.f),
-                                Fmt(a.collisions.Mean() * a.collisions.values.size(), "%.0f"), a.runs,
+                                Fmt(a.collisions.Sum(), "%.0f"), a.runs,
                                 paper ? Fmt(paper->path) : "", paper ? Fmt(paper->time) : "",
                                 paper ? absl::StrFormat("%.2f / %.2f / %.2f", paper->recall, paper->precision, paper->f)
                                       : ""));

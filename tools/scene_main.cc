@@ -19,7 +19,6 @@
 
 #include "absl/flags/flag.h"
 #include "absl/status/statusor.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "core/camera.h"
 #include "core/cli.h"
@@ -47,14 +46,7 @@ namespace {
 using predrecon::sim::Scene;
 
 absl::StatusOr<Scene> LoadScene(const std::string& scene, int64_t seed) {
-  if (seed >= 0) return predrecon::sim::RandomScene(static_cast<uint64_t>(seed));
-  const std::string name = scene.empty() ? "palace" : scene;
-  if (absl::EndsWithIgnoreCase(name, ".obj") || absl::EndsWithIgnoreCase(name, ".ply")) {
-    predrecon::sim::SceneOptions options;
-    options.place_on_ground = absl::GetFlag(FLAGS_place_on_ground);
-    return predrecon::sim::LoadSceneFromFile(name, options);
-  }
-  return predrecon::sim::BuiltInScene(name);
+  return predrecon::sim::LoadNamedScene(scene.empty() ? "palace" : scene, seed, absl::GetFlag(FLAGS_place_on_ground));
 }
 
 std::string Size(const predrecon::Bounds3d& b) {
