@@ -13,6 +13,13 @@
 
 namespace predrecon {
 
+// The world limit: every position the API accepts (poses, bounds, point
+// clouds, a map's extent) lies within this distance of the world origin on
+// every axis. Missions are planned in a local frame around the building; a
+// coordinate beyond it is a corrupt or hostile input, and algorithms that
+// size grids or index cells by coordinates may rely on the limit.
+inline constexpr double kWorldLimit_m = 1.0e4;
+
 // The paper's 4-DoF pose (position and yaw) in the world frame.
 struct Pose4 {
   Eigen::Vector3d position_m = Eigen::Vector3d::Zero();

@@ -12,6 +12,7 @@
 #include <limits>
 
 #include "absl/strings/str_cat.h"
+#include "core/geometry.h"
 #include "core/status_macros.h"
 
 namespace predrecon {
@@ -19,6 +20,8 @@ namespace {
 
 constexpr uint32_t kFormatVersion = 1;
 constexpr int kMaxDimVox = 4096;
+// Coarsest voxel a map may have.
+constexpr double kMaxResolution_m = 10.0;
 constexpr int64_t kMaxVoxels = int64_t{1} << 31;
 constexpr uint32_t kMaxRawPayloadBytes = 1u << 30;
 
@@ -116,8 +119,12 @@ absl::Status Invalid(const std::string& field, const std::string& what) {
 
 absl::Status ValidateGeometry(const SnapshotGeometry& g, const std::string& field) {
   if (!g.origin_m.allFinite()) return Invalid(field + ".origin_m", "must be finite");
-  if (!std::isfinite(g.resolution_m) || g.resolution_m <= 0.0) {
-    return Invalid(field + ".resolution_m", absl::StrCat("must be a finite value > 0, got ", g.resolution_m));
+  if (!std::isfinite(g.resolution_m) || g.resolution_m <= 0.0 || g.resolution_m > kMaxResolution_m) {
+    return Invalid(field + ".resolution_m",
+                   absl::StrCat("must be a finite value in (0, ", kMaxResolution_m, "] m, got ", g.resolution_m));
+  }
+  if (g.origin_m.cwiseAbs().maxCoeff() > kWorldLimit_m) {
+    return Invalid(field + ".origin_m", absl::StrCat("is outside the world limit of +-", kWorldLimit_m, " m"));
   }
   const char* axes[] = {"dim_x_vox", "dim_y_vox", "dim_z_vox"};
   for (int a = 0; a < 3; ++a) {
@@ -125,6 +132,10 @@ absl::Status ValidateGeometry(const SnapshotGeometry& g, const std::string& fiel
       return Invalid(absl::StrCat(field, ".", axes[a]),
                      absl::StrCat("must be in [1, ", kMaxDimVox, "], got ", g.dims_vox[a]));
     }
+  }
+  const Eigen::Vector3d far_corner = g.origin_m + g.dims_vox.cast<double>() * g.resolution_m;
+  if (far_corner.cwiseAbs().maxCoeff() > kWorldLimit_m) {
+    return Invalid(field, absl::StrCat("the grid reaches beyond the world limit of +-", kWorldLimit_m, " m"));
   }
   const int64_t voxels = int64_t{g.dims_vox.x()} * g.dims_vox.y() * g.dims_vox.z();
   if (voxels > kMaxVoxels) {

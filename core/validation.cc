@@ -39,15 +39,30 @@ absl::Status ValidateInRange(double v, double lo, double hi, const std::string& 
   return absl::OkStatus();
 }
 
-// Scans packed float32 triples for a non-finite value; returns its point index or -1.
-long FirstNonFinite(const std::string& bytes) {
+// Scans packed float32 triples for a non-finite value or one beyond `limit`;
+// returns its index among the floats, or -1.
+long FirstOutside(const std::string& bytes, double limit) {
   const std::size_t n = bytes.size() / 4;
   for (std::size_t i = 0; i < n; ++i) {
     float f;
     std::memcpy(&f, bytes.data() + 4 * i, 4);  // little-endian host (see proto_convert.cc)
-    if (!std::isfinite(f)) return static_cast<long>(i / 3);
+    if (!std::isfinite(f) || std::abs(f) > limit) return static_cast<long>(i);
   }
   return -1;
+}
+
+absl::Status ValidateMagnitude(const v1::Vec3& v, double max_norm, const char* unit, const std::string& field) {
+  RETURN_IF_ERROR(ValidateVec3(v, field));
+  const double norm = FromProto(v).norm();
+  if (norm > max_norm) return Invalid(field, absl::StrCat("magnitude ", norm, " ", unit, " exceeds ", max_norm));
+  return absl::OkStatus();
+}
+
+// A parameter that must be > 0 and at most `hi`.
+absl::Status ValidatePositiveAtMost(double v, double hi, const std::string& field) {
+  RETURN_IF_ERROR(ValidatePositive(v, field));
+  if (v > hi) return Invalid(field, absl::StrCat("must be <= ", hi, ", got ", v));
+  return absl::OkStatus();
 }
 
 }  // namespace
@@ -63,14 +78,24 @@ absl::Status ValidateVec3(const v1::Vec3& v, const std::string& field) {
   return ValidateFinite(v.z(), Sub(field, "z"));
 }
 
+absl::Status ValidatePosition(const v1::Vec3& v, const std::string& field) {
+  RETURN_IF_ERROR(ValidateVec3(v, field));
+  for (const auto& [value, name] : {std::pair{v.x(), "x"}, {v.y(), "y"}, {v.z(), "z"}}) {
+    if (std::abs(value) > kWorldLimit_m) {
+      return Invalid(Sub(field, name), absl::StrCat(value, " m is outside the world limit of +-", kWorldLimit_m, " m"));
+    }
+  }
+  return absl::OkStatus();
+}
+
 absl::Status ValidatePose(const v1::Pose& pose, const std::string& field) {
-  RETURN_IF_ERROR(ValidateVec3(pose.position_m(), Sub(field, "position_m")));
+  RETURN_IF_ERROR(ValidatePosition(pose.position_m(), Sub(field, "position_m")));
   return ValidateFinite(pose.yaw_rad(), Sub(field, "yaw_rad"));
 }
 
 absl::Status ValidateBounds(const v1::Bounds& bounds, const std::string& field, bool non_empty) {
-  RETURN_IF_ERROR(ValidateVec3(bounds.min_m(), Sub(field, "min_m")));
-  RETURN_IF_ERROR(ValidateVec3(bounds.max_m(), Sub(field, "max_m")));
+  RETURN_IF_ERROR(ValidatePosition(bounds.min_m(), Sub(field, "min_m")));
+  RETURN_IF_ERROR(ValidatePosition(bounds.max_m(), Sub(field, "max_m")));
   const Bounds3d b = FromProto(bounds);
   for (int a = 0; a < 3; ++a) {
     const bool bad = non_empty ? b.min()[a] >= b.max()[a] : b.min()[a] > b.max()[a];
@@ -97,8 +122,12 @@ absl::Status ValidatePointCloud(const v1::PointCloud& cloud, const std::string& 
   if (n > limits.max_points) {
     return Invalid(xyz_field, absl::StrCat(n, " points exceeds the limit of ", limits.max_points));
   }
-  if (long i = FirstNonFinite(cloud.xyz_f32le()); i >= 0) {
-    return Invalid(xyz_field, absl::StrCat("point ", i, " is not finite"));
+  if (long i = FirstOutside(cloud.xyz_f32le(), kWorldLimit_m); i >= 0) {
+    float f;
+    std::memcpy(&f, cloud.xyz_f32le().data() + 4 * i, 4);
+    return Invalid(xyz_field, std::isfinite(f) ? absl::StrCat("point ", i / 3, ": ", std::string(1, "xyz"[i % 3]), " = ", f,
+                                                              " m is outside the world limit of +-", kWorldLimit_m, " m")
+                                               : absl::StrCat("point ", i / 3, " is not finite"));
   }
   if (!cloud.normals_f32le().empty()) {
     const std::string nf = Sub(field, "normals_f32le");
@@ -155,7 +184,7 @@ absl::Status ValidateCameraModel(const v1::CameraModel& camera, const std::strin
     }
   }
   RETURN_IF_ERROR(ValidateNonNegative(camera.min_range_m(), Sub(field, "min_range_m")));
-  RETURN_IF_ERROR(ValidateFinite(camera.max_range_m(), Sub(field, "max_range_m")));
+  RETURN_IF_ERROR(ValidateInRange(camera.max_range_m(), 0.0, kMaxParamDistance_m, Sub(field, "max_range_m")));
   if (camera.max_range_m() <= camera.min_range_m()) {
     return Invalid(Sub(field, "max_range_m"), absl::StrCat("must exceed min_range_m (", camera.min_range_m(), ")"));
   }
@@ -184,9 +213,9 @@ absl::Status ValidateMissionConfig(const v1::MissionConfig& config, const std::s
       return Invalid(Sub(field, "flight_bounds"), "must contain target_bounds");
     }
   }
-  RETURN_IF_ERROR(ValidateNonNegative(config.safety_margin_m(), Sub(field, "safety_margin_m")));
-  RETURN_IF_ERROR(ValidateNonNegative(config.min_height_m(), Sub(field, "min_height_m")));
-  return ValidateFinite(config.ground_height_m(), Sub(field, "ground_height_m"));
+  RETURN_IF_ERROR(ValidateInRange(config.safety_margin_m(), 0.0, kMaxParamDistance_m, Sub(field, "safety_margin_m")));
+  RETURN_IF_ERROR(ValidateInRange(config.min_height_m(), 0.0, kMaxParamDistance_m, Sub(field, "min_height_m")));
+  return ValidateInRange(config.ground_height_m(), -kWorldLimit_m, kWorldLimit_m, Sub(field, "ground_height_m"));
 }
 
 absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string& field) {
@@ -200,15 +229,18 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
   if (p.has_max_global_clusters() && (p.max_global_clusters() < 1 || p.max_global_clusters() > 10000)) {
     return Invalid(Sub(field, "max_global_clusters"), "must be in [1, 10000]");
   }
-  if (p.has_cluster_size_m()) RETURN_IF_ERROR(ValidatePositive(p.cluster_size_m(), Sub(field, "cluster_size_m")));
+  // Sizes and distances are bounded by what a flight can use: they size the work a request causes.
+  if (p.has_cluster_size_m()) {
+    RETURN_IF_ERROR(ValidatePositiveAtMost(p.cluster_size_m(), kMaxParamDistance_m, Sub(field, "cluster_size_m")));
+  }
   if (p.has_cluster_normal_angle_rad()) {
     RETURN_IF_ERROR(ValidateInRange(p.cluster_normal_angle_rad(), 0.0, M_PI, Sub(field, "cluster_normal_angle_rad")));
   }
   if (p.has_view_radius_min_m()) {
-    RETURN_IF_ERROR(ValidatePositive(p.view_radius_min_m(), Sub(field, "view_radius_min_m")));
+    RETURN_IF_ERROR(ValidatePositiveAtMost(p.view_radius_min_m(), kMaxParamDistance_m, Sub(field, "view_radius_min_m")));
   }
   if (p.has_view_radius_max_m()) {
-    RETURN_IF_ERROR(ValidatePositive(p.view_radius_max_m(), Sub(field, "view_radius_max_m")));
+    RETURN_IF_ERROR(ValidatePositiveAtMost(p.view_radius_max_m(), kMaxParamDistance_m, Sub(field, "view_radius_max_m")));
   }
   if (p.has_view_radius_min_m() && p.has_view_radius_max_m() && p.view_radius_max_m() < p.view_radius_min_m()) {
     return Invalid(Sub(field, "view_radius_max_m"), "must be >= view_radius_min_m");
@@ -217,7 +249,7 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
     RETURN_IF_ERROR(ValidateInRange(p.view_fan_angle_rad(), 0.0, M_PI, Sub(field, "view_fan_angle_rad")));
   }
   if (p.has_view_height_range_m()) {
-    RETURN_IF_ERROR(ValidateNonNegative(p.view_height_range_m(), Sub(field, "view_height_range_m")));
+    RETURN_IF_ERROR(ValidateInRange(p.view_height_range_m(), 0.0, kMaxParamDistance_m, Sub(field, "view_height_range_m")));
   }
   if (p.has_viewpoints_per_cluster() && (p.viewpoints_per_cluster() < 1 || p.viewpoints_per_cluster() > 10000)) {
     return Invalid(Sub(field, "viewpoints_per_cluster"), "must be in [1, 10000]");
@@ -255,8 +287,8 @@ absl::Status ValidatePlanRequest(const v1::PlanRequest& request, const RequestLi
   }
   if (!request.has_pose()) return Invalid("pose", "is required");
   RETURN_IF_ERROR(ValidatePose(request.pose(), "pose"));
-  RETURN_IF_ERROR(ValidateVec3(request.velocity_mps(), "velocity_mps"));
-  RETURN_IF_ERROR(ValidateVec3(request.acceleration_mps2(), "acceleration_mps2"));
+  RETURN_IF_ERROR(ValidateMagnitude(request.velocity_mps(), kMaxSpeed_mps, "m/s", "velocity_mps"));
+  RETURN_IF_ERROR(ValidateMagnitude(request.acceleration_mps2(), kMaxAcceleration_mps2, "m/s^2", "acceleration_mps2"));
   RETURN_IF_ERROR(ValidateVec3(request.last_global_direction(), "last_global_direction"));
   const double dir_norm = FromProto(request.last_global_direction()).norm();
   if (dir_norm != 0.0 && std::abs(dir_norm - 1.0) > 1e-3) {

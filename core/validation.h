@@ -27,11 +27,22 @@ struct RequestLimits {
   std::size_t max_id_chars = 128;
 };
 
+// Physical bounds on what a request may state (beyond them it is corrupt or
+// hostile, and it would size the planner's work): positions lie within the
+// world limit kWorldLimit_m (core/geometry.h), the drone's state within these.
+inline constexpr double kMaxSpeed_mps = 100.0;
+inline constexpr double kMaxAcceleration_mps2 = 1000.0;
+// Largest distance-like parameter (radii, cluster sizes, margins, heights).
+inline constexpr double kMaxParamDistance_m = 1000.0;
+
 absl::Status ValidateFinite(double value, const std::string& field);
 absl::Status ValidateVec3(const v1::Vec3& v, const std::string& field);
-// Position finite; yaw finite (any value: it is normalised on conversion).
+// Finite and within the world limit on every axis.
+absl::Status ValidatePosition(const v1::Vec3& v, const std::string& field);
+// Position finite and within the world limit; yaw finite (any value: it is
+// normalised on conversion).
 absl::Status ValidatePose(const v1::Pose& pose, const std::string& field);
-// Finite corners with min <= max on every axis; `non_empty` asks min < max.
+// Corners within the world limit with min <= max on every axis; `non_empty` asks min < max.
 absl::Status ValidateBounds(const v1::Bounds& bounds, const std::string& field, bool non_empty = false);
 
 struct PointCloudLimits {
@@ -39,7 +50,8 @@ struct PointCloudLimits {
   std::size_t max_points = std::size_t{1} << 20;
 };
 // Byte lengths a multiple of 12, point count within limits, every coordinate
-// finite, normals (if any) one per point, finite and of unit length (+-1e-2).
+// finite and within the world limit, normals (if any) one per point, finite
+// and of unit length (+-1e-2).
 absl::Status ValidatePointCloud(const v1::PointCloud& cloud, const std::string& field,
                                 const PointCloudLimits& limits = {});
 

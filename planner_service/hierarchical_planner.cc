@@ -54,6 +54,27 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m) {
   return out;
 }
 
+// The points of `cloud` (and their normals) inside the map's grid. The map
+// is the whole world the planner knows: a predicted point outside it could
+// never be seen as covered, and a far-away one would stretch every grid sized
+// by the prediction's extent (a single point at x = -4.6e11 m crashed the
+// server; validation now also bounds coordinates by kWorldLimit_m).
+PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* dropped) {
+  const Eigen::Vector3f lo = map.origin().cast<float>();
+  const Eigen::Vector3f hi = (map.origin() + map.dims_vox().cast<double>() * map.resolution()).cast<float>();
+  PointCloud3f out;
+  out.points_m.reserve(cloud.size());
+  if (cloud.has_normals()) out.normals.reserve(cloud.size());
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    const Eigen::Vector3f& p = cloud.points_m[i];
+    if ((p.array() < lo.array()).any() || (p.array() >= hi.array()).any()) continue;
+    out.points_m.push_back(p);
+    if (cloud.has_normals()) out.normals.push_back(cloud.normals[i]);
+  }
+  *dropped = static_cast<int64_t>(cloud.size() - out.size());
+  return out;
+}
+
 // Splits a cluster into `parts` sub-clusters along its principal direction
 // (the local planner's cls_1 .. cls_NL), in the order seen from `from`.
 std::vector<SurfaceClusterInfo> Subdivide(const SurfaceClusterInfo& cluster, const std::vector<UncoveredPoint>& points,
@@ -126,8 +147,10 @@ class HierarchicalPlanner final : public Planner {
     timings->set_decode_ms(in.decode_ms + Ms(t, Clock::now()));
     if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
 
-    // What is left to cover.
+    // What is left to cover: M_P within the map, and the map's own surface.
     t = Clock::now();
+    int64_t outside_map = 0;
+    const PointCloud3f predicted = WithinMap(in.predicted_surface, *map, &outside_map);
     const bool explore = in.mode == v1::PLAN_MODE_EXPLORATION ||
                          (in.mode == v1::PLAN_MODE_UNSPECIFIED && in.predicted_surface.empty());
     UncoveredOptions uncovered_options;
@@ -136,7 +159,7 @@ class HierarchicalPlanner final : public Planner {
     // their normal) are not asked for: no viewpoint could cover them.
     uncovered_options.min_normal_z = LowestViewableNormalZ(config.capture_camera().pitch_rad(),
                                                        config.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
-    UncoveredSurface uncovered = ExtractUncoveredSurface(*map, explore ? PointCloud3f() : in.predicted_surface,
+    UncoveredSurface uncovered = ExtractUncoveredSurface(*map, explore ? PointCloud3f() : predicted,
                                                          uncovered_options);
     if (explore) {
       std::vector<UncoveredPoint> frontier = Frontier(*map, config.ground_height_m());
@@ -156,15 +179,15 @@ class HierarchicalPlanner final : public Planner {
     const InternalSpace* internal_space = &kNoInternalSpace;
     std::string internal_note;
     const bool use_internal = !p.has_enable_ghpr() || p.enable_ghpr();
-    if (use_internal && !explore && !in.predicted_surface.empty()) {
+    if (use_internal && !explore && !predicted.empty()) {
       InternalSpaceOptions internal_options;
       internal_options.clearance_m = config.safety_margin_m();
-      internal_space = state->FindInternalSpace(in.predicted_surface.points_m, internal_options);
+      internal_space = state->FindInternalSpace(predicted.points_m, internal_options);
       if (internal_space == nullptr) {
-        auto built = InternalSpace::Build(in.predicted_surface.points_m, internal_options);
+        auto built = InternalSpace::Build(predicted.points_m, internal_options);
         if (built.ok()) {
-          state->SetInternalSpace(in.predicted_surface.points_m, internal_options, *std::move(built));
-          internal_space = state->FindInternalSpace(in.predicted_surface.points_m, internal_options);
+          state->SetInternalSpace(predicted.points_m, internal_options, *std::move(built));
+          internal_space = state->FindInternalSpace(predicted.points_m, internal_options);
         } else {
           internal_space = &kNoInternalSpace;
           internal_note = absl::StrCat("; no internal space: ", built.status().message());
@@ -386,7 +409,9 @@ class HierarchicalPlanner final : public Planner {
     const std::string what = absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(),
                                           " uncovered points in ", clusters.size(), " clusters (", uncovered.hidden_points,
                                           " predicted points hidden behind the map's surface and ",
-                                          uncovered.unviewable_points, " facing the ground left out), ", viewpoints.size(),
+                                          uncovered.unviewable_points, " facing the ground left out",
+                                          outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
+                                          "), ", viewpoints.size(),
                                           " viewpoints; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s)", trajectory_error);
     switch (ts.status) {

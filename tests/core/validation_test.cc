@@ -91,6 +91,48 @@ TEST(ValidationTest, NaNInsidePointBytes) {
   ExpectInvalid(ValidatePlanRequest(p), "predicted_surface.xyz_f32le");
 }
 
+// Finite but absurd coordinates are refused: they reached the planner and a
+// predicted point at x = -4.58e11 m crashed the server (issue 15).
+TEST(ValidationTest, CoordinatesBeyondTheWorldLimitAreNamed) {
+  for (float far : {-4.58e11f, -1.0e6f, 1.0001e4f}) {
+    auto p = ValidPlanRequest();
+    SetFloat(p.mutable_predicted_surface()->mutable_xyz_f32le(), 3 * 7, far);
+    const absl::Status s = ValidatePlanRequest(p);
+    ExpectInvalid(s, "predicted_surface.xyz_f32le");
+    EXPECT_THAT(s.message(), HasSubstr("point 7: x = "));
+    EXPECT_THAT(s.message(), HasSubstr("world limit"));
+
+    auto r = ValidPredictRequest();
+    SetFloat(r.mutable_partial_surface()->mutable_xyz_f32le(), 3 * 2 + 2, far);
+    ExpectInvalid(ValidatePredictRequest(r), "partial_surface.xyz_f32le");
+  }
+  auto p = ValidPlanRequest();
+  SetFloat(p.mutable_predicted_surface()->mutable_xyz_f32le(), 0, 9.9e3f);
+  EXPECT_TRUE(ValidatePlanRequest(p).ok());
+
+  p = ValidPlanRequest();
+  p.mutable_pose()->mutable_position_m()->set_y(-2e4);
+  ExpectInvalid(ValidatePlanRequest(p), "pose.position_m.y");
+  p = ValidPlanRequest();
+  p.mutable_config()->mutable_flight_bounds()->mutable_max_m()->set_z(1e12);
+  ExpectInvalid(ValidatePlanRequest(p), "config.flight_bounds.max_m.z");
+  p = ValidPlanRequest();
+  p.mutable_map()->mutable_origin_m()->set_x(-1e9);
+  ExpectInvalid(ValidatePlanRequest(p), "map.origin_m");
+  p = ValidPlanRequest();
+  p.mutable_map()->set_resolution_m(1e7);
+  ExpectInvalid(ValidatePlanRequest(p), "map.resolution_m");
+  p = ValidPlanRequest();
+  p.mutable_velocity_mps()->set_x(1e9);
+  ExpectInvalid(ValidatePlanRequest(p), "velocity_mps");
+  p = ValidPlanRequest();
+  p.mutable_config()->mutable_capture_camera()->set_max_range_m(1e30);
+  ExpectInvalid(ValidatePlanRequest(p), "config.capture_camera.max_range_m");
+  p = ValidPlanRequest();
+  p.mutable_params()->set_view_radius_max_m(1e30);
+  ExpectInvalid(ValidatePlanRequest(p), "params.view_radius_max_m");
+}
+
 TEST(ValidationTest, NormalsMustBeUnitAndOnePerPoint) {
   auto r = ValidPlanRequest();
   SetFloat(r.mutable_predicted_surface()->mutable_normals_f32le(), 2, 3.0f);

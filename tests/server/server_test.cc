@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <cstring>
 #include <future>
 #include <random>
 #include <thread>
@@ -304,6 +305,33 @@ TEST(ServerTest, SurvivesGarbage) {
   SetDeadline(&ok_ctx);
   v1::PlanResponse planned;
   EXPECT_TRUE(v1::Planner::NewStub(channel)->Plan(&ok_ctx, ValidPlanRequest(), &planned).ok());
+}
+
+// The reduced crash of issue 15: one predicted point moved to x = -4.58e11 m
+// took the server down (SIGSEGV); at -1e6 m Plan outlasted a 20 s deadline.
+// Both are INVALID_ARGUMENT now, and the server keeps serving.
+TEST(ServerTest, AFarAwayPredictedPointIsRefusedAndTheServerLives) {
+  auto server = PredreconServer::Start(LoopbackOptions());
+  ASSERT_TRUE(server.ok());
+  auto channel = Connect(**server);
+  auto stub = v1::Planner::NewStub(channel);
+  for (float far : {-4.58e11f, -1.0e6f}) {
+    v1::PlanRequest plan = ValidPlanRequest();
+    std::memcpy(plan.mutable_predicted_surface()->mutable_xyz_f32le()->data() + 12 * 3, &far, 4);
+    grpc::ClientContext ctx;
+    SetDeadline(&ctx);
+    v1::PlanResponse planned;
+    const absl::Time start = absl::Now();
+    const grpc::Status s = stub->Plan(&ctx, plan, &planned);
+    EXPECT_EQ(s.error_code(), grpc::StatusCode::INVALID_ARGUMENT) << far;
+    EXPECT_THAT(s.error_message(), StartsWith("predicted_surface.xyz_f32le: point 3: x = "));
+    EXPECT_LT(absl::Now() - start, absl::Seconds(2));
+  }
+  EXPECT_EQ(HealthStatus(Connect(**server), kPlannerServiceName), Serving::SERVING);
+  grpc::ClientContext ok_ctx;
+  SetDeadline(&ok_ctx);
+  v1::PlanResponse planned;
+  EXPECT_TRUE(stub->Plan(&ok_ctx, ValidPlanRequest(), &planned).ok());
 }
 
 TEST(ServerTest, DeadlineIsHonoured) {
