@@ -101,7 +101,8 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
   nodes[key(origin)] = Node{0.0, -1, false, origin};
   open.push({(goal_m - start_m).norm(), key(origin)});
   const auto t0 = std::chrono::steady_clock::now();
-  const auto budget = std::chrono::duration<double, std::milli>(options_.time_budget_ms);
+  const bool timed = std::isfinite(options_.time_budget_ms);
+  const auto budget = std::chrono::duration<double, std::milli>(timed ? options_.time_budget_ms : 0.0);
   static const std::vector<Eigen::Vector3i> kNeighbours = [] {
     std::vector<Eigen::Vector3i> n;
     for (int z = -1; z <= 1; ++z)
@@ -126,7 +127,7 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
       break;
     }
     if ((result.expansions & 255) == 0 &&
-        (std::chrono::steady_clock::now() - t0 > budget || stop.ShouldStop())) {
+        ((timed && std::chrono::steady_clock::now() - t0 > budget) || stop.ShouldStop())) {
       result.status = PathStatus::kOutOfBudget;
       return result;
     }

@@ -6,13 +6,14 @@
 // `clearance_m`. FindPath first tries the straight segment; otherwise it runs
 // A* over a grid of `grid_step_vox` voxels (26-connected, Euclidean
 // heuristic), then shortens the result by string pulling. The search is
-// bounded by a time budget, an expansion cap and a StopCondition, and says
+// bounded by an expansion cap (and, when asked, a time budget) and a StopCondition, and says
 // why it ended.
 //
 // Thread-safety: FindPath only reads the map and the ESDF; concurrent calls
 // are safe while neither is being updated.
 #pragma once
 
+#include <limits>
 #include <vector>
 
 #include <Eigen/Core>
@@ -28,8 +29,11 @@ struct PathOptions {
   double clearance_m = 0.5;     // minimum ESDF distance along the path
   bool unknown_is_free = false; // may the path cross unknown space?
   int grid_step_vox = 2;        // A* grid spacing in voxels (1 = full resolution)
-  double time_budget_ms = 5.0;  // per query
-  int max_expansions = 200000;
+  // Per query: a count of expanded cells, so the same query gives the same
+  // answer on any machine and load; an optional wall-clock budget on top
+  // (infinite by default: a finite one makes results depend on load).
+  int max_expansions = 20000;
+  double time_budget_ms = std::numeric_limits<double>::infinity();
   absl::Status Validate() const;
 };
 

@@ -15,7 +15,7 @@ absl::Status GlobalTourOptions::Validate() const {
   if (!(yaw_rate_radps > 0)) return absl::InvalidArgumentError("yaw_rate_radps: must be > 0");
   if (!(unreachable_cost_s > 0)) return absl::InvalidArgumentError("unreachable_cost_s: must be > 0");
   if (threads < 1) return absl::InvalidArgumentError("threads: must be >= 1");
-  if (!(path_search_budget_ms >= 0)) return absl::InvalidArgumentError("path_search_budget_ms: must be >= 0");
+  if (path_search_expansions < 0) return absl::InvalidArgumentError("path_search_expansions: must be >= 0");
   return atsp.Validate();
 }
 
@@ -58,7 +58,7 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
       for (int j = 0; j < n; ++j) chained(i, j) = std::min(chained(i, j), chained(i, k) + chained(k, j));
     }
   // A* for the pairs no chain joins, while the budget lasts.
-  const auto search_start = std::chrono::steady_clock::now();
+  int64_t expansions = 0;
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       if (length(i, j) >= 0) continue;
@@ -67,12 +67,11 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
         ++tour.chained_pairs;
         continue;
       }
-      const double spent =
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - search_start).count();
-      if (spent < options.path_search_budget_ms) {
+      if (expansions < options.path_search_expansions) {
         if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
         const PathResult r = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop);
         ++tour.path_queries;
+        expansions += r.expansions;
         if (r.found()) {
           length(i, j) = length(j, i) = r.length_m;
           continue;

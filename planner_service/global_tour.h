@@ -9,7 +9,7 @@
 // first the shortest chain of free straight segments through other nodes
 // (Floyd-Warshall over the free segments: a flyable path, at most as short
 // as the best one), then A* (astar.h) for the pairs no chain connects, while
-// `path_search_budget_ms` lasts for all of them together; A* searches around
+// `path_search_expansions` last for all of them together; A* searches around
 // a large building rarely end within their own budget, so chaining first is
 // what keeps the matrix fast. Pairs left without a path cost
 // `unreachable_cost_s`.
@@ -38,9 +38,11 @@ struct GlobalTourOptions {
   // Cost of a pair that has no path (keeps the matrix finite; such a move is
   // taken only when nothing else is left).
   double unreachable_cost_s = 1e4;
-  // All A* searches of one matrix together, milliseconds (each also has its
-  // PathOptions::time_budget_ms).
-  double path_search_budget_ms = 25.0;
+  // All A* searches of one matrix together, in expanded cells (each query
+  // also stops at its PathOptions::max_expansions): once they are spent, the
+  // remaining blocked pairs count as unreachable. A count, not a time, so the
+  // matrix is the same under any load.
+  int64_t path_search_expansions = 100000;
   AtspOptions atsp;
   // Threads for the straight-segment checks of the matrix (the caller's
   // among them); the matrix is the same whatever the count.

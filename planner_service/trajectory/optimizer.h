@@ -105,8 +105,10 @@ struct TrajectoryOptions {
   int lbfgs_memory = 8;
   int max_iterations = 100;
   // Wall-clock budget of the optimisation (all rounds), from the call's start;
-  // > 0 (InfiniteDuration(): none). Re-timing and validation run after it.
-  absl::Duration time_budget = absl::Milliseconds(5);
+  // > 0 (InfiniteDuration(): none, the default: the iteration counts bound
+  // the work and the result does not depend on load). Re-timing and
+  // validation run after it.
+  absl::Duration time_budget = absl::InfiniteDuration();
   // Optimisation rounds after the first one, each after a re-timing.
   int max_retime_rounds = 3;
   // Re-time only when a ratio is off by more than this (relative); > 0.

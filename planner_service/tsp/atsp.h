@@ -45,10 +45,11 @@ inline constexpr int kMaxExactAtspNodes = 18;
 struct AtspOptions {
   AtspForm form = AtspForm::kClosedTour;
   // Wall-clock budget of one call, from its start; >= 0 (InfiniteDuration():
-  // none). When it runs out the best tour so far comes back, marked cut
-  // short. The default suits the planner's 50–200 viewpoints; offline or
-  // larger problems want more (the TSPLIB benchmark uses 100 ms).
-  absl::Duration time_budget = absl::Milliseconds(10);
+  // none, the default, so the answer does not depend on load). When it runs
+  // out the best tour so far comes back, marked cut short. Benchmarks set one
+  // (the TSPLIB benchmark uses 100 ms); the planner bounds the search by
+  // max_iterations and max_stalled_iterations.
+  absl::Duration time_budget = absl::InfiniteDuration();
   // Seeds the kicks and the acceptance draws of the iterated local search.
   uint64_t seed = 1;
   // Instances with n <= exact_max_nodes are solved exactly by Held–Karp;
@@ -57,7 +58,7 @@ struct AtspOptions {
   // Candidate successors and predecessors per node for the local search; >= 1.
   int neighbours = 10;
   // Iterated local search: at most this many kicks (0: no limit) ...
-  int64_t max_iterations = 0;
+  int64_t max_iterations = 4000;
   // ... and stop after this many kicks in a row that did not improve the
   // best tour; >= 1. During such a stall the acceptance temperature rises
   // (to 5x) and, in its second half, a quarter of the kicks reverse a segment.

@@ -90,13 +90,13 @@ TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
   // A -> B costs the way through C.
   const double via_c = (views[0].position_m - views[2].position_m).norm() + (views[2].position_m - views[1].position_m).norm();
   EXPECT_NEAR(tour->costs(1, 2), MotionCost(via_c, 0, 0, options), 1e-9);
-  // Without C, A* goes around the wall's end (given the time): shorter than
+  // Without C, A* goes around the wall's end (given the expansions): shorter than
   // via C, longer than straight.
   PathOptions patient;
   patient.clearance_m = 0.3;
-  patient.time_budget_ms = 20000;  // generous: the machine may be loaded
+  patient.max_expansions = 1000000;
   const PathFinder paths(map_.get(), esdf_.get(), patient);
-  options.path_search_budget_ms = 20000;
+  options.path_search_expansions = 10000000;
   auto direct = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), {views[0], views[1]}, paths, options);
   ASSERT_TRUE(direct.ok()) << direct.status();
   EXPECT_GT(direct->path_queries, 0);
@@ -119,7 +119,7 @@ TEST_F(GlobalTourTest, TheMatrixIsTheSameOnSeveralThreads) {
   std::vector<Pose4> views;
   for (int i = 0; i < 12; ++i) views.push_back(At(-4 + (i % 4) * 2.5, -5 + (i / 4) * 4.5));
   GlobalTourOptions serial;
-  serial.path_search_budget_ms = 0;  // straight segments and chains only: no time-dependent A*
+  serial.path_search_expansions = 0;  // straight segments and chains only
   auto reference = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, *paths_, serial);
   ASSERT_TRUE(reference.ok()) << reference.status();
   for (int threads : {2, 4}) {

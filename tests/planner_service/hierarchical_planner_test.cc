@@ -2,6 +2,11 @@
 // from one side, the ground truth as a (perfect) prediction.
 #include "planner_service/hierarchical_planner.h"
 
+#include <atomic>
+#include <thread>
+#include <vector>
+
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include "core/depth_integrator.h"
@@ -109,6 +114,58 @@ TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   EXPECT_EQ(plan->uncovered().predicted_points(), 0u);
   EXPECT_GT(plan->global_viewpoints_size(), 0);
+}
+
+// A predicted point far outside the map (inside the world limit, so it passes
+// validation) is ignored: the plan is the one without it, and says so. At
+// x = -1e6 m such a point made Plan outlast a 20 s deadline; issue 15.
+TEST_F(HierarchicalPlannerTest, PredictedPointsOutsideTheMapAreIgnored) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  auto reference = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  for (float far : {-9.9e3f, 30.0f}) {
+    PlanInput in = input_;
+    in.predicted_surface.points_m[17].x() = far;
+    const absl::Time start = absl::Now();
+    auto plan = planner->Plan(in, StopCondition::WithTimeout(absl::Seconds(60)));
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    EXPECT_LT(absl::Now() - start, absl::Seconds(20));
+    EXPECT_THAT(plan->message(), ::testing::HasSubstr("1 outside the map ignored"));
+    EXPECT_EQ(plan->uncovered().predicted_points() + 1, reference->uncovered().predicted_points());
+    EXPECT_EQ(plan->status(), reference->status());
+    ASSERT_GT(plan->global_viewpoints_size(), 0);
+  }
+}
+
+// The planner's budgets are counts: the same request gives the same response,
+// field for field (timings aside), however loaded the machine is.
+TEST_F(HierarchicalPlannerTest, TheSameRequestGivesTheSamePlanUnderLoad) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  options.threads = 2;
+  auto planner = MakeHierarchicalPlanner(options);
+  const auto plan_once = [&]() {
+    auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+    EXPECT_TRUE(plan.ok()) << plan.status();
+    if (!plan.ok()) return std::string();
+    plan->clear_timings();
+    return plan->SerializeAsString();
+  };
+  const std::string reference = plan_once();
+  ASSERT_FALSE(reference.empty());
+  std::atomic<bool> done{false};
+  std::vector<std::thread> load;
+  for (int k = 0; k < 3; ++k) {
+    load.emplace_back([&done] {
+      volatile double x = 1.0;
+      while (!done.load(std::memory_order_relaxed)) x = x * 1.0000001 + 1e-9;
+    });
+  }
+  for (int run = 0; run < 3; ++run) EXPECT_EQ(plan_once(), reference) << "run " << run << " under load";
+  done = true;
+  for (std::thread& t : load) t.join();
 }
 
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
