@@ -10,6 +10,7 @@ add_library(predrecon_client STATIC
   mission.cc
   oracle_predictor.cc
   report.cc
+  safety_monitor.cc
   services.cc
   trajectory_follower.cc)
 target_include_directories(predrecon_client PUBLIC ${PROJECT_SOURCE_DIR})

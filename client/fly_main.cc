@@ -73,8 +73,15 @@ ABSL_FLAG(double, max_stall_s, 180,
 ABSL_FLAG(double, replan_period_s, 8.0, "replan at least this often, seconds of mission time");
 ABSL_FLAG(double, predict_period_s, 2.0, "seconds of mission time between surface predictions");
 ABSL_FLAG(double, plan_timeout_s, 60, "deadline of each Plan call, seconds");
-ABSL_FLAG(double, compute_time_scale, 1.0,
-          "compute time counts as flight time times this factor (0: planning takes no mission time)");
+ABSL_FLAG(double, compute_time_scale, 0.0,
+          "> 0: measured compute time counts as flight time times this factor (realism; depends on load); "
+          "0: the fixed latencies below (the same figures on every run)");
+ABSL_FLAG(double, safety_horizon_s, 4.0,
+          "safety monitor: seconds of the trajectory ahead checked against the map at every depth frame; when "
+          "unsafe the drone brakes, holds and replans (0: off)");
+ABSL_FLAG(double, safety_clearance_m, 0.28, "safety monitor: closer than this to an occupied voxel is unsafe, metres");
+ABSL_FLAG(double, plan_latency_s, 0.13, "mission time a Plan call takes when compute_time_scale is 0, seconds");
+ABSL_FLAG(double, predict_latency_s, 0.02, "mission time a Predict call takes when compute_time_scale is 0, seconds");
 ABSL_FLAG(int, image_width, 640, "width of the captured images, pixels (the paper: 1280)");
 ABSL_FLAG(int, image_height, 360, "height of the captured images, pixels (the paper: 720)");
 ABSL_FLAG(double, capture_period_s, 0.4, "a picture every this many seconds while moving");
@@ -161,6 +168,10 @@ int main(int argc, char** argv) {
   options.predict_period_s = absl::GetFlag(FLAGS_predict_period_s);
   options.plan_timeout_s = absl::GetFlag(FLAGS_plan_timeout_s);
   options.compute_time_scale = absl::GetFlag(FLAGS_compute_time_scale);
+  options.plan_latency_s = absl::GetFlag(FLAGS_plan_latency_s);
+  options.safety.horizon_s = absl::GetFlag(FLAGS_safety_horizon_s);
+  options.safety.clearance_m = absl::GetFlag(FLAGS_safety_clearance_m);
+  options.predict_latency_s = absl::GetFlag(FLAGS_predict_latency_s);
   options.capture.width_px = absl::GetFlag(FLAGS_image_width);
   options.capture.height_px = absl::GetFlag(FLAGS_image_height);
   options.capture.period_s = absl::GetFlag(FLAGS_capture_period_s);

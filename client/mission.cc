@@ -425,7 +425,40 @@ class Mission {
     RETURN_IF_ERROR(integrator_->Integrate(*frame, map_.get()));
     stats_.Add("integrate", MsSince(t0));
     ++depth_frames_;
+    if (ref_kind_ == RefKind::kTrajectory && o_.safety.horizon_s > 0) CheckAhead();
     return absl::OkStatus();
+  }
+
+  // The safety monitor: the next seconds of the trajectory against the map
+  // as it is now. When they are no longer safe, brake within the limits, hold
+  // where the drone comes to rest and replan from there.
+  void CheckAhead() {
+    const double from = now();
+    const double to = std::min(ref_end_s_, from + o_.safety.horizon_s);
+    const sim::Reference& ref = ref_;
+    const std::optional<Hazard> hazard =
+        FirstHazard(*map_, [&ref](double t) { return ref(t).position_m; }, from, to, o_.safety);
+    if (!hazard) return;
+    ++safety_stops_;
+    const sim::UavState& s = uav_->state();
+    Eigen::Vector3d hold = StoppingPoint(s.position_m, s.velocity_mps, uav_->limits().a_max_mps2);
+    const auto at = [](const Eigen::Vector3d& p) { return [p](double) { return p; }; };
+    if (FirstHazard(*map_, at(hold), 0.0, 0.0, o_.safety)) hold = s.position_m;
+    const double yaw = s.yaw_rad;
+    ref_ = [hold, yaw](double) {
+      sim::ReferencePoint r;
+      r.position_m = hold;
+      r.yaw_rad = yaw;
+      return r;
+    };
+    ref_kind_ = RefKind::kHover;
+    const double brake_s = s.velocity_mps.norm() / uav_->limits().a_max_mps2;
+    hover_until_s_ = now() + brake_s + 0.2;
+    ref_goal_ = hold;
+    Log(absl::StrFormat("safety stop at t %.1f s: the trajectory comes within %.2f m of the map's surface at "
+                        "(%.2f, %.2f, %.2f) in %.1f s; braking, holding and replanning",
+                        now(), (hazard->position_m - hazard->obstacle_m).norm(), hazard->obstacle_m.x(),
+                        hazard->obstacle_m.y(), hazard->obstacle_m.z(), hazard->time_s - now()));
   }
 
   absl::Status Capture(const Pose4& pose) {
@@ -550,7 +583,7 @@ class Mission {
     const double ms = MsSince(t0);
     stats_.Add("spm_rpc", ms);
     ++predictions_;
-    RETURN_IF_ERROR(FlyWhileComputing(ms));
+    RETURN_IF_ERROR(FlyWhileComputing(ms, o_.predict_latency_s));
     if (!response.ok()) {
       const absl::StatusCode code = response.status().code();
       if (code == absl::StatusCode::kUnimplemented) {
@@ -629,8 +662,8 @@ class Mission {
   }
 
   // The drone flies on (its last trajectory, or hovering) while the client computes.
-  absl::Status FlyWhileComputing(double compute_ms) {
-    const double s = o_.compute_time_scale * compute_ms / 1000.0;
+  absl::Status FlyWhileComputing(double compute_ms, double model_latency_s) {
+    const double s = o_.compute_time_scale > 0 ? o_.compute_time_scale * compute_ms / 1000.0 : model_latency_s;
     compute_in_flight_s_ += s;
     return Advance(s);
   }
@@ -667,7 +700,7 @@ class Mission {
     absl::StatusOr<v1::PlanResponse> response = services_->Plan(request, absl::Milliseconds(1000.0 * o_.plan_timeout_s));
     const double plan_ms = MsSince(t1);
     stats_.Add("plan_rpc", plan_ms);
-    RETURN_IF_ERROR(FlyWhileComputing(encode_ms + plan_ms));
+    RETURN_IF_ERROR(FlyWhileComputing(encode_ms + plan_ms, o_.plan_latency_s));
     last_cycle_s_ = now();
 
     if (o_.log_cycles) {
@@ -986,6 +1019,7 @@ class Mission {
     result_.planning_cycles = cycles_;
     result_.failed_cycles = failed_cycles_;
     result_.collisions = uav_->collision_count();
+    result_.safety_stops = safety_stops_;
     result_.coverage = coverage_->coverage();
     result_.out_dir = o_.out_dir;
     result_.report_path = o_.out_dir + "/report.json";
@@ -1044,7 +1078,7 @@ class Mission {
     j.Add("images", result_.images).Add("planning_cycles", cycles_);
     j.Add("coverage_cycles", coverage_cycles_).Add("exploration_cycles", exploration_cycles_);
     j.Add("failed_cycles", failed_cycles_).Add("no_path_cycles", no_path_cycles_);
-    j.Add("approximate_cycles", approximate_cycles_).Add("sidesteps", sidesteps_);
+    j.Add("approximate_cycles", approximate_cycles_).Add("sidesteps", sidesteps_).Add("safety_stops", safety_stops_);
     j.Add("prediction_parts_given_up", static_cast<int64_t>(given_up_.size()));
     j.Add("predictions", static_cast<int64_t>(predictions_)).Add("spm_errors", spm_errors_);
     j.BeginObject("replan_triggers");
@@ -1094,6 +1128,8 @@ class Mission {
     j.EndObject();
     j.Add("compute_time_in_flight_s", compute_in_flight_s_);
     j.Add("compute_time_scale", o_.compute_time_scale);
+    j.Add("compute_latency_model", o_.compute_time_scale > 0 ? "measured" : "fixed");
+    j.Add("plan_latency_s", o_.plan_latency_s).Add("predict_latency_s", o_.predict_latency_s);
     j.Add("wall_time_s", wall_s).Add("pictures_ms", pictures_ms_);
     j.Add("sim_seconds_per_wall_second", wall_s > 0 ? now() / wall_s : 0.0);
     j.BeginObject("machine");
@@ -1188,6 +1224,7 @@ class Mission {
   int stuck_in_row_ = 0, sidestep_next_ = 0, unreachable_in_row_ = 0;
   double best_uncovered_ = -1.0, best_covered_ = 0.0, last_progress_s_ = 0.0;
   int64_t sidesteps_ = 0;
+  int64_t safety_stops_ = 0;
   int64_t failed_cycles_ = 0, failed_in_row_ = 0, no_path_cycles_ = 0, approximate_cycles_ = 0;
   int64_t coverage_cycles_ = 0, exploration_cycles_ = 0;
   std::string last_failure_, last_message_;
@@ -1255,6 +1292,12 @@ absl::Status MissionOptions::Validate() const {
     return absl::InvalidArgumentError("spm_input_points: must be in [1, 1048576]");
   }
   if (!non_negative(compute_time_scale)) return absl::InvalidArgumentError("compute_time_scale: must be >= 0");
+  if (!non_negative(safety.horizon_s) || !positive(safety.step_s) || !positive(safety.clearance_m)) {
+    return absl::InvalidArgumentError("safety: horizon_s must be >= 0, step_s and clearance_m > 0");
+  }
+  if (!non_negative(plan_latency_s) || !non_negative(predict_latency_s)) {
+    return absl::InvalidArgumentError("plan_latency_s, predict_latency_s: must be >= 0");
+  }
   if (!(sim_step_s > 0 && sim_step_s <= 0.2)) return absl::InvalidArgumentError("sim_step_s: must be in (0, 0.2]");
   if (!(depth_period_s >= sim_step_s) || !std::isfinite(depth_period_s)) {
     return absl::InvalidArgumentError("depth_period_s: must be finite and >= sim_step_s");

@@ -42,6 +42,7 @@
 #include "client/coverage.h"
 #include "client/dataset.h"
 #include "client/report.h"
+#include "client/safety_monitor.h"
 #include "core/geometry.h"
 #include "predrecon/v1/planner.pb.h"
 #include "sim/scene.h"
@@ -131,9 +132,20 @@ struct MissionOptions {
   // in 0.5 m cells the previous one left empty (or the other way round).
   double prediction_change_share = 0.1;
   int spm_input_points = 8192;          // N_C sent to the SPM
-  // Compute time counts as flight time, times this factor (0: planning is
-  // instantaneous in mission time).
-  double compute_time_scale = 1.0;
+  // The compute-latency model: how much mission time a Predict or a Plan
+  // call (with its snapshot encoding) takes while the drone flies on. By
+  // default a fixed, stated latency per call, so the same mission gives the
+  // same figures on any machine and load; with compute_time_scale > 0 the
+  // measured wall time times that factor instead (realism studies: results
+  // then depend on the machine and its load).
+  double compute_time_scale = 0.0;
+  double plan_latency_s = 0.13;     // p50 of Plan + encoding, fresh make mission (docs/benchmarks.md)
+  double predict_latency_s = 0.02;  // p50 of Predict for one drone on this machine
+
+  // The safety monitor (safety_monitor.h): at every depth frame the next
+  // horizon_s of the trajectory against the map; when it is no longer safe
+  // the drone brakes, holds and replans. horizon_s 0: off.
+  SafetyCheckOptions safety;
 
   // Simulation.
   double sim_step_s = 0.05;
@@ -191,6 +203,7 @@ struct MissionResult {
   int64_t planning_cycles = 0;
   int64_t failed_cycles = 0;  // cycles without a trajectory (no path, failed calls)
   int64_t collisions = 0;
+  int64_t safety_stops = 0;   // the safety monitor braked: the trajectory ahead was no longer safe
   double coverage = 0.0;      // share of ground-truth samples covered (coverage.h)
   double wall_time_s = 0.0;
   std::string out_dir;

@@ -18,6 +18,7 @@
 #include <gtest/gtest.h>
 
 #include "absl/strings/match.h"
+#include "absl/strings/str_cat.h"
 #include "client/colmap.h"
 #include "client/dataset.h"
 #include "client/oracle_predictor.h"
@@ -142,6 +143,41 @@ class ScriptedPlanner : public planner::Planner {
 
  private:
   const int no_path_, moves_;
+  std::atomic<int> calls_{0};
+};
+
+// A planner whose first trajectory flies straight through the building (the
+// way a plan through unknown space may): at 0.8 m/s from the request's pose
+// to the far side of the target. Then COMPLETE.
+class IntoTheBuildingPlanner : public planner::Planner {
+ public:
+  absl::StatusOr<v1::PlanResponse> Plan(const planner::PlanInput& in, const StopCondition&) override {
+    v1::PlanResponse r;
+    if (calls_++ > 0) {
+      r.set_status(v1::PLAN_STATUS_COMPLETE);
+      r.set_complete(true);
+      return r;
+    }
+    const Bounds3d target = FromProto(in.config.target_bounds());
+    const Eigen::Vector3d from = in.pose.position_m;
+    Eigen::Vector3d to = target.center() + (target.center() - from).normalized() * 2.0;
+    to.z() = from.z();
+    const double duration = (to - from).norm() / 0.8;
+    const int n = static_cast<int>(duration / 0.1);
+    v1::Trajectory& t = *r.mutable_trajectory();
+    t.set_start_time_s(in.time_s);
+    t.set_duration_s(n * 0.1);
+    t.set_sample_period_s(0.1);
+    const Eigen::Vector3d v = (to - from) / duration;
+    for (int k = 0; k <= n; ++k) {
+      const Eigen::Vector3d p = from + v * (0.1 * k);
+      for (int a = 0; a < 3; ++a) t.add_sample_positions_m(p[a]);
+      for (int a = 0; a < 3; ++a) t.add_sample_velocities_mps(k == n ? 0.0 : v[a]);
+      t.add_sample_yaws_rad(in.pose.yaw_rad);
+    }
+    r.set_status(v1::PLAN_STATUS_OK);
+    return r;
+  }
   std::atomic<int> calls_{0};
 };
 
@@ -351,6 +387,63 @@ TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
   EXPECT_EQ(result->planning_cycles, 5);
   EXPECT_THAT(result->stop_reason, HasSubstr("5 planning cycles in a row without a trajectory"));
   EXPECT_TRUE(std::filesystem::exists(o.out_dir + "/report.json"));
+}
+
+// The fixed compute-latency model and the planner's count budgets: the same
+// mission gives the same figures on every run, whatever the machine's load.
+TEST(MissionTest, TheSameMissionGivesTheSameFigures) {
+  const sim::Scene scene = BoxHouse();
+  auto world = sim::Renderer::Create(scene);
+  ASSERT_TRUE(world.ok());
+  sim::SurfaceSamplingOptions sampling;
+  sampling.count = 4096;
+  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
+  ASSERT_TRUE(truth.ok());
+  std::vector<google::protobuf::Struct> reports;
+  for (int run = 0; run < 2; ++run) {
+    std::vector<std::string> log;
+    MissionOptions o = FastOptions(scene, TempFolder(absl::StrCat("repeat_", run)), &log);
+    o.write_pictures = false;
+    o.capture.write_images = false;
+    o.max_flight_time_s = 45;
+    OraclePredictor predictor(*truth);
+    auto result = FlyWith(scene, o, nullptr, &predictor);
+    ASSERT_TRUE(result.ok()) << result.status();
+    EXPECT_GT(result->planning_cycles, 3);
+    EXPECT_GT(result->path_length_m, 5.0);
+    reports.push_back(ReadJson(o.out_dir + "/report.json"));
+  }
+  for (const char* key : {"path_length_m", "flight_time_s", "images", "planning_cycles", "coverage", "collisions",
+                          "safety_stops", "failed_cycles"}) {
+    ASSERT_TRUE(reports[0].fields().contains(key)) << key;
+    EXPECT_EQ(reports[0].fields().at(key).number_value(), reports[1].fields().at(key).number_value()) << key;
+  }
+}
+
+// The safety monitor: a trajectory into the building is stopped before
+// contact (the drone brakes, holds and replans); without it, the drone hits
+// the wall.
+TEST(MissionTest, TheSafetyMonitorStopsBeforeAWallAhead) {
+  const sim::Scene scene = BoxHouse();
+  for (const bool monitor : {true, false}) {
+    std::vector<std::string> log;
+    MissionOptions o = FastOptions(scene, TempFolder(monitor ? "safety_on" : "safety_off"), &log);
+    o.write_pictures = false;
+    o.capture.write_images = false;
+    if (!monitor) o.safety.horizon_s = 0;
+    IntoTheBuildingPlanner planner;
+    auto result = FlyWith(scene, o, &planner, nullptr);
+    ASSERT_TRUE(result.ok()) << result.status();
+    if (monitor) {
+      EXPECT_TRUE(result->completed) << result->stop_reason;
+      EXPECT_GE(result->safety_stops, 1);
+      EXPECT_EQ(result->collisions, 0);
+      EXPECT_TRUE(Contains(log, "safety stop at t"));
+    } else {
+      EXPECT_EQ(result->safety_stops, 0);
+      EXPECT_GE(result->collisions, 1) << "the scripted trajectory must cross the building for this test to mean anything";
+    }
+  }
 }
 
 // The planner answers the same state the same way: after 5 NO_PATH in a row
