@@ -507,7 +507,6 @@ class Mission {
       }
       if (std::string trigger = ReplanTrigger(); !trigger.empty()) {
         ++triggers_[trigger];
-        if (trigger == "goal_reached" && flown_nbv_) ++nbv_reached_[NbvKey(*flown_nbv_)];
         RETURN_IF_ERROR(Cycle());
         continue;
       }
@@ -685,7 +684,7 @@ class Mission {
     last_snapshot_bytes_ = static_cast<int64_t>(snapshot->ByteSizeLong());
     *request.mutable_map() = std::move(*snapshot);
     const bool coverage_mode = have_prediction_;
-    if (coverage_mode) *request.mutable_predicted_surface() = PredictionToSend();
+    if (coverage_mode) *request.mutable_predicted_surface() = last_prediction_.predicted_surface();
     *request.mutable_pose() = ToProto(pose);
     ToProto(uav_->state().velocity_mps, request.mutable_velocity_mps());
     ToProto(acceleration_, request.mutable_acceleration_mps2());
@@ -694,6 +693,7 @@ class Mission {
     *request.mutable_params() = o_.planner_params;
     request.set_mode(coverage_mode ? v1::PLAN_MODE_COVERAGE : v1::PLAN_MODE_EXPLORATION);
     request.set_time_s(request_time);
+    *request.mutable_state() = mission_state_;  // as the last response returned it
     ++(coverage_mode ? coverage_cycles_ : exploration_cycles_);
 
     const auto t1 = Clock::now();
@@ -749,6 +749,7 @@ class Mission {
       stats_.Add("planner_trajectory", t.trajectory_ms());
       stats_.Add("planner_total", t.total_ms());
       last_message_ = response->message();
+      mission_state_ = response->state();
       // Progress: less left to cover, or more of the map covered (in
       // exploration the uncovered count grows with the map at first).
       const double uncovered = response->uncovered().total_points();
@@ -767,25 +768,6 @@ class Mission {
         auto trajectory = TrajectoryReference::Create(response->trajectory());
         if (!trajectory.ok()) {
           Failed(cycle, absl::StrCat("unusable trajectory: ", trajectory.status().message()));
-        } else if (IsStuck(pose, *trajectory)) {
-          failed_in_row_ = 0;
-          const bool sidestepped_here =
-              last_sidestep_from_ && (*last_sidestep_from_ - trajectory->final_position_m()).norm() < 0.5;
-          std::optional<Eigen::Vector3d> target = NextViewCluster(*response);
-          if (sidestepped_here && coverage_mode && target) {
-            // A second viewpoint did not help either: the planner cannot get
-            // that part from here. Leave it out of the prediction from now on.
-            given_up_.push_back(*target);
-            last_sidestep_from_.reset();
-            stuck_in_row_ = 0;
-            Log(absl::StrFormat("cycle %d: still uncovered after a side-step at the planner's next view; leaving the "
-                                "predicted surface within %.1f m of (%.2f, %.2f, %.2f) out of later requests",
-                                cycle, kGiveUpRadius_m, target->x(), target->y(), target->z()));
-            Hover(0.0);
-          } else {
-            last_sidestep_from_ = trajectory->final_position_m();
-            RETURN_IF_ERROR(SideStep(cycle, pose));
-          }
         } else {
           auto shared = std::make_shared<TrajectoryReference>(std::move(*trajectory));
           ref_ = [shared](double t) { return shared->At(t); };
@@ -799,55 +781,13 @@ class Mission {
           failed_in_row_ = 0;
           last_global_direction_ = response->global_direction();
           if (have_prediction_) plan_prediction_cells_ = Cells(prediction_cloud_);
-          flown_nbv_ = NextViewCluster(*response);
-          // The drone already reached a view of this part max_nbv_reached times
-          // and it is still the next one: the prediction there is something the
-          // camera cannot see (inside the building, behind a canopy). Leave it
-          // out of later requests; this trajectory is flown all the same.
-          if (coverage_mode && flown_nbv_ && o_.max_nbv_reached > 0 &&
-              nbv_reached_[NbvKey(*flown_nbv_)] >= o_.max_nbv_reached) {
-            given_up_.push_back(*flown_nbv_);
-            nbv_reached_.erase(NbvKey(*flown_nbv_));
-            Log(absl::StrFormat("cycle %d: the next view's part (%.2f, %.2f, %.2f) is still uncovered after reaching "
-                                "its view %d times; leaving the predicted surface within %.1f m of it out of later "
-                                "requests",
-                                cycle, flown_nbv_->x(), flown_nbv_->y(), flown_nbv_->z(), o_.max_nbv_reached,
-                                kGiveUpRadius_m));
-          }
           prediction_changed_ = false;
           if (response->approximate()) ++approximate_cycles_;
         }
       } else {
         if (response->status() == v1::PLAN_STATUS_NO_PATH) ++no_path_cycles_;
         Failed(cycle, absl::StrCat(PlanStatusName(response->status()), ": ", response->message()));
-        // NO_PATH again and again: in coverage mode, leave the predicted
-        // surface the planner cannot get to out of later requests (the next
-        // view's cluster, or every cluster when none has an admissible
-        // viewpoint); the map's own surface the planner keeps.
-        const bool unreachable = response->status() == v1::PLAN_STATUS_NO_PATH && response->clusters_size() > 0;
-        unreachable_in_row_ = unreachable ? unreachable_in_row_ + 1 : 0;
-        if (unreachable && coverage_mode && unreachable_in_row_ >= 3) {
-          std::vector<Eigen::Vector3d> parts;
-          if (std::optional<Eigen::Vector3d> nbv = NextViewCluster(*response)) {
-            parts.push_back(*nbv);
-          } else {
-            for (const v1::SurfaceCluster& c : response->clusters()) parts.push_back(FromProto(c.centroid_m()));
-          }
-          given_up_.insert(given_up_.end(), parts.begin(), parts.end());
-          Log(absl::StrFormat("cycle %d: NO_PATH %d times in a row; leaving the predicted surface within %.1f m of %d "
-                              "cluster(s) out of later requests",
-                              cycle, unreachable_in_row_, kGiveUpRadius_m, static_cast<int>(parts.size())));
-          unreachable_in_row_ = 0;
-        }
       }
-    }
-    if (unstick_) {
-      unstick_ = false;
-      ASSIGN_OR_RETURN(const bool moved,
-                       StepAside(cycle, pose,
-                                 absl::StrCat(failed_in_row_, " planning cycles in a row without a trajectory; moving"),
-                                 "so the planner starts from elsewhere"));
-      if (!moved) Log(absl::StrCat("cycle ", cycle, ": no free side-step; hovering"));
     }
     if (recorder_) {
       v1::RecordedPlanningCycle record;
@@ -864,106 +804,6 @@ class Mission {
       RETURN_IF_ERROR(recorder_->Append(record));
     }
     return fatal;
-  }
-
-  // The plan leads where the drone already is, stuck_cycles times in a row.
-  bool IsStuck(const Pose4& pose, const TrajectoryReference& trajectory) {
-    const bool here = (trajectory.final_position_m() - pose.position_m).norm() < 0.5 &&
-                      YawDistance(trajectory.final_yaw_rad(), pose.yaw_rad) < 15.0 * M_PI / 180.0;
-    stuck_in_row_ = here ? stuck_in_row_ + 1 : 0;
-    return o_.stuck_cycles > 0 && stuck_in_row_ >= o_.stuck_cycles;
-  }
-
-  // True when a straight flight from a to b keeps the safety margin from
-  // every occupied voxel of the map and stays in the flight bounds, above
-  // the minimum height (unknown space counts as free, as the planner's does).
-  bool SegmentClear(const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {
-    const Bounds3d flight = FromProto(config_.flight_bounds());
-    const double min_z = config_.ground_height_m() + config_.min_height_m();
-    if (!flight.contains(b) || b.z() < min_z) return false;
-    const double margin = std::max(config_.safety_margin_m(), 0.3);
-    const int r = static_cast<int>(std::ceil(margin / map_->resolution()));
-    const int steps = std::max(1, static_cast<int>(std::ceil((b - a).norm() / (0.5 * map_->resolution() * r))));
-    for (int i = 0; i <= steps; ++i) {
-      const Eigen::Vector3d q = a + (b - a) * (static_cast<double>(i) / steps);
-      const Eigen::Vector3i c = map_->VoxelIndex(q);
-      for (int dz = -r; dz <= r; ++dz)
-        for (int dy = -r; dy <= r; ++dy)
-          for (int dx = -r; dx <= r; ++dx) {
-            const Eigen::Vector3i v = c + Eigen::Vector3i(dx, dy, dz);
-            if (map_->IsOccupied(v) && (map_->VoxelCenter(v) - q).norm() < margin) return false;
-          }
-    }
-    return true;
-  }
-
-  // A short straight flight sideways (or up, or down), keeping the yaw, for a
-  // second viewpoint of what the drone looks at.
-  absl::Status SideStep(int cycle, const Pose4& pose) {
-    stuck_in_row_ = 0;
-    ASSIGN_OR_RETURN(const bool moved,
-                     StepAside(cycle, pose, "the planner's next view is where the drone already is; side-stepping",
-                               "for a second viewpoint"));
-    if (!moved) Failed(cycle, "the next view is where the drone is, and no side-step is free");
-    return absl::OkStatus();
-  }
-
-  // A short straight flight sideways, up or down (the first of them that
-  // keeps the safety margin); false when none does.
-  absl::StatusOr<bool> StepAside(int cycle, const Pose4& pose, const std::string& why, const std::string& what_for) {
-    ++sidesteps_;
-    const Eigen::Vector3d left(-std::sin(pose.yaw_rad), std::cos(pose.yaw_rad), 0.0);
-    const Eigen::Vector3d dirs[] = {left, -left, Eigen::Vector3d::UnitZ(), -Eigen::Vector3d::UnitZ()};
-    static const char* const kNames[] = {"left", "right", "up", "down"};
-    const Eigen::Vector3d from = uav_->state().position_m;
-    for (int k = 0; k < 4; ++k) {
-      const int which = (sidestep_next_ + k) % 4;
-      const Eigen::Vector3d d = dirs[which];
-      const Eigen::Vector3d to = from + o_.sidestep_m * d;
-      if (!SegmentClear(from, to)) continue;
-      sidestep_next_ = (which + 1) % 4;
-      Pose4 goal = pose;
-      goal.position_m = to;
-      Pose4 start = uav_->pose();
-      const double duration = o_.sidestep_m / (0.5 * uav_->limits().v_max_mps) + 0.5;
-      auto reference = sim::MakeReference({{now(), start}, {now() + duration, goal}});
-      if (!reference.ok()) return reference.status();
-      ref_ = std::move(*reference);
-      ref_kind_ = RefKind::kTrajectory;
-      ref_end_s_ = now() + duration;
-      ref_goal_ = to;
-      Log(absl::StrFormat("cycle %d: %s %.1f m (%s) %s", cycle, why, o_.sidestep_m, kNames[which], what_for));
-      return true;
-    }
-    return false;
-  }
-
-  // The centroid of the cluster the plan's next best view was sampled for.
-  static std::optional<Eigen::Vector3d> NextViewCluster(const v1::PlanResponse& r) {
-    if (r.global_tour_size() == 0) return std::nullopt;
-    const uint32_t nbv = r.global_tour(0);
-    if (nbv >= static_cast<uint32_t>(r.global_viewpoints_size())) return std::nullopt;
-    const uint32_t id = r.global_viewpoints(nbv).cluster_id();
-    for (const v1::SurfaceCluster& c : r.clusters()) {
-      if (c.id() == id) return FromProto(c.centroid_m());
-    }
-    return std::nullopt;
-  }
-
-  // The prediction without the parts given up on.
-  v1::PointCloud PredictionToSend() const {
-    if (given_up_.empty()) return last_prediction_.predicted_surface();
-    PointCloud3f kept;
-    const bool normals = prediction_cloud_.has_normals();
-    for (std::size_t i = 0; i < prediction_cloud_.size(); ++i) {
-      const Eigen::Vector3d p = prediction_cloud_.points_m[i].cast<double>();
-      bool drop = false;
-      for (const Eigen::Vector3d& c : given_up_) drop = drop || (p - c).norm() < kGiveUpRadius_m;
-      if (drop) continue;
-      kept.points_m.push_back(prediction_cloud_.points_m[i]);
-      if (normals) kept.normals.push_back(prediction_cloud_.normals[i]);
-    }
-    return ToProto(kept);
   }
 
   void Hover(double seconds) {
@@ -990,9 +830,6 @@ class Mission {
                           failed_in_row_ > 1 ? absl::StrCat(" [", failed_in_row_, " in a row]") : ""));
     }
     Hover(o_.hover_before_replan_s);
-    // The planner answers the same state the same way: every
-    // unstick_after_failures failures in a row, move before asking again.
-    if (o_.unstick_after_failures > 0 && failed_in_row_ % o_.unstick_after_failures == 0) unstick_ = true;
   }
 
   // --- Outputs ----------------------------------------------------------------
@@ -1063,6 +900,29 @@ class Mission {
     return absl::StrCat(PriorSourceName(o_.prior), o_.orbit_first ? "+orbit" : "");
   }
 
+  // What the planner gave up on (MissionState.given_up), by reason.
+  void WriteGivenUp(JsonWriter* j) const {
+    int64_t counts[4] = {0, 0, 0, 0}, points = 0;
+    for (const v1::GivenUpRegion& r : mission_state_.given_up()) {
+      ++counts[std::clamp(static_cast<int>(r.reason()), 0, 3)];
+      points += r.points();
+    }
+    j->BeginObject("given_up");
+    j->Add("regions", static_cast<int64_t>(mission_state_.given_up_size())).Add("points", points);
+    j->Add("unviewable", counts[v1::GIVE_UP_REASON_UNVIEWABLE]).Add("no_viewpoint", counts[v1::GIVE_UP_REASON_NO_VIEWPOINT]);
+    j->Add("unreachable", counts[v1::GIVE_UP_REASON_UNREACHABLE]);
+    j->BeginArray("list");
+    for (const v1::GivenUpRegion& r : mission_state_.given_up()) {
+      j->BeginObject();
+      j->Add("reason", v1::GiveUpReason_Name(r.reason())).Add("points", static_cast<int64_t>(r.points()));
+      j->Add("x_m", r.centroid_m().x()).Add("y_m", r.centroid_m().y()).Add("z_m", r.centroid_m().z());
+      j->Add("radius_m", r.radius_m()).Add("time_s", r.time_s());
+      j->EndObject();
+    }
+    j->EndArray();
+    j->EndObject();
+  }
+
   absl::Status WriteReport(double wall_s) {
     JsonWriter j;
     j.BeginObject();
@@ -1078,8 +938,8 @@ class Mission {
     j.Add("images", result_.images).Add("planning_cycles", cycles_);
     j.Add("coverage_cycles", coverage_cycles_).Add("exploration_cycles", exploration_cycles_);
     j.Add("failed_cycles", failed_cycles_).Add("no_path_cycles", no_path_cycles_);
-    j.Add("approximate_cycles", approximate_cycles_).Add("sidesteps", sidesteps_).Add("safety_stops", safety_stops_);
-    j.Add("prediction_parts_given_up", static_cast<int64_t>(given_up_.size()));
+    j.Add("approximate_cycles", approximate_cycles_).Add("safety_stops", safety_stops_);
+    WriteGivenUp(&j);
     j.Add("predictions", static_cast<int64_t>(predictions_)).Add("spm_errors", spm_errors_);
     j.BeginObject("replan_triggers");
     for (const auto& [name, count] : triggers_) j.Add(name, count);
@@ -1210,20 +1070,10 @@ class Mission {
 
   // Planning.
   int cycles_ = 0;
-  static constexpr double kGiveUpRadius_m = 2.0;
-  std::optional<Eigen::Vector3d> last_sidestep_from_;
-  std::vector<Eigen::Vector3d> given_up_;
-  bool unstick_ = false;  // step aside before the next cycle (repeated failures)
-  // The next view's cluster of the trajectory being flown, and how often the
-  // drone reached a view of each cluster (keyed by its 1 m cell).
-  std::optional<Eigen::Vector3d> flown_nbv_;
-  std::map<std::tuple<int, int, int>, int> nbv_reached_;
-  static std::tuple<int, int, int> NbvKey(const Eigen::Vector3d& c) {
-    return {static_cast<int>(std::floor(c.x())), static_cast<int>(std::floor(c.y())), static_cast<int>(std::floor(c.z()))};
-  }
-  int stuck_in_row_ = 0, sidestep_next_ = 0, unreachable_in_row_ = 0;
+  // The planner's mission state (planner.proto MissionState): what the last
+  // response returned, sent back unchanged with the next request.
+  v1::MissionState mission_state_;
   double best_uncovered_ = -1.0, best_covered_ = 0.0, last_progress_s_ = 0.0;
-  int64_t sidesteps_ = 0;
   int64_t safety_stops_ = 0;
   int64_t failed_cycles_ = 0, failed_in_row_ = 0, no_path_cycles_ = 0, approximate_cycles_ = 0;
   int64_t coverage_cycles_ = 0, exploration_cycles_ = 0;
@@ -1304,10 +1154,6 @@ absl::Status MissionOptions::Validate() const {
   }
   if (depth_pixel_stride < 1 || depth_pixel_stride > 16) {
     return absl::InvalidArgumentError("depth_pixel_stride: must be in [1, 16]");
-  }
-  if (unstick_after_failures < 0) return absl::InvalidArgumentError("unstick_after_failures: must be >= 0");
-  if (stuck_cycles < 0 || !positive(sidestep_m)) {
-    return absl::InvalidArgumentError("stuck_cycles: must be >= 0; sidestep_m: must be > 0");
   }
   if (!non_negative(max_stall_s)) return absl::InvalidArgumentError("max_stall_s: must be >= 0");
   if (!non_negative(map_margin_m)) return absl::InvalidArgumentError("map_margin_m: must be >= 0");

@@ -101,10 +101,6 @@ struct MissionOptions {
   double max_wall_time_s = 0.0;
   int max_cycles = 0;
   int max_failed_cycles = 15;  // planning cycles in a row without a trajectory
-  // Every this many failed cycles in a row the drone side-steps (as below)
-  // before replanning: the planner answers the same state the same way, so
-  // hovering in place repeats a NO_PATH (0: only hover).
-  int unstick_after_failures = 5;
   // Stop when, for this long (seconds of mission time; 0: never), the
   // planner's uncovered surface (PlanResponse.uncovered.total_points) has not
   // shrunk below 98 % of its smallest value and its covered surface voxels
@@ -115,16 +111,6 @@ struct MissionOptions {
   double replan_period_s = 8.0;
   double goal_reached_m = 0.3;          // local goal reached within this distance at the trajectory's end
   double hover_before_replan_s = 1.0;   // after NO_PATH or a failed call
-  // When the planner's next view is where the drone already is (within
-  // 0.5 m and 15 deg) stuck_cycles times in a row, the drone side-steps
-  // sidestep_m (left, right, up, down in turn, where the map is free) so the
-  // surface it looks at gets a second, distinct viewpoint.
-  int stuck_cycles = 2;
-  double sidestep_m = 1.5;
-  // In coverage mode, when the drone has reached the view of a cluster this
-  // many times and the planner still sends it there first, that part of the
-  // prediction is left out of later requests (0: never).
-  int max_nbv_reached = 2;
   double plan_timeout_s = 60.0;         // deadline of Planner.Plan
   double predict_timeout_s = 30.0;      // deadline of SurfacePrediction.Predict
   double predict_period_s = 2.0;        // mission time between predictions

@@ -263,6 +263,31 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
   return absl::OkStatus();
 }
 
+absl::Status ValidateMissionState(const v1::MissionState& state, const std::string& field) {
+  if (state.given_up_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "given_up"), absl::StrCat(state.given_up_size(), " regions exceeds ", kMaxGivenUpRegions));
+  }
+  for (int i = 0; i < state.given_up_size(); ++i) {
+    const v1::GivenUpRegion& r = state.given_up(i);
+    const std::string f = absl::StrCat(Sub(field, "given_up"), "[", i, "]");
+    RETURN_IF_ERROR(ValidatePosition(r.centroid_m(), Sub(f, "centroid_m")));
+    RETURN_IF_ERROR(ValidateInRange(r.radius_m(), 0.0, 100.0, Sub(f, "radius_m")));
+    if (!v1::GiveUpReason_IsValid(r.reason())) return Invalid(Sub(f, "reason"), absl::StrCat("unknown value ", r.reason()));
+    RETURN_IF_ERROR(ValidateFinite(r.time_s(), Sub(f, "time_s")));
+  }
+  if (state.has_target()) {
+    RETURN_IF_ERROR(ValidatePosition(state.target_centroid_m(), Sub(field, "target_centroid_m")));
+    RETURN_IF_ERROR(ValidatePose(state.target_view(), Sub(field, "target_view")));
+  }
+  if (state.no_viewpoint_m_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "no_viewpoint_m"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
+  }
+  for (int i = 0; i < state.no_viewpoint_m_size(); ++i) {
+    RETURN_IF_ERROR(ValidatePosition(state.no_viewpoint_m(i), absl::StrCat(Sub(field, "no_viewpoint_m"), "[", i, "]")));
+  }
+  return absl::OkStatus();
+}
+
 absl::Status ValidatePredictRequest(const v1::PredictRequest& request, const RequestLimits& limits) {
   RETURN_IF_ERROR(ValidateId(request.drone_id(), "drone_id", limits.max_id_chars, /*required=*/true));
   RETURN_IF_ERROR(ValidateId(request.request_id(), "request_id", limits.max_id_chars, /*required=*/false));
@@ -297,6 +322,7 @@ absl::Status ValidatePlanRequest(const v1::PlanRequest& request, const RequestLi
   if (!request.has_config()) return Invalid("config", "is required");
   RETURN_IF_ERROR(ValidateMissionConfig(request.config(), "config"));
   RETURN_IF_ERROR(ValidatePlannerParams(request.params(), "params"));
+  RETURN_IF_ERROR(ValidateMissionState(request.state(), "state"));
   return ValidateFinite(request.time_s(), "time_s");
 }
 

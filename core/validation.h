@@ -70,6 +70,11 @@ absl::Status ValidateDynamicLimits(const v1::DynamicLimits& limits, const std::s
 absl::Status ValidateMissionConfig(const v1::MissionConfig& config, const std::string& field);
 absl::Status ValidatePlannerParams(const v1::PlannerParams& params, const std::string& field);
 
+// The planner's per-drone state (positions within the world limit, radii in
+// (0, 100] m, at most kMaxGivenUpRegions regions).
+inline constexpr std::size_t kMaxGivenUpRegions = 4096;
+absl::Status ValidateMissionState(const v1::MissionState& state, const std::string& field);
+
 absl::Status ValidatePredictRequest(const v1::PredictRequest& request, const RequestLimits& limits = {});
 absl::Status ValidatePlanRequest(const v1::PlanRequest& request, const RequestLimits& limits = {});
 

@@ -2,10 +2,12 @@
 
 #include <atomic>
 #include <chrono>
+#include <algorithm>
 #include <cmath>
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_join.h"
 #include "core/camera.h"
 #include "core/esdf.h"
 #include "core/proto_convert.h"
@@ -73,6 +75,72 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
   }
   *dropped = static_cast<int64_t>(cloud.size() - out.size());
   return out;
+}
+
+// Mission progress (MissionState, planner.proto): what the planner tracks
+// across a drone's plans, carried by the requests.
+constexpr double kReachedDistance_m = 0.6;             // the drone is at its target view ...
+constexpr double kReachedYaw_rad = 20.0 * M_PI / 180;  // ... and looks its way
+constexpr double kSameTarget_m = 1.0;                  // a cluster this near the last target is that target
+constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
+constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
+constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
+
+// Uncovered points inside a region given up on are not asked for again;
+// returns how many were left out.
+int64_t DropGivenUp(const v1::MissionState& state, std::vector<UncoveredPoint>* points) {
+  if (state.given_up_size() == 0) return 0;
+  std::vector<std::pair<Eigen::Vector3f, float>> regions;
+  for (const v1::GivenUpRegion& r : state.given_up()) {
+    regions.emplace_back(FromProto(r.centroid_m()).cast<float>(), static_cast<float>(r.radius_m() * r.radius_m()));
+  }
+  const std::size_t before = points->size();
+  points->erase(std::remove_if(points->begin(), points->end(),
+                               [&regions](const UncoveredPoint& p) {
+                                 for (const auto& [c, r2] : regions)
+                                   if ((p.position_m - c).squaredNorm() <= r2) return true;
+                                 return false;
+                               }),
+                points->end());
+  return static_cast<int64_t>(before - points->size());
+}
+
+void GiveUp(const SurfaceClusterInfo& cluster, v1::GiveUpReason reason, double time_s, v1::MissionState* state) {
+  v1::GivenUpRegion* r = state->add_given_up();
+  ToProto(cluster.centroid_m.cast<double>(), r->mutable_centroid_m());
+  r->set_radius_m(std::clamp(static_cast<double>(cluster.radius_m) + 0.3, 0.5, 100.0));
+  r->set_reason(reason);
+  r->set_points(static_cast<uint32_t>(cluster.members.size()));
+  r->set_time_s(time_s);
+}
+
+// "3 given up (1 unviewable, 2 without a viewpoint)", or "" when none.
+std::string GivenUpSummary(const v1::MissionState& state) {
+  if (state.given_up_size() == 0) return "";
+  int counts[4] = {0, 0, 0, 0};
+  for (const v1::GivenUpRegion& r : state.given_up()) ++counts[std::clamp(static_cast<int>(r.reason()), 0, 3)];
+  std::vector<std::string> parts;
+  if (counts[v1::GIVE_UP_REASON_UNVIEWABLE]) {
+    parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_UNVIEWABLE], " unviewable (views reached, still uncovered)"));
+  }
+  if (counts[v1::GIVE_UP_REASON_NO_VIEWPOINT]) {
+    parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_NO_VIEWPOINT], " without an admissible viewpoint"));
+  }
+  if (counts[v1::GIVE_UP_REASON_UNREACHABLE]) {
+    parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_UNREACHABLE], " unreachable"));
+  }
+  return absl::StrCat(state.given_up_size(), " region(s) given up: ", absl::StrJoin(parts, ", "));
+}
+
+// The cluster nearest `p` within `radius`, or -1.
+int NearestCluster(const std::vector<SurfaceClusterInfo>& clusters, const Eigen::Vector3d& p, double radius) {
+  int best = -1;
+  double best_d = radius;
+  for (std::size_t c = 0; c < clusters.size(); ++c) {
+    const double d = (clusters[c].centroid_m.cast<double>() - p).norm();
+    if (d <= best_d) best = static_cast<int>(c), best_d = d;
+  }
+  return best;
 }
 
 // Splits a cluster into `parts` sub-clusters along its principal direction
@@ -165,6 +233,13 @@ class HierarchicalPlanner final : public Planner {
       std::vector<UncoveredPoint> frontier = Frontier(*map, config.ground_height_m());
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
     }
+    // The mission so far: regions given up on are not asked for again.
+    const v1::MissionState& prev = in.state;
+    v1::MissionState& next = *response.mutable_state();
+    next = prev;
+    next.set_cycle(prev.cycle() + 1);
+    next.clear_no_viewpoint_m();
+    const int64_t given_up_points = DropGivenUp(prev, &uncovered.points);
     timings->set_uncovered_ms(Ms(t, Clock::now()));
     auto* summary = response.mutable_uncovered();
     summary->set_predicted_points(uncovered.predicted_points);
@@ -210,11 +285,31 @@ class HierarchicalPlanner final : public Planner {
     if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
     const std::vector<SurfaceClusterInfo> clusters = ClusterSurface(uncovered.points, cluster_options);
     timings->set_clustering_ms(Ms(t, Clock::now()));
+    const std::string given_up_note =
+        given_up_points > 0 ? absl::StrCat("; ", GivenUpSummary(prev), ", ", given_up_points, " points in them") : "";
     if (clusters.empty()) {
+      next.set_has_target(false);
       response.set_status(v1::PLAN_STATUS_COMPLETE);
       response.set_complete(true);
-      response.set_message(explore ? "nothing left to explore" : "no uncovered surface left");
+      response.set_message(absl::StrCat(explore ? "nothing left to explore" : "no uncovered surface left",
+                                        given_up_note));
       return response;
+    }
+    // The last target: still uncovered although the drone reached its view?
+    std::vector<char> excluded(clusters.size(), 0);
+    int same_target = -1;
+    if (prev.has_target()) {
+      same_target = NearestCluster(clusters, FromProto(prev.target_centroid_m()), kSameTarget_m);
+      const Pose4 view = FromProto(prev.target_view());
+      const bool reached = (view.position_m - in.pose.position_m).norm() < kReachedDistance_m &&
+                           YawDistance(view.yaw_rad, in.pose.yaw_rad) < kReachedYaw_rad;
+      if (same_target >= 0 && reached) {
+        next.set_target_views_reached(prev.target_views_reached() + 1);
+        if (next.target_views_reached() >= kViewsBeforeGivingUp) {
+          GiveUp(clusters[same_target], v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
+          excluded[same_target] = 1;
+        }
+      }
     }
 
     // The best viewpoint of every cluster.
@@ -229,6 +324,10 @@ class HierarchicalPlanner final : public Planner {
     }
     vp.clearance_m = config.safety_margin_m();
     vp.min_height_m = config.ground_height_m() + config.min_height_m();
+    // Where the drone is, its views are taken: a viewpoint there adds nothing.
+    vp.avoid_pose = in.pose;
+    vp.avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
+    vp.avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
     if (config.has_flight_bounds()) vp.flight_bounds_m = FromProto(config.flight_bounds());
     const PinholeCamera camera = PinholeCamera::FromProto(config.capture_camera());
     std::function<bool(const Eigen::Vector3d&)> inside, occluder;
@@ -253,7 +352,7 @@ class HierarchicalPlanner final : public Planner {
     std::vector<char> found(clusters.size(), 0);
     std::atomic<bool> stopped{false};
     internal::ParallelFor(static_cast<int>(clusters.size()), threads_, [&](int c) {
-      if (stopped.load(std::memory_order_relaxed)) return;
+      if (stopped.load(std::memory_order_relaxed) || excluded[c]) return;
       found[c] = sampler.Best(clusters[c], cluster_points[c], &best[c]);
       if (stop.ShouldStop()) stopped = true;
     });
@@ -264,7 +363,20 @@ class HierarchicalPlanner final : public Planner {
       ToProto(clusters[c].centroid_m.cast<double>(), cluster->mutable_centroid_m());
       ToProto(clusters[c].normal.cast<double>(), cluster->mutable_normal());
       cluster->set_points(clusters[c].members.size());
-      if (!found[c] || best[c].visibility_ratio <= 0) continue;
+      if (excluded[c]) continue;
+      if (!found[c] || best[c].visibility_ratio <= 0) {
+        // No admissible viewpoint: given up when the last plan found none either.
+        bool before = false;
+        for (const v1::Vec3& q : prev.no_viewpoint_m())
+          before = before || (FromProto(q) - clusters[c].centroid_m.cast<double>()).norm() <= kSameTarget_m;
+        if (before) {
+          GiveUp(clusters[c], v1::GIVE_UP_REASON_NO_VIEWPOINT, in.time_s, &next);
+          excluded[c] = 1;
+        } else {
+          ToProto(clusters[c].centroid_m.cast<double>(), next.add_no_viewpoint_m());
+        }
+        continue;
+      }
       viewpoints.push_back(best[c].pose);
       viewpoint_cluster.push_back(static_cast<int>(c));
       auto* v = response.add_global_viewpoints();
@@ -274,8 +386,17 @@ class HierarchicalPlanner final : public Planner {
     }
     timings->set_viewpoints_ms(Ms(t, Clock::now()));
     if (viewpoints.empty()) {
+      next.set_has_target(false);
+      if (next.no_viewpoint_m_size() == 0) {  // every cluster given up just now
+        response.set_status(v1::PLAN_STATUS_COMPLETE);
+        response.set_complete(true);
+        response.set_message(absl::StrCat("nothing left that can be covered; ", GivenUpSummary(next)));
+        return response;
+      }
       response.set_status(v1::PLAN_STATUS_NO_PATH);
-      response.set_message(absl::StrCat(clusters.size(), " clusters left, none with an admissible viewpoint"));
+      response.set_message(absl::StrCat(clusters.size(), " clusters left, none with an admissible viewpoint (",
+                                        next.no_viewpoint_m_size(),
+                                        " given up if the next plan finds none either)", given_up_note));
       return response;
     }
 
@@ -298,61 +419,57 @@ class HierarchicalPlanner final : public Planner {
     timings->set_cost_matrix_ms(tour->cost_matrix_ms);
     timings->set_atsp_ms(tour->atsp_ms);
     for (int i : tour->order) response.add_global_tour(i);
-    const int nbv = tour->order.front();
-    const Pose4& next = viewpoints[nbv];
-    ToProto((next.position_m - in.pose.position_m).normalized(), response.mutable_global_direction());
-
-    // The local path to the next best view.
-    t = Clock::now();
+    // The local path and the trajectory to the next best view; when no
+    // trajectory gets there, to the tour's next targets (a few), so one
+    // unreachable view does not hold the drone.
     LocalPlannerOptions local_options;
     if (p.has_alpha1()) local_options.alpha1 = p.alpha1();
     if (p.has_epsilon_d_rad()) local_options.epsilon_d_rad = p.epsilon_d_rad();
     if (p.has_kappa()) local_options.kappa = p.kappa();
     local_options.motion = tour_options;
     const bool local_mvs = !p.has_enable_local_mvs() || p.enable_local_mvs();
-    std::vector<Pose4> local = {in.pose, next};
-    if (local_mvs) {
-      const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
-      const std::vector<SurfaceClusterInfo> subs = Subdivide(target, uncovered.points, 3, in.pose.position_m.cast<float>());
-      std::vector<std::vector<Eigen::Vector3f>> sub_points(subs.size());
-      for (std::size_t k = 0; k < subs.size(); ++k)
-        for (uint32_t i : subs[k].members) sub_points[k].push_back(uncovered.points[i].position_m);
-      auto path = PlanLocalPath(in.pose, next, subs, sub_points, sampler, paths, local_options, stop);
-      if (path.ok()) {
-        local = path->poses;
-      } else if (path.status().code() == absl::StatusCode::kDeadlineExceeded ||
-                 path.status().code() == absl::StatusCode::kCancelled) {
-        return path.status();
-      }
-    }
-    if (local.size() == 2 && !paths.SegmentFree(in.pose.position_m, next.position_m)) {
-      // No free straight line to the next best view: go by A*'s waypoints,
-      // turning toward the view's yaw along the way.
-      const PathResult route = paths.FindPath(in.pose.position_m, next.position_m, stop);
-      if (route.found() && route.waypoints_m.size() > 2) {
-        local.clear();
-        const double total_yaw = NormalizeAngle(next.yaw_rad - in.pose.yaw_rad);
-        double along = 0.0;
-        for (std::size_t w = 0; w < route.waypoints_m.size(); ++w) {
-          if (w > 0) along += (route.waypoints_m[w] - route.waypoints_m[w - 1]).norm();
-          Pose4 pose;
-          pose.position_m = route.waypoints_m[w];
-          pose.yaw_rad = NormalizeAngle(in.pose.yaw_rad + total_yaw * along / std::max(route.length_m, 1e-9));
-          local.push_back(pose);
+    double local_ms = 0.0, trajectory_ms = 0.0;
+    // The local path to viewpoint `nbv`.
+    const auto local_path_to = [&](int nbv) -> absl::StatusOr<std::vector<Pose4>> {
+      const Pose4& goal = viewpoints[nbv];
+      std::vector<Pose4> local = {in.pose, goal};
+      if (local_mvs) {
+        const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
+        const std::vector<SurfaceClusterInfo> subs =
+            Subdivide(target, uncovered.points, 3, in.pose.position_m.cast<float>());
+        std::vector<std::vector<Eigen::Vector3f>> sub_points(subs.size());
+        for (std::size_t k = 0; k < subs.size(); ++k)
+          for (uint32_t i : subs[k].members) sub_points[k].push_back(uncovered.points[i].position_m);
+        auto path = PlanLocalPath(in.pose, goal, subs, sub_points, sampler, paths, local_options, stop);
+        if (path.ok()) {
+          local = path->poses;
+        } else if (path.status().code() == absl::StatusCode::kDeadlineExceeded ||
+                   path.status().code() == absl::StatusCode::kCancelled) {
+          return path.status();
         }
       }
-    }
-    for (const Pose4& pose : local) {
-      auto* v = response.add_local_path();
-      *v->mutable_pose() = ToProto(pose);
-    }
-    timings->set_local_ms(Ms(t, Clock::now()));
-
+      if (local.size() == 2 && !paths.SegmentFree(in.pose.position_m, goal.position_m)) {
+        // No free straight line to the next best view: go by A*'s waypoints,
+        // turning toward the view's yaw along the way.
+        const PathResult route = paths.FindPath(in.pose.position_m, goal.position_m, stop);
+        if (route.found() && route.waypoints_m.size() > 2) {
+          local.clear();
+          const double total_yaw = NormalizeAngle(goal.yaw_rad - in.pose.yaw_rad);
+          double along = 0.0;
+          for (std::size_t w = 0; w < route.waypoints_m.size(); ++w) {
+            if (w > 0) along += (route.waypoints_m[w] - route.waypoints_m[w - 1]).norm();
+            Pose4 pose;
+            pose.position_m = route.waypoints_m[w];
+            pose.yaw_rad = NormalizeAngle(in.pose.yaw_rad + total_yaw * along / std::max(route.length_m, 1e-9));
+            local.push_back(pose);
+          }
+        }
+      }
+      return local;
+    };
     // The trajectory: a minimum-time B-spline through the local path, checked
     // against the map and the limits.
-    t = Clock::now();
     TrajectoryProblem problem;
-    problem.waypoints = local;
     problem.start.velocity_mps = in.velocity_mps;
     problem.start.acceleration_mps2 = in.acceleration_mps2;
     problem.map = map;
@@ -368,19 +485,68 @@ class HierarchicalPlanner final : public Planner {
     // then repeated until the mission gave up (3 of 10 benchmark runs).
     problem.validation_clearance_m = kValidationShareOfMargin * problem.clearance_m;
     problem.unknown_is_free = true;
-    auto trajectory = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
-    timings->set_trajectory_ms(Ms(t, Clock::now()));
+
+    absl::StatusOr<TrajectoryResult> trajectory = absl::UnknownError("no target tried");
+    std::vector<Pose4> local;
     std::string trajectory_error;
-    if (!trajectory.ok()) {
-      // Out of time or cancelled: say so. Anything else (e.g. a diverged
-      // optimisation) is this plan's failure, not the request's: no path now.
-      if (absl::IsDeadlineExceeded(trajectory.status()) || absl::IsCancelled(trajectory.status())) {
-        return trajectory.status();
+    int nbv = tour->order.front(), tried = 0;
+    for (int k = 0; k < std::min<int>(kTargetsTried, tour->order.size()); ++k) {
+      const int candidate = tour->order[k];
+      t = Clock::now();
+      auto path = local_path_to(candidate);
+      if (!path.ok()) return path.status();
+      local_ms += Ms(t, Clock::now());
+      t = Clock::now();
+      problem.waypoints = *path;
+      auto attempt = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
+      trajectory_ms += Ms(t, Clock::now());
+      ++tried;
+      std::string error;
+      if (!attempt.ok()) {
+        // Out of time or cancelled: say so. Anything else (e.g. a diverged
+        // optimisation) is this plan's failure, not the request's: no path now.
+        if (absl::IsDeadlineExceeded(attempt.status()) || absl::IsCancelled(attempt.status())) return attempt.status();
+        error = absl::StrCat("; trajectory optimisation failed: ", attempt.status().message());
+        TrajectoryResult failed;
+        failed.summary.status = TrajectoryStatus::kFailed;
+        attempt = std::move(failed);
       }
-      trajectory_error = absl::StrCat("; trajectory optimisation failed: ", trajectory.status().message());
-      TrajectoryResult failed;
-      failed.summary.status = TrajectoryStatus::kFailed;
-      trajectory = std::move(failed);
+      const bool usable = attempt->summary.status == TrajectoryStatus::kOk ||
+                          attempt->summary.status == TrajectoryStatus::kInfeasible;
+      if (k == 0 || usable) {  // the first target's failure is the one to report
+        nbv = candidate;
+        local = *std::move(path);
+        trajectory = std::move(attempt);
+        trajectory_error = error;
+      }
+      if (usable) break;
+    }
+    timings->set_local_ms(local_ms);
+    timings->set_trajectory_ms(trajectory_ms);
+    const Pose4& target_view = viewpoints[nbv];
+    ToProto((target_view.position_m - in.pose.position_m).normalized(), response.mutable_global_direction());
+    for (const Pose4& pose : local) {
+      auto* v = response.add_local_path();
+      *v->mutable_pose() = ToProto(pose);
+    }
+    // The target for the next plan: its views reached and failures carry
+    // over while it stays the same target.
+    {
+      const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
+      const bool same = viewpoint_cluster[nbv] == same_target;
+      const bool usable = trajectory->summary.status == TrajectoryStatus::kOk ||
+                          trajectory->summary.status == TrajectoryStatus::kInfeasible;
+      next.set_has_target(true);
+      ToProto(target.centroid_m.cast<double>(), next.mutable_target_centroid_m());
+      *next.mutable_target_view() = ToProto(target_view);
+      if (!same) next.set_target_views_reached(0);
+      next.set_target_failures(usable ? 0 : (same ? prev.target_failures() : 0) + 1);
+      if (!usable && next.target_failures() >= kFailuresBeforeGivingUp) {
+        GiveUp(target, v1::GIVE_UP_REASON_UNREACHABLE, in.time_s, &next);
+        next.set_has_target(false);
+        next.set_target_failures(0);
+        next.set_target_views_reached(0);
+      }
     }
     const TrajectorySummary& ts = trajectory->summary;
     if (ts.status != TrajectoryStatus::kFailed) {
@@ -413,7 +579,12 @@ class HierarchicalPlanner final : public Planner {
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints; trajectory ", TrajectoryStatusName(ts.status), " (",
-                                          ts.duration_s, " s)", trajectory_error);
+                                          ts.duration_s, " s",
+                                          tried <= 1                                  ? ""
+                                          : ts.status == TrajectoryStatus::kOk || ts.status == TrajectoryStatus::kInfeasible
+                                              ? absl::StrCat(", to tour target ", tried, ": none to the ", tried - 1, " before")
+                                              : absl::StrCat(", none to the first ", tried, " tour targets"),
+                                          ")", trajectory_error, given_up_note);
     switch (ts.status) {
       case TrajectoryStatus::kOk:
         response.set_status(v1::PLAN_STATUS_OK);

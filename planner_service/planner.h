@@ -37,6 +37,7 @@ struct PlanInput {
   v1::PlannerParams params;
   v1::PlanMode mode = v1::PLAN_MODE_UNSPECIFIED;
   double time_s = 0.0;
+  v1::MissionState state;             // what the previous response returned
 };
 
 class Planner {

@@ -38,6 +38,7 @@ grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRe
   input.params = request->params();
   input.mode = request->mode();
   input.time_s = request->time_s();
+  input.state = request->state();
 
   // A planner bug must not reach gRPC as an anonymous UNKNOWN: name it.
   absl::StatusOr<v1::PlanResponse> plan = absl::InternalError("planner did not run");

@@ -20,6 +20,12 @@ absl::Status ViewpointOptions::Validate() const {
   if (!(clearance_m >= 0) || !(occlusion_tolerance_m >= 0)) {
     return absl::InvalidArgumentError("clearance_m, occlusion_tolerance_m: must be >= 0");
   }
+  if (!(avoid_radius_m >= 0) || !(avoid_yaw_rad >= 0)) {
+    return absl::InvalidArgumentError("avoid_radius_m, avoid_yaw_rad: must be >= 0");
+  }
+  if (!(relaxed_radius_min_m > 0) || !(relaxed_fan_half_angle_rad >= 0 && relaxed_fan_half_angle_rad <= M_PI)) {
+    return absl::InvalidArgumentError("relaxed_radius_min_m: must be > 0; relaxed_fan_half_angle_rad: in [0, pi]");
+  }
   return absl::OkStatus();
 }
 
@@ -81,18 +87,29 @@ double ViewpointSampler::VisibilityRatio(const Pose4& v, const std::vector<Eigen
 }
 
 std::vector<Pose4> ViewpointSampler::Candidates(const SurfaceClusterInfo& cluster) const {
+  std::vector<Pose4> out =
+      CandidatesIn(cluster, options_.radius_min_m, options_.radius_max_m, options_.fan_half_angle_rad);
+  if (out.empty() && options_.relaxed_radius_min_m < options_.radius_min_m) {
+    out = CandidatesIn(cluster, options_.relaxed_radius_min_m, options_.radius_min_m,
+                       std::max(options_.fan_half_angle_rad, options_.relaxed_fan_half_angle_rad));
+  }
+  return out;
+}
+
+std::vector<Pose4> ViewpointSampler::CandidatesIn(const SurfaceClusterInfo& cluster, double radius_min_m,
+                                                  double radius_max_m, double fan_half_angle_rad) const {
   std::vector<Pose4> out;
   const Eigen::Vector3d c = cluster.centroid_m.cast<double>();
   Eigen::Vector3d n = cluster.normal.cast<double>();
   Eigen::Vector2d horizontal(n.x(), n.y());
   // A roof (normal near vertical) is seen from all around: the fan becomes a full circle.
   const bool roof = horizontal.norm() < 0.5;
-  const double fan = roof ? M_PI : options_.fan_half_angle_rad;
+  const double fan = roof ? M_PI : fan_half_angle_rad;
   const double base = horizontal.norm() > 1e-6 ? std::atan2(horizontal.y(), horizontal.x()) : 0.0;
   auto lerp = [](double a, double b, int i, int n) { return n == 1 ? 0.5 * (a + b) : a + (b - a) * i / (n - 1); };
   const int angles = roof ? std::max(options_.angle_samples, 8) : options_.angle_samples;
   for (int ir = 0; ir < options_.radius_samples; ++ir) {
-    const double r = lerp(options_.radius_min_m, options_.radius_max_m, ir, options_.radius_samples);
+    const double r = lerp(radius_min_m, radius_max_m, ir, options_.radius_samples);
     for (int ia = 0; ia < angles; ++ia) {
       const double phi = roof ? base + 2 * M_PI * ia / angles : base + lerp(-fan, fan, ia, angles);
       for (int ih = 0; ih < options_.height_samples; ++ih) {
@@ -104,6 +121,10 @@ std::vector<Pose4> ViewpointSampler::Candidates(const SurfaceClusterInfo& cluste
         Pose4 v;
         v.position_m = p;
         v.yaw_rad = std::atan2(c.y() - p.y(), c.x() - p.x());  // centre the cluster
+        if (options_.avoid_radius_m > 0 && (p - options_.avoid_pose.position_m).norm() < options_.avoid_radius_m &&
+            YawDistance(v.yaw_rad, options_.avoid_pose.yaw_rad) < options_.avoid_yaw_rad) {
+          continue;  // where the drone is: no new view
+        }
         out.push_back(v);
       }
     }

@@ -40,6 +40,17 @@ struct ViewpointOptions {
   // Surface points within this distance of the end of a sight line do not
   // occlude it (the point's own voxel and its neighbours).
   double occlusion_tolerance_m = 0.25;
+  // A view that adds nothing: candidates within avoid_radius_m and
+  // avoid_yaw_rad of this pose (where the drone is: its views are taken) are
+  // not viewpoints; avoid_radius_m 0 turns it off.
+  Pose4 avoid_pose;
+  double avoid_radius_m = 0.0;
+  double avoid_yaw_rad = 0.0;
+  // When the fan-shaped cylinder has no admissible candidate (a narrow
+  // block, a courtyard, a wall near the bounds), a relaxed one: radii from
+  // relaxed_radius_min_m up to radius_min_m and a fan of relaxed_fan_half_angle_rad.
+  double relaxed_radius_min_m = 1.5;
+  double relaxed_fan_half_angle_rad = 80.0 * M_PI / 180.0;
   absl::Status Validate() const;
 };
 
@@ -76,8 +87,11 @@ class ViewpointSampler {
   bool LineOfSight(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const;
   // Inside the frustum and the camera's range (Visible without the sight line).
   bool InView(const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const;
-  // The admissible candidates of the cluster's fan-shaped cylinder, in sampling order.
+  // The admissible candidates of the cluster's fan-shaped cylinder, in
+  // sampling order; the relaxed cylinder's when none is admissible.
   std::vector<Pose4> Candidates(const SurfaceClusterInfo& cluster) const;
+  std::vector<Pose4> CandidatesIn(const SurfaceClusterInfo& cluster, double radius_min_m, double radius_max_m,
+                                  double fan_half_angle_rad) const;
 
   const VoxelMap* map_;
   const Esdf* esdf_;

@@ -181,6 +181,43 @@ class IntoTheBuildingPlanner : public planner::Planner {
   std::atomic<int> calls_{0};
 };
 
+// A planner that keeps a MissionState: NO_PATH for 6 calls (giving up a
+// region on the 3rd and 6th), a short move, then COMPLETE. Records the states
+// it was sent and returned.
+class StatefulPlanner : public planner::Planner {
+ public:
+  absl::StatusOr<v1::PlanResponse> Plan(const planner::PlanInput& in, const StopCondition&) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    states_.push_back(in.state);
+    positions_.push_back(in.pose.position_m);
+    v1::PlanResponse r;
+    *r.mutable_state() = in.state;
+    r.mutable_state()->set_cycle(in.state.cycle() + 1);
+    const int call = static_cast<int>(states_.size()) - 1;
+    if (call == 2 || call == 5) {
+      v1::GivenUpRegion* g = r.mutable_state()->add_given_up();
+      g->mutable_centroid_m()->set_x(call);
+      g->set_radius_m(1.0);
+      g->set_reason(call == 2 ? v1::GIVE_UP_REASON_UNREACHABLE : v1::GIVE_UP_REASON_NO_VIEWPOINT);
+      g->set_points(10);
+    }
+    if (call < 6) {
+      r.set_status(v1::PLAN_STATUS_NO_PATH);
+    } else if (call == 6) {
+      r.set_status(v1::PLAN_STATUS_OK);
+      *r.mutable_trajectory() = Nudge(in, 0.5);
+    } else {
+      r.set_status(v1::PLAN_STATUS_COMPLETE);
+      r.set_complete(true);
+    }
+    returned_.push_back(r.state());
+    return r;
+  }
+  std::mutex mu_;
+  std::vector<v1::MissionState> states_, returned_;
+  std::vector<Eigen::Vector3d> positions_;
+};
+
 // A predictor that is still loading.
 class LoadingPredictor : public spm::SurfacePredictor {
  public:
@@ -251,12 +288,11 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
   std::cout << "box house: " << result->stop_reason << ", coverage " << result->coverage << ", path "
             << result->path_length_m << " m, " << result->images << " images, " << result->planning_cycles
             << " cycles, wall " << absl::ToDoubleSeconds(absl::Now() - start) << " s" << std::endl;
-  // The mission ends by itself, before the flight-time budget: the planner
-  // says complete, or what it has left stops shrinking or has no path (the
-  // hierarchical planner of this build leaves a few parts; docs/mission.md).
-  EXPECT_FALSE(absl::StrContains(result->stop_reason, "budget")) << result->stop_reason;
-  EXPECT_GE(result->coverage, 0.75);  // 0.85-0.89 measured
-  EXPECT_LE(result->collisions, 1);
+  // The mission ends by itself: the planner says complete (what it could not
+  // cover it gives up on, with reasons), without a collision.
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  EXPECT_GE(result->coverage, 0.90);  // 0.943 measured
+  EXPECT_EQ(result->collisions, 0);
   EXPECT_EQ(result->mode, "coverage");
   EXPECT_TRUE(Contains(log, "coverage"));  // progress lines
 
@@ -446,22 +482,32 @@ TEST(MissionTest, TheSafetyMonitorStopsBeforeAWallAhead) {
   }
 }
 
-// The planner answers the same state the same way: after 5 NO_PATH in a row
-// the drone side-steps, so the 6th request comes from elsewhere.
-TEST(MissionTest, MovesAfterRepeatedNoPath) {
+// The planner owns the mission's progress: the client sends back the
+// MissionState of the last response unchanged (NO_PATH ones too), never
+// moves on its own after failures, and reports what the planner gave up.
+TEST(MissionTest, SendsTheMissionStateBackUnchanged) {
   const sim::Scene scene = BoxHouse();
   std::vector<std::string> log;
-  MissionOptions o = FastOptions(scene, TempFolder("unstick"), &log);
+  MissionOptions o = FastOptions(scene, TempFolder("state"), &log);
   o.write_pictures = false;
   o.capture.write_images = false;
-  ScriptedPlanner planner(/*no_path=*/7, /*moves=*/1);
+  o.hover_before_replan_s = 0.5;
+  StatefulPlanner planner;
   auto result = FlyWith(scene, o, &planner, nullptr);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_TRUE(result->completed) << result->stop_reason;
-  ASSERT_GE(planner.positions_.size(), 7u);
-  for (int i = 1; i < 5; ++i) EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
-  EXPECT_GT((planner.positions_[5] - planner.positions_[4]).norm(), 0.5 * o.sidestep_m) << "moved before the 6th";
-  EXPECT_TRUE(Contains(log, "5 planning cycles in a row without a trajectory; moving"));
+  ASSERT_EQ(planner.states_.size(), 8u);
+  EXPECT_EQ(planner.states_[0].ShortDebugString(), v1::MissionState().ShortDebugString());
+  for (std::size_t i = 1; i < planner.states_.size(); ++i) {
+    EXPECT_EQ(planner.states_[i].ShortDebugString(), planner.returned_[i - 1].ShortDebugString()) << i;
+  }
+  // Six NO_PATH in a row: the drone held its position (no side-steps).
+  for (int i = 1; i <= 6; ++i) EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
+  const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
+  const auto& given_up = report.fields().at("given_up").struct_value().fields();
+  EXPECT_EQ(given_up.at("regions").number_value(), 2);
+  EXPECT_EQ(given_up.at("unreachable").number_value(), 1);
+  EXPECT_EQ(given_up.at("no_viewpoint").number_value(), 1);
 }
 
 // SPM UNAVAILABLE (still loading): the planner is asked to explore, without a
