@@ -254,6 +254,9 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
   if (p.has_viewpoints_per_cluster() && (p.viewpoints_per_cluster() < 1 || p.viewpoints_per_cluster() > 10000)) {
     return Invalid(Sub(field, "viewpoints_per_cluster"), "must be in [1, 10000]");
   }
+  if (p.has_known_free_radius_m()) {
+    RETURN_IF_ERROR(ValidateInRange(p.known_free_radius_m(), 0.0, kMaxParamDistance_m, Sub(field, "known_free_radius_m")));
+  }
   if (p.has_atsp_time_budget_ms()) {
     RETURN_IF_ERROR(ValidatePositive(p.atsp_time_budget_ms(), Sub(field, "atsp_time_budget_ms")));
   }
@@ -284,6 +287,12 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
   }
   for (int i = 0; i < state.no_viewpoint_m_size(); ++i) {
     RETURN_IF_ERROR(ValidatePosition(state.no_viewpoint_m(i), absl::StrCat(Sub(field, "no_viewpoint_m"), "[", i, "]")));
+  }
+  if (state.tour_m_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "tour_m"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
+  }
+  for (int i = 0; i < state.tour_m_size(); ++i) {
+    RETURN_IF_ERROR(ValidatePosition(state.tour_m(i), absl::StrCat(Sub(field, "tour_m"), "[", i, "]")));
   }
   return absl::OkStatus();
 }

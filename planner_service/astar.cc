@@ -18,6 +18,9 @@ absl::Status PathOptions::Validate() const {
   if (grid_step_vox < 1 || grid_step_vox > 16) return absl::InvalidArgumentError("grid_step_vox: must be in [1, 16]");
   if (!(time_budget_ms > 0)) return absl::InvalidArgumentError("time_budget_ms: must be > 0");
   if (max_expansions < 1) return absl::InvalidArgumentError("max_expansions: must be >= 1");
+  if (!(known_free_radius_m >= 0) || !std::isfinite(known_free_radius_m) || !known_free_center_m.allFinite()) {
+    return absl::InvalidArgumentError("known_free_radius_m: must be finite and >= 0, known_free_center_m finite");
+  }
   return absl::OkStatus();
 }
 
@@ -41,8 +44,15 @@ bool PathFinder::Traversable(const Eigen::Vector3d& p_m) const {
   if (!map_->InMap(v)) return false;
   const VoxelState s = map_->State(v);
   if (s == VoxelState::kOccupied) return false;
-  if (s == VoxelState::kUnknown && !options_.unknown_is_free) return false;
+  if (s == VoxelState::kUnknown && (!options_.unknown_is_free || MustBeKnown(p_m))) return false;
+  if (options_.forbidden && options_.forbidden(p_m)) return false;
   return options_.clearance_m <= 0 || esdf_->VoxelDistance(v) >= options_.clearance_m;
+}
+
+bool PathFinder::MustBeKnown(const Eigen::Vector3d& p_m) const {
+  if (options_.known_free_radius_m <= 0) return false;
+  const double d = (p_m - options_.known_free_center_m).norm();
+  return d <= options_.known_free_radius_m && d > kKnownFreeExempt_m;
 }
 
 bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const {

@@ -13,6 +13,7 @@
 // are safe while neither is being updated.
 #pragma once
 
+#include <functional>
 #include <limits>
 #include <vector>
 
@@ -28,6 +29,15 @@ namespace predrecon::planner {
 struct PathOptions {
   double clearance_m = 0.5;     // minimum ESDF distance along the path
   bool unknown_is_free = false; // may the path cross unknown space?
+  // ... except within known_free_radius_m of known_free_center_m (the
+  // drone: what it will fly through before it can see more must be known
+  // free); 0: no such ball. The ball's innermost 0.3 m is exempt (the
+  // drone's own voxel may not have been seen).
+  Eigen::Vector3d known_free_center_m = Eigen::Vector3d::Zero();
+  double known_free_radius_m = 0.0;
+  // Optional: space no path may enter besides the map's obstacles (the
+  // predicted building's internal space S_I).
+  std::function<bool(const Eigen::Vector3d&)> forbidden;
   int grid_step_vox = 2;        // A* grid spacing in voxels (1 = full resolution)
   // Per query: a count of expanded cells, so the same query gives the same
   // answer on any machine and load; an optional wall-clock budget on top
@@ -62,6 +72,9 @@ class PathFinder {
   PathFinder(const VoxelMap* map, const Esdf* esdf, PathOptions options = {});
 
   bool Traversable(const Eigen::Vector3d& p_m) const;
+  // Inside the known-free ball (PathOptions::known_free_radius_m), where unknown space is not free.
+  bool MustBeKnown(const Eigen::Vector3d& p_m) const;
+  static constexpr double kKnownFreeExempt_m = 0.3;
   // Whether every point of the segment (sampled at half a voxel) is traversable.
   bool SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const;
 

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
@@ -85,30 +86,49 @@ constexpr double kSameTarget_m = 1.0;                  // a cluster this near th
 constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
 constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
+constexpr double kCommittedMatch_m = 1.5;              // a committed tour target matches a cluster this near
+constexpr double kTourHysteresis = 0.15;               // a new tour replaces the committed one when this much cheaper
+constexpr double kKnownFreeRadius_m = 3.0;             // paths this near the drone stay in known free space
 
 // Uncovered points inside a region given up on are not asked for again;
 // returns how many were left out.
 int64_t DropGivenUp(const v1::MissionState& state, std::vector<UncoveredPoint>* points) {
   if (state.given_up_size() == 0) return 0;
-  std::vector<std::pair<Eigen::Vector3f, float>> regions;
+  struct Region {
+    Eigen::Vector3f centroid;
+    float radius2;
+    bool predicted_only;
+  };
+  std::vector<Region> regions;
   for (const v1::GivenUpRegion& r : state.given_up()) {
-    regions.emplace_back(FromProto(r.centroid_m()).cast<float>(), static_cast<float>(r.radius_m() * r.radius_m()));
+    regions.push_back({FromProto(r.centroid_m()).cast<float>(), static_cast<float>(r.radius_m() * r.radius_m()),
+                       r.predicted_only()});
   }
   const std::size_t before = points->size();
   points->erase(std::remove_if(points->begin(), points->end(),
                                [&regions](const UncoveredPoint& p) {
-                                 for (const auto& [c, r2] : regions)
-                                   if ((p.position_m - c).squaredNorm() <= r2) return true;
+                                 for (const Region& r : regions)
+                                   if ((p.predicted || !r.predicted_only) &&
+                                       (p.position_m - r.centroid).squaredNorm() <= r.radius2) {
+                                     return true;
+                                   }
                                  return false;
                                }),
                 points->end());
   return static_cast<int64_t>(before - points->size());
 }
 
-void GiveUp(const SurfaceClusterInfo& cluster, v1::GiveUpReason reason, double time_s, v1::MissionState* state) {
+// A cluster given up: the region its points span. A cluster mostly of
+// predicted points gives up only predicted points there (a prediction inside
+// a wall must not take the wall's observed surface with it).
+void GiveUp(const SurfaceClusterInfo& cluster, const std::vector<UncoveredPoint>& points, v1::GiveUpReason reason,
+            double time_s, v1::MissionState* state) {
+  int predicted = 0;
+  for (uint32_t i : cluster.members) predicted += points[i].predicted;
   v1::GivenUpRegion* r = state->add_given_up();
   ToProto(cluster.centroid_m.cast<double>(), r->mutable_centroid_m());
-  r->set_radius_m(std::clamp(static_cast<double>(cluster.radius_m) + 0.3, 0.5, 100.0));
+  r->set_radius_m(std::clamp(static_cast<double>(cluster.radius_m) + 0.1, 0.3, 100.0));
+  r->set_predicted_only(2 * predicted > static_cast<int>(cluster.members.size()));
   r->set_reason(reason);
   r->set_points(static_cast<uint32_t>(cluster.members.size()));
   r->set_time_s(time_s);
@@ -141,6 +161,57 @@ int NearestCluster(const std::vector<SurfaceClusterInfo>& clusters, const Eigen:
     if (d <= best_d) best = static_cast<int>(c), best_d = d;
   }
   return best;
+}
+
+// The committed tour (MissionState.tour_m) carried over to this plan's
+// viewpoints: its targets matched to the viewpoints' cluster centroids
+// (nearest, within kCommittedMatch_m, each once), in its order; the other
+// viewpoints inserted where they cost least. `costs` is the tour's matrix
+// (node 0 the drone, viewpoint i node i + 1; an open path). Indices into
+// the viewpoints; empty when nothing matched.
+std::vector<int> CarriedOrder(const v1::MissionState& state, const std::vector<Eigen::Vector3d>& centroids,
+                              const Eigen::MatrixXd& costs) {
+  const int n = static_cast<int>(centroids.size());
+  std::vector<char> used(n, 0);
+  std::vector<int> order;
+  for (const v1::Vec3& q : state.tour_m()) {
+    const Eigen::Vector3d c = FromProto(q);
+    int best = -1;
+    double best_d = kCommittedMatch_m;
+    for (int i = 0; i < n; ++i) {
+      if (used[i]) continue;
+      const double d = (centroids[i] - c).norm();
+      if (d <= best_d) best = i, best_d = d;
+    }
+    if (best >= 0) {
+      used[best] = 1;
+      order.push_back(best);
+    }
+  }
+  if (order.empty()) return order;
+  for (int i = 0; i < n; ++i) {
+    if (used[i]) continue;
+    std::size_t best_k = order.size();
+    double best_delta = std::numeric_limits<double>::infinity();
+    for (std::size_t k = 0; k <= order.size(); ++k) {
+      const int a = k == 0 ? 0 : order[k - 1] + 1;
+      double delta = costs(a, i + 1);
+      if (k < order.size()) delta += costs(i + 1, order[k] + 1) - costs(a, order[k] + 1);
+      if (delta < best_delta) best_delta = delta, best_k = k;
+    }
+    order.insert(order.begin() + static_cast<std::ptrdiff_t>(best_k), i);
+  }
+  return order;
+}
+
+double OpenPathCost(const Eigen::MatrixXd& costs, const std::vector<int>& order) {
+  double sum = 0.0;
+  int from = 0;
+  for (int i : order) {
+    sum += costs(from, i + 1);
+    from = i + 1;
+  }
+  return sum;
 }
 
 // Splits a cluster into `parts` sub-clusters along its principal direction
@@ -306,7 +377,7 @@ class HierarchicalPlanner final : public Planner {
       if (same_target >= 0 && reached) {
         next.set_target_views_reached(prev.target_views_reached() + 1);
         if (next.target_views_reached() >= kViewsBeforeGivingUp) {
-          GiveUp(clusters[same_target], v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
+          GiveUp(clusters[same_target], uncovered.points, v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
           excluded[same_target] = 1;
         }
       }
@@ -370,7 +441,7 @@ class HierarchicalPlanner final : public Planner {
         for (const v1::Vec3& q : prev.no_viewpoint_m())
           before = before || (FromProto(q) - clusters[c].centroid_m.cast<double>()).norm() <= kSameTarget_m;
         if (before) {
-          GiveUp(clusters[c], v1::GIVE_UP_REASON_NO_VIEWPOINT, in.time_s, &next);
+          GiveUp(clusters[c], uncovered.points, v1::GIVE_UP_REASON_NO_VIEWPOINT, in.time_s, &next);
           excluded[c] = 1;
         } else {
           ToProto(clusters[c].centroid_m.cast<double>(), next.add_no_viewpoint_m());
@@ -401,9 +472,16 @@ class HierarchicalPlanner final : public Planner {
     }
 
     // The global tour.
+    // Unknown space is flyable (the prediction says where the building is),
+    // except near the drone, where it must have been seen free, and inside
+    // the predicted building (S_I).
+    const double known_free_radius_m = p.has_known_free_radius_m() ? p.known_free_radius_m() : kKnownFreeRadius_m;
     PathOptions path_options;
     path_options.clearance_m = config.safety_margin_m();
-    path_options.unknown_is_free = true;  // the prediction says where the building is; unknown space is flyable
+    path_options.unknown_is_free = true;
+    path_options.known_free_center_m = in.pose.position_m;
+    path_options.known_free_radius_m = known_free_radius_m;
+    if (!internal.empty()) path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
     if (p.has_astar_time_budget_ms()) path_options.time_budget_ms = p.astar_time_budget_ms();
     const PathFinder paths(map, esdf, path_options);
     GlobalTourOptions tour_options;
@@ -418,7 +496,24 @@ class HierarchicalPlanner final : public Planner {
     if (!tour.ok()) return tour.status();
     timings->set_cost_matrix_ms(tour->cost_matrix_ms);
     timings->set_atsp_ms(tour->atsp_ms);
-    for (int i : tour->order) response.add_global_tour(i);
+    // The committed tour, unless the new one is clearly cheaper: the order
+    // must not flip from one side of the building to the other between cycles.
+    std::vector<Eigen::Vector3d> viewpoint_centroids;
+    for (int c : viewpoint_cluster) viewpoint_centroids.push_back(clusters[c].centroid_m.cast<double>());
+    bool carried = false;
+    const bool committed = !p.has_enable_committed_tour() || p.enable_committed_tour();
+    if (const std::vector<int> kept = committed ? CarriedOrder(prev, viewpoint_centroids, tour->costs) : std::vector<int>();
+        !kept.empty()) {
+      if (OpenPathCost(tour->costs, kept) <= (1.0 + kTourHysteresis) * OpenPathCost(tour->costs, tour->order)) {
+        carried = kept != tour->order;
+        tour->order = kept;
+      }
+    }
+    next.clear_tour_m();
+    for (int i : tour->order) {
+      response.add_global_tour(i);
+      ToProto(viewpoint_centroids[i], next.add_tour_m());
+    }
     // The local path and the trajectory to the next best view; when no
     // trajectory gets there, to the tour's next targets (a few), so one
     // unreachable view does not hold the drone.
@@ -485,6 +580,8 @@ class HierarchicalPlanner final : public Planner {
     // then repeated until the mission gave up (3 of 10 benchmark runs).
     problem.validation_clearance_m = kValidationShareOfMargin * problem.clearance_m;
     problem.unknown_is_free = true;
+    problem.known_free_radius_m = known_free_radius_m;
+    problem.forbidden = path_options.forbidden;
 
     absl::StatusOr<TrajectoryResult> trajectory = absl::UnknownError("no target tried");
     std::vector<Pose4> local;
@@ -542,7 +639,7 @@ class HierarchicalPlanner final : public Planner {
       if (!same) next.set_target_views_reached(0);
       next.set_target_failures(usable ? 0 : (same ? prev.target_failures() : 0) + 1);
       if (!usable && next.target_failures() >= kFailuresBeforeGivingUp) {
-        GiveUp(target, v1::GIVE_UP_REASON_UNREACHABLE, in.time_s, &next);
+        GiveUp(target, uncovered.points, v1::GIVE_UP_REASON_UNREACHABLE, in.time_s, &next);
         next.set_has_target(false);
         next.set_target_failures(0);
         next.set_target_views_reached(0);
@@ -578,7 +675,8 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.unviewable_points, " facing the ground left out",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           "), ", viewpoints.size(),
-                                          " viewpoints; trajectory ", TrajectoryStatusName(ts.status), " (",
+                                          " viewpoints", carried ? " in the committed tour's order" : "",
+                                          "; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s",
                                           tried <= 1                                  ? ""
                                           : ts.status == TrajectoryStatus::kOk || ts.status == TrajectoryStatus::kInfeasible

@@ -255,7 +255,10 @@ absl::StatusOr<InternalSpace> InternalSpace::Build(const std::vector<Eigen::Vect
   };
   std::vector<Eigen::Vector3d> q(view_count), q_step(view_count);
   for (int k = 0; k < view_count; ++k) q_step[k] = views[k].R_C_W.col(0) * (2 * cell);
-  const Eigen::Vector3i m = n.array() / 2 + 1;  // lattice points: fine corners 0, 2, 4, ... n (or n + 1)
+  // Lattice points at fine corners 0, 2, 4, ...: cell x reads lattice points
+  // x / 2 and x / 2 + 1, so the last cell (n - 1) needs (n - 1) / 2 + 2 of
+  // them. (n / 2 + 1 read one past the end for odd n: a server crash.)
+  const Eigen::Vector3i m = (n.array() - 1) / 2 + 2;
   std::vector<uint8_t> lattice(static_cast<std::size_t>(m.x()) * m.y() * m.z(), 0);
   auto lattice_index = [&m](int x, int y, int z) { return (static_cast<std::size_t>(z) * m.y() + y) * m.x() + x; };
   for (int z = 0; z < m.z(); ++z)

@@ -284,6 +284,11 @@ const char* TraversalFailure(const VoxelMap& map, const Esdf& esdf, const Trajec
   const VoxelState state = map.State(v);
   if (state == VoxelState::kOccupied) return "occupied";
   if (state == VoxelState::kUnknown && !problem.unknown_is_free) return "unknown space";
+  if (state == VoxelState::kUnknown && problem.known_free_radius_m > 0 &&
+      (p - problem.waypoints.front().position_m).norm() <= problem.known_free_radius_m) {
+    return "unknown space near the drone (not yet seen)";
+  }
+  if (problem.forbidden && problem.forbidden(p)) return "inside the predicted building (S_I)";
   *clearance = esdf.VoxelDistance(v);
   return "too close to an obstacle";
 }
@@ -539,6 +544,9 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
   const double check_clearance = problem.validation_clearance_m > 0 ? problem.validation_clearance_m : problem.clearance_m;
   path_options.clearance_m = check_clearance;
   path_options.unknown_is_free = problem.unknown_is_free;
+  path_options.known_free_center_m = problem.waypoints.front().position_m;
+  path_options.known_free_radius_m = problem.known_free_radius_m;
+  path_options.forbidden = problem.forbidden;
   const PathFinder finder(problem.map, problem.esdf, path_options);
   const double v_tol = problem.limits.max_velocity_mps * (1 + options.limit_tolerance);
   const double a_tol = problem.limits.max_acceleration_mps2 * (1 + options.limit_tolerance);

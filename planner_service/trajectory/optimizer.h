@@ -40,6 +40,7 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -76,6 +77,12 @@ struct TrajectoryProblem {
   double validation_clearance_m = 0.0;
   // May the trajectory cross unknown space? (as PathOptions::unknown_is_free)
   bool unknown_is_free = false;
+  // Unknown space is not free within this distance of the start (the drone),
+  // as PathOptions::known_free_radius_m; 0: no such ball.
+  double known_free_radius_m = 0.0;
+  // Optional: space the trajectory may not enter besides the map's
+  // obstacles (the internal space S_I), as PathOptions::forbidden.
+  std::function<bool(const Eigen::Vector3d&)> forbidden;
 
   // INVALID_ARGUMENT naming the first bad field.
   absl::Status Validate() const;

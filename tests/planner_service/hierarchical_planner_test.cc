@@ -85,8 +85,16 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
   }
   for (int s : sides) EXPECT_GT(s, 0);
   ASSERT_GE(plan->local_path_size(), 2);
-  const auto& nbv = plan->global_viewpoints(plan->global_tour(0)).pose();
-  EXPECT_EQ(plan->local_path(plan->local_path_size() - 1).pose().position_m().x(), nbv.position_m().x());
+  // The local path ends at the tour's first target, or (when no trajectory
+  // reaches it) at one of the next two, and the message says so.
+  int target = -1;
+  for (int k = 0; k < std::min(3, plan->global_tour_size()); ++k) {
+    const auto& view = plan->global_viewpoints(plan->global_tour(k)).pose();
+    if (plan->local_path(plan->local_path_size() - 1).pose().position_m().x() == view.position_m().x()) target = k;
+  }
+  ASSERT_GE(target, 0);
+  if (target > 0) EXPECT_THAT(plan->message(), ::testing::HasSubstr("to tour target"));
+  const auto& nbv = plan->global_viewpoints(plan->global_tour(target)).pose();
   EXPECT_GT(plan->timings().decode_ms(), 0);
   EXPECT_GT(plan->timings().viewpoints_ms(), 0);
   // A trajectory to the next best view within the limits.

@@ -134,6 +134,21 @@ TEST(InternalSpaceTest, EmptyAndTinyInputsGiveAnEmptySpace) {
   EXPECT_TRUE(tiny->empty());
 }
 
+// Grids of odd and even size on every axis: the lattice test read one past
+// the end of its array for odd sizes (a planner crash in a real-building
+// mission, issue 15; ASan builds catch the read itself). Every size still
+// contains the box's middle and not its outside.
+TEST(InternalSpaceTest, GridsOfEverySizeParity) {
+  std::mt19937 rng(7);
+  for (double grow = 0.0; grow < 0.8; grow += 0.1) {
+    const Box building(Eigen::Vector3d(-3 - grow, -2, 0), Eigen::Vector3d(3, 2 + grow, 4 + grow));
+    auto space = InternalSpace::Build(SampleBox(building, 20.0, false, &rng));
+    ASSERT_TRUE(space.ok()) << space.status();
+    EXPECT_TRUE(space->Contains(building.center())) << grow;
+    EXPECT_FALSE(space->Contains(building.max() + Eigen::Vector3d(2, 2, 2))) << grow;
+  }
+}
+
 TEST(InternalSpaceTest, TheInsideOfABoxBuildingIsInternalAndTheOutsideIsNot) {
   std::mt19937 rng(2);
   const Box building(Eigen::Vector3d(-4, -3, 0), Eigen::Vector3d(4, 3, 5));

@@ -1,6 +1,7 @@
 // Tests of planner_service/trajectory/: the uniform B-spline, the conversion
 // from waypoints, the L-BFGS minimiser and the trajectory optimiser against
 // small voxel maps (built as in astar_test.cc).
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -330,8 +331,67 @@ constexpr int kRandomRuns = 50;
 
 TrajectoryOptions TestOptions() {
   TrajectoryOptions o;
-  o.time_budget = absl::Milliseconds(200);  // deterministic convergence on a loaded test machine
-  return o;
+  return o;  // budgets are counts by default: the same result on any load
+}
+
+Pose4 At(double x, double y, double z) {
+  Pose4 p;
+  p.position_m = {x, y, z};
+  return p;
+}
+
+// Unknown space may count as free beyond the drone's known-free ball, never
+// inside it: the drone must not fly into space it has not seen.
+TEST(OptimizeTrajectoryTest, UnknownSpaceNearTheDroneIsNotFree) {
+  const auto nothing = [](const Eigen::Vector3i&) { return false; };
+  const auto band = [](int x0, int x1) { return [x0, x1](const Eigen::Vector3i& v) { return v.x() >= x0 && v.x() < x1; }; };
+  const std::vector<Pose4> line = {At(0.5, 3, 1.2), At(8.5, 3, 1.2)};
+  {
+    const World near({9, 6, 2.4}, nothing, band(20, 30));  // unknown at x = 2-3 m
+    TrajectoryProblem problem = near.Problem(line);
+    problem.unknown_is_free = true;
+    EXPECT_TRUE(OptimizeTrajectory(problem, TestOptions()).value().ok());
+    problem.known_free_radius_m = 3.0;
+    const TrajectoryResult r = OptimizeTrajectory(problem, TestOptions()).value();
+    EXPECT_EQ(r.summary.status, TrajectoryStatus::kCollision) << Describe(r);
+    EXPECT_THAT(r.summary.message, ::testing::HasSubstr("unknown space near the drone"));
+  }
+  const World far({9, 6, 2.4}, nothing, band(60, 70));  // unknown at x = 6-7 m: beyond the ball
+  TrajectoryProblem problem = far.Problem(line);
+  problem.unknown_is_free = true;
+  problem.known_free_radius_m = 3.0;
+  const TrajectoryResult r = OptimizeTrajectory(problem, TestOptions()).value();
+  EXPECT_TRUE(r.ok()) << Describe(r);
+}
+
+// The predicted building's internal space S_I is no place to fly, even where
+// the map does not know it yet.
+TEST(OptimizeTrajectoryTest, TheInternalSpaceIsForbidden) {
+  const World world({9, 6, 2.4}, [](const Eigen::Vector3i&) { return false; });
+  TrajectoryProblem problem = world.Problem({At(0.5, 3, 1.2), At(8.5, 3, 1.2)});
+  problem.forbidden = [](const Eigen::Vector3d& q) { return q.x() > 4.0 && q.x() < 5.0 && q.y() < 4.0; };
+  const TrajectoryResult r = OptimizeTrajectory(problem, TestOptions()).value();
+  EXPECT_EQ(r.summary.status, TrajectoryStatus::kCollision) << Describe(r);
+  EXPECT_THAT(r.summary.message, ::testing::HasSubstr("inside the predicted building"));
+}
+
+// A roof just mapped under a trajectory planned when it was unknown: the
+// same trajectory is rejected against the new map.
+TEST(OptimizeTrajectoryTest, ACrossingOfAJustMappedRoofIsRejected) {
+  // The waypoints pass through the roof's height; the roof spans the whole
+  // width and reaches up to the map's ceiling: no way over or around it.
+  const std::vector<Pose4> over = {At(1.0, 3, 0.8), At(4.5, 3, 1.5), At(8.0, 3, 0.8)};
+  const auto roof = [](const Eigen::Vector3i& v) { return v.x() >= 35 && v.x() < 55 && v.z() >= 12; };
+  const World before({9, 6, 2.4}, [](const Eigen::Vector3i&) { return false; }, roof);  // the roof not yet seen
+  TrajectoryProblem problem = before.Problem(over);
+  problem.unknown_is_free = true;
+  const TrajectoryResult planned = OptimizeTrajectory(problem, TestOptions()).value();
+  ASSERT_TRUE(planned.ok()) << Describe(planned);
+  const World after({9, 6, 2.4}, roof);  // mapped
+  problem = after.Problem(over);
+  problem.unknown_is_free = true;
+  const TrajectoryResult r = OptimizeTrajectory(problem, TestOptions()).value();
+  EXPECT_EQ(r.summary.status, TrajectoryStatus::kCollision) << Describe(r);
 }
 
 TEST(OptimizeTrajectoryTest, StraightPathInFreeSpaceIsNearMinimumTime) {
