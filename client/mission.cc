@@ -902,15 +902,15 @@ class Mission {
 
   // What the planner gave up on (MissionState.given_up), by reason.
   void WriteGivenUp(JsonWriter* j) const {
-    int64_t counts[4] = {0, 0, 0, 0}, points = 0;
+    int64_t counts[5] = {0, 0, 0, 0, 0}, points = 0;
     for (const v1::GivenUpRegion& r : mission_state_.given_up()) {
-      ++counts[std::clamp(static_cast<int>(r.reason()), 0, 3)];
+      ++counts[std::clamp(static_cast<int>(r.reason()), 0, 4)];
       points += r.points();
     }
     j->BeginObject("given_up");
     j->Add("regions", static_cast<int64_t>(mission_state_.given_up_size())).Add("points", points);
     j->Add("unviewable", counts[v1::GIVE_UP_REASON_UNVIEWABLE]).Add("no_viewpoint", counts[v1::GIVE_UP_REASON_NO_VIEWPOINT]);
-    j->Add("unreachable", counts[v1::GIVE_UP_REASON_UNREACHABLE]);
+    j->Add("unreachable", counts[v1::GIVE_UP_REASON_UNREACHABLE]).Add("no_progress", counts[v1::GIVE_UP_REASON_NO_PROGRESS]);
     j->BeginArray("list");
     for (const v1::GivenUpRegion& r : mission_state_.given_up()) {
       j->BeginObject();

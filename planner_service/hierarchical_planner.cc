@@ -85,10 +85,11 @@ constexpr double kReachedYaw_rad = 20.0 * M_PI / 180;  // ... and looks its way
 constexpr double kSameTarget_m = 1.0;                  // a cluster this near the last target is that target
 constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
 constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
+constexpr uint32_t kPlansBeforeGivingUp = 5;           // plans in a row with the same target, still uncovered
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
 constexpr double kCommittedMatch_m = 1.5;              // a committed tour target matches a cluster this near
 constexpr double kTourHysteresis = 0.15;               // a new tour replaces the committed one when this much cheaper
-constexpr double kKnownFreeRadius_m = 3.0;             // paths this near the drone stay in known free space
+constexpr double kKnownFreeRadius_m = 1.0;             // paths this near the drone stay in known free space
 
 // Uncovered points inside a region given up on are not asked for again;
 // returns how many were left out.
@@ -137,8 +138,8 @@ void GiveUp(const SurfaceClusterInfo& cluster, const std::vector<UncoveredPoint>
 // "3 given up (1 unviewable, 2 without a viewpoint)", or "" when none.
 std::string GivenUpSummary(const v1::MissionState& state) {
   if (state.given_up_size() == 0) return "";
-  int counts[4] = {0, 0, 0, 0};
-  for (const v1::GivenUpRegion& r : state.given_up()) ++counts[std::clamp(static_cast<int>(r.reason()), 0, 3)];
+  int counts[5] = {0, 0, 0, 0, 0};
+  for (const v1::GivenUpRegion& r : state.given_up()) ++counts[std::clamp(static_cast<int>(r.reason()), 0, 4)];
   std::vector<std::string> parts;
   if (counts[v1::GIVE_UP_REASON_UNVIEWABLE]) {
     parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_UNVIEWABLE], " unviewable (views reached, still uncovered)"));
@@ -148,6 +149,10 @@ std::string GivenUpSummary(const v1::MissionState& state) {
   }
   if (counts[v1::GIVE_UP_REASON_UNREACHABLE]) {
     parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_UNREACHABLE], " unreachable"));
+  }
+  if (counts[v1::GIVE_UP_REASON_NO_PROGRESS]) {
+    parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_NO_PROGRESS], " without progress in ",
+                                 kPlansBeforeGivingUp, " plans"));
   }
   return absl::StrCat(state.given_up_size(), " region(s) given up: ", absl::StrJoin(parts, ", "));
 }
@@ -481,7 +486,11 @@ class HierarchicalPlanner final : public Planner {
     path_options.unknown_is_free = true;
     path_options.known_free_center_m = in.pose.position_m;
     path_options.known_free_radius_m = known_free_radius_m;
-    if (!internal.empty()) path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
+    // (Unless the drone is inside S_I: then the prediction is wrong there,
+    // the drone is in free space, and S_I would hold it in place.)
+    if (!internal.empty() && !internal.Contains(in.pose.position_m)) {
+      path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
+    }
     if (p.has_astar_time_budget_ms()) path_options.time_budget_ms = p.astar_time_budget_ms();
     const PathFinder paths(map, esdf, path_options);
     GlobalTourOptions tour_options;
@@ -637,12 +646,17 @@ class HierarchicalPlanner final : public Planner {
       ToProto(target.centroid_m.cast<double>(), next.mutable_target_centroid_m());
       *next.mutable_target_view() = ToProto(target_view);
       if (!same) next.set_target_views_reached(0);
+      next.set_target_plans(same ? prev.target_plans() + 1 : 1);
       next.set_target_failures(usable ? 0 : (same ? prev.target_failures() : 0) + 1);
-      if (!usable && next.target_failures() >= kFailuresBeforeGivingUp) {
-        GiveUp(target, uncovered.points, v1::GIVE_UP_REASON_UNREACHABLE, in.time_s, &next);
+      const bool unreachable = !usable && next.target_failures() >= kFailuresBeforeGivingUp;
+      const bool no_progress = next.target_plans() >= kPlansBeforeGivingUp;
+      if (unreachable || no_progress) {
+        GiveUp(target, uncovered.points, unreachable ? v1::GIVE_UP_REASON_UNREACHABLE : v1::GIVE_UP_REASON_NO_PROGRESS,
+               in.time_s, &next);
         next.set_has_target(false);
         next.set_target_failures(0);
         next.set_target_views_reached(0);
+        next.set_target_plans(0);
       }
     }
     const TrajectorySummary& ts = trajectory->summary;

@@ -8,6 +8,7 @@
 #include <random>
 
 #include "absl/strings/match.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/status_macros.h"
@@ -703,6 +704,13 @@ absl::StatusOr<Scene> RandomScene(uint64_t seed) {
 
 absl::StatusOr<Scene> LoadNamedScene(const std::string& name, int64_t seed, bool place_on_ground) {
   if (seed >= 0) return RandomScene(static_cast<uint64_t>(seed));
+  if (absl::StartsWith(name, "seed:")) {
+    uint64_t n = 0;
+    if (!absl::SimpleAtoi(name.substr(5), &n)) {
+      return absl::InvalidArgumentError(absl::StrCat("scene ", name, ": seed:N needs a non-negative integer N"));
+    }
+    return RandomScene(n);
+  }
   if (absl::EndsWithIgnoreCase(name, ".obj") || absl::EndsWithIgnoreCase(name, ".ply")) {
     SceneOptions options;
     options.place_on_ground = place_on_ground;

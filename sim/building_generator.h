@@ -82,8 +82,8 @@ absl::StatusOr<BuildingSpec> BuiltInBuildingSpec(const std::string& name);
 absl::StatusOr<Scene> BuiltInScene(const std::string& name);
 // A scene of RandomBuildingSpec(seed), named "random_<seed>".
 absl::StatusOr<Scene> RandomScene(uint64_t seed);
-// The scene a tool's --scene and --seed name: RandomScene(seed) for seed >= 0,
-// else an .obj / .ply mesh file (LoadSceneFromFile, centred on the ground when
+// The scene a tool's --scene and --seed name: RandomScene(seed) for seed >= 0
+// or a name "seed:N" (RandomScene(N)), else an .obj / .ply mesh file (LoadSceneFromFile, centred on the ground when
 // place_on_ground), else BuiltInScene(name).
 absl::StatusOr<Scene> LoadNamedScene(const std::string& name, int64_t seed = -1, bool place_on_ground = true);
 

@@ -46,6 +46,7 @@
 #include <vector>
 
 #include "absl/flags/flag.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -54,7 +55,8 @@
 #include "tools/recon/plot.h"
 #include "tools/recon/report_json.h"
 
-ABSL_FLAG(std::string, scenes, "palace,village_house", "comma-separated built-in scenes");
+ABSL_FLAG(std::string, scenes, "palace,village_house",
+          "comma-separated scenes: built-in names, seed:N (procedural buildings) or .obj / .ply mesh paths");
 ABSL_FLAG(std::string, methods, "ours,plan3d,capp,exploration,no_spm,no_local_mvs,no_consistency",
           "comma-separated methods (see the file's header)");
 ABSL_FLAG(int, seeds, 2, "runs per scene and method; seed k starts the drone at azimuth -90 + k * azimuth_step_deg");
@@ -141,6 +143,15 @@ std::string BinDir() {
   std::error_code ec;
   const fs::path self = fs::read_symlink("/proc/self/exe", ec);
   return ec ? std::string("build/bin") : self.parent_path().string();
+}
+
+// A scene's folder name: a mesh's file name without its extension, "seed_N"
+// for seed:N, a built-in scene's name.
+std::string SceneLabel(const std::string& scene) {
+  if (absl::StartsWith(scene, "seed:")) return "seed_" + scene.substr(5);
+  const fs::path path(scene);
+  if (path.has_extension()) return path.stem().string();
+  return scene;
 }
 
 struct Run {
@@ -339,7 +350,7 @@ int main(int argc, char** argv) {
       for (const std::string& scene : scenes)
         for (const Method* m : methods)
           if (m->ablation == ablations && k < (m->ablation ? ablation_seeds : seeds))
-            runs.push_back({scene, m, k, absl::StrFormat("%s/%s/%s/seed%d", out, scene, m->name, k)});
+            runs.push_back({scene, m, k, absl::StrFormat("%s/%s/%s/seed%d", out, SceneLabel(scene), m->name, k)});
 
   std::map<std::string, std::string> failures;
   if (!absl::GetFlag(FLAGS_report_only)) {

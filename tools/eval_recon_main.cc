@@ -42,7 +42,7 @@
 #include "tools/recon/report_json.h"
 
 ABSL_FLAG(std::string, dataset, "", "mission dataset folder (images/, colmap/; predrecon-fly writes it)");
-ABSL_FLAG(std::string, scene, "", "ground truth: built-in scene (palace, village_house, box_house)");
+ABSL_FLAG(std::string, scene, "", "ground truth: built-in scene (palace, village_house, box_house) or seed:N (a procedural building)");
 ABSL_FLAG(std::string, mesh, "", "ground truth: an .obj / .ply building mesh (placed on the ground as predrecon-fly does)");
 ABSL_FLAG(std::string, out, "", "output folder (created)");
 ABSL_FLAG(std::string, report, "",
@@ -96,7 +96,7 @@ absl::StatusOr<sim::Scene> LoadTruthScene() {
     options.place_on_ground = true;  // as predrecon-fly loads a mesh
     return sim::LoadSceneFromFile(mesh, options);
   }
-  return sim::BuiltInScene(absl::GetFlag(FLAGS_scene));
+  return sim::LoadNamedScene(absl::GetFlag(FLAGS_scene));  // built-in, seed:N or a mesh path
 }
 
 }  // namespace

@@ -30,6 +30,7 @@
 #include "planner_service/planner.h"
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
+#include "sim/scene.h"
 #include "spm_service/surface_predictor.h"
 
 namespace predrecon::client {
@@ -423,6 +424,61 @@ TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
   EXPECT_EQ(result->planning_cycles, 5);
   EXPECT_THAT(result->stop_reason, HasSubstr("5 planning cycles in a row without a trajectory"));
   EXPECT_TRUE(std::filesystem::exists(o.out_dir + "/report.json"));
+}
+
+// Real building shapes the fan-shaped cylinders struggled with: a narrow
+// block (5 m deep) and a U footprint with a 4 m yard. With the ground truth
+// as the prediction, each mission ends COMPLETE, covers >= 90 % and never
+// touches the building.
+sim::Scene SceneOf(const std::string& name, const sim::BuildingSpec& spec) {
+  auto mesh = sim::GenerateBuilding(spec);
+  EXPECT_TRUE(mesh.ok()) << mesh.status();
+  auto scene = sim::MakeScene(name, *std::move(mesh));
+  EXPECT_TRUE(scene.ok()) << scene.status();
+  return *scene;
+}
+
+void ExpectCompleteMission(const sim::Scene& scene, const std::string& folder) {
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder(folder), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.max_flight_time_s = 900;
+  auto world = sim::Renderer::Create(scene);
+  ASSERT_TRUE(world.ok());
+  sim::SurfaceSamplingOptions sampling;
+  sampling.count = 8192;
+  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
+  ASSERT_TRUE(truth.ok());
+  OraclePredictor predictor(*truth);
+  auto result = FlyWith(scene, o, nullptr, &predictor);
+  ASSERT_TRUE(result.ok()) << result.status();
+  std::cout << scene.name << ": " << result->stop_reason << ", coverage " << result->coverage << ", path "
+            << result->path_length_m << " m" << std::endl;
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  EXPECT_GE(result->coverage, 0.90);
+  EXPECT_EQ(result->collisions, 0);
+}
+
+TEST(MissionTest, ANarrowBlockEndsComplete) {
+  sim::BuildingSpec spec;
+  spec.footprint = sim::Footprint::kRectangle;
+  spec.length_m = 14.0;
+  spec.width_m = 5.0;
+  spec.storeys = 3;
+  spec.roof = sim::RoofShape::kFlat;
+  ExpectCompleteMission(SceneOf("narrow_block", spec), "narrow");
+}
+
+TEST(MissionTest, AUShapedBuildingEndsComplete) {
+  sim::BuildingSpec spec;
+  spec.footprint = sim::Footprint::kU;
+  spec.length_m = 14.0;
+  spec.width_m = 11.0;
+  spec.wing_width_m = 5.0;
+  spec.storeys = 2;
+  spec.roof = sim::RoofShape::kFlat;
+  ExpectCompleteMission(SceneOf("u_shape", spec), "u_shape");
 }
 
 // The fixed compute-latency model and the planner's count budgets: the same
