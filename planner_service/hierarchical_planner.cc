@@ -7,6 +7,7 @@
 #include <limits>
 
 #include "absl/container/flat_hash_set.h"
+#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/camera.h"
@@ -596,6 +597,23 @@ class HierarchicalPlanner final : public Planner {
     std::vector<Pose4> local;
     std::string trajectory_error;
     int nbv = tour->order.front(), tried = 0;
+    bool unseen_fallback = false;
+    // The first pass keeps the known-free ball. When it blocks every target
+    // the drone stands in space it has not seen (it flew in where unknown
+    // counted as free): a second pass without the ball, guarded by the
+    // client's safety monitor, rather than holding there for ever.
+    for (int pass = 0; pass < 2; ++pass) {
+      if (pass == 1) {
+        const bool usable_so_far = trajectory.ok() && (trajectory->summary.status == TrajectoryStatus::kOk ||
+                                                       trajectory->summary.status == TrajectoryStatus::kInfeasible);
+        if (usable_so_far || problem.known_free_radius_m <= 0 || !trajectory.ok() ||
+            !absl::StrContains(trajectory->summary.message, "unknown space near the drone")) {
+          break;
+        }
+        problem.known_free_radius_m = 0.0;
+        unseen_fallback = true;
+        tried = 0;
+      }
     for (int k = 0; k < std::min<int>(kTargetsTried, tour->order.size()); ++k) {
       const int candidate = tour->order[k];
       t = Clock::now();
@@ -627,6 +645,7 @@ class HierarchicalPlanner final : public Planner {
       }
       if (usable) break;
     }
+    }
     timings->set_local_ms(local_ms);
     timings->set_trajectory_ms(trajectory_ms);
     const Pose4& target_view = viewpoints[nbv];
@@ -647,12 +666,22 @@ class HierarchicalPlanner final : public Planner {
       *next.mutable_target_view() = ToProto(target_view);
       if (!same) next.set_target_views_reached(0);
       next.set_target_plans(same ? prev.target_plans() + 1 : 1);
-      next.set_target_failures(usable ? 0 : (same ? prev.target_failures() : 0) + 1);
+      // Failures count plans in a row without any trajectory, whichever
+      // target came first: two unreachable targets taking turns must not
+      // hold the drone for ever. After three, every target this plan tried
+      // is given up.
+      next.set_target_failures(usable ? 0 : prev.target_failures() + 1);
       const bool unreachable = !usable && next.target_failures() >= kFailuresBeforeGivingUp;
-      const bool no_progress = next.target_plans() >= kPlansBeforeGivingUp;
+      const bool no_progress = usable && next.target_plans() >= kPlansBeforeGivingUp;
+      if (unreachable) {
+        for (int k = 0; k < tried; ++k) {
+          GiveUp(clusters[viewpoint_cluster[tour->order[k]]], uncovered.points, v1::GIVE_UP_REASON_UNREACHABLE,
+                 in.time_s, &next);
+        }
+      } else if (no_progress) {
+        GiveUp(target, uncovered.points, v1::GIVE_UP_REASON_NO_PROGRESS, in.time_s, &next);
+      }
       if (unreachable || no_progress) {
-        GiveUp(target, uncovered.points, unreachable ? v1::GIVE_UP_REASON_UNREACHABLE : v1::GIVE_UP_REASON_NO_PROGRESS,
-               in.time_s, &next);
         next.set_has_target(false);
         next.set_target_failures(0);
         next.set_target_views_reached(0);
@@ -696,6 +725,7 @@ class HierarchicalPlanner final : public Planner {
                                           : ts.status == TrajectoryStatus::kOk || ts.status == TrajectoryStatus::kInfeasible
                                               ? absl::StrCat(", to tour target ", tried, ": none to the ", tried - 1, " before")
                                               : absl::StrCat(", none to the first ", tried, " tour targets"),
+                                          unseen_fallback ? "; unseen space near the drone allowed: no trajectory kept to seen space" : "",
                                           ")", trajectory_error, given_up_note);
     switch (ts.status) {
       case TrajectoryStatus::kOk:

@@ -230,6 +230,18 @@ class LoadingPredictor : public spm::SurfacePredictor {
   std::atomic<int> calls_{0};
 };
 
+// The scene's exterior surface, `count` samples: the ground truth standing in for the SPM.
+PointCloud3f TrueSurface(const sim::Scene& scene, int count) {
+  auto world = sim::Renderer::Create(scene);
+  EXPECT_TRUE(world.ok()) << world.status();
+  if (!world.ok()) return {};
+  sim::SurfaceSamplingOptions sampling;
+  sampling.count = count;
+  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
+  EXPECT_TRUE(truth.ok()) << truth.status();
+  return truth.ok() ? *std::move(truth) : PointCloud3f();
+}
+
 // One mission with these embedded implementations (null: the server's default).
 absl::StatusOr<MissionResult> FlyWith(const sim::Scene& scene, const MissionOptions& o, planner::Planner* planner,
                                       spm::SurfacePredictor* predictor) {
@@ -272,13 +284,9 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
   o.depth_period_s = 0.4;
   o.max_flight_time_s = 300;
   o.max_stall_s = 60;
-  auto world = sim::Renderer::Create(scene);
-  ASSERT_TRUE(world.ok());
-  sim::SurfaceSamplingOptions sampling;
-  sampling.count = 8192;
-  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
-  ASSERT_TRUE(truth.ok());
-  OraclePredictor predictor(*truth);
+  const PointCloud3f truth = TrueSurface(scene, 8192);
+  ASSERT_FALSE(truth.empty());
+  OraclePredictor predictor(truth);
   ServiceOptions s;
   s.predictor = &predictor;
   auto services = MissionServices::Connect(s);
@@ -444,13 +452,9 @@ void ExpectCompleteMission(const sim::Scene& scene, const std::string& folder) {
   o.write_pictures = false;
   o.capture.write_images = false;
   o.max_flight_time_s = 900;
-  auto world = sim::Renderer::Create(scene);
-  ASSERT_TRUE(world.ok());
-  sim::SurfaceSamplingOptions sampling;
-  sampling.count = 8192;
-  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
-  ASSERT_TRUE(truth.ok());
-  OraclePredictor predictor(*truth);
+  const PointCloud3f truth = TrueSurface(scene, 8192);
+  ASSERT_FALSE(truth.empty());
+  OraclePredictor predictor(truth);
   auto result = FlyWith(scene, o, nullptr, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   std::cout << scene.name << ": " << result->stop_reason << ", coverage " << result->coverage << ", path "
@@ -485,12 +489,8 @@ TEST(MissionTest, AUShapedBuildingEndsComplete) {
 // mission gives the same figures on every run, whatever the machine's load.
 TEST(MissionTest, TheSameMissionGivesTheSameFigures) {
   const sim::Scene scene = BoxHouse();
-  auto world = sim::Renderer::Create(scene);
-  ASSERT_TRUE(world.ok());
-  sim::SurfaceSamplingOptions sampling;
-  sampling.count = 4096;
-  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
-  ASSERT_TRUE(truth.ok());
+  const PointCloud3f truth = TrueSurface(scene, 4096);
+  ASSERT_FALSE(truth.empty());
   std::vector<google::protobuf::Struct> reports;
   for (int run = 0; run < 2; ++run) {
     std::vector<std::string> log;
@@ -498,7 +498,7 @@ TEST(MissionTest, TheSameMissionGivesTheSameFigures) {
     o.write_pictures = false;
     o.capture.write_images = false;
     o.max_flight_time_s = 45;
-    OraclePredictor predictor(*truth);
+    OraclePredictor predictor(truth);
     auto result = FlyWith(scene, o, nullptr, &predictor);
     ASSERT_TRUE(result.ok()) << result.status();
     EXPECT_GT(result->planning_cycles, 3);
@@ -599,13 +599,9 @@ TEST(MissionTest, SendsThePredictionInCoverageMode) {
   MissionOptions o = FastOptions(scene, TempFolder("oracle"), &log);
   o.write_pictures = false;
   o.capture.write_images = false;
-  auto world = sim::Renderer::Create(scene);
-  ASSERT_TRUE(world.ok());
-  sim::SurfaceSamplingOptions sampling;
-  sampling.count = 2000;
-  auto truth = sim::SampleExteriorSurface(*world, scene.target, sampling);
-  ASSERT_TRUE(truth.ok());
-  OraclePredictor predictor(*truth);
+  const PointCloud3f truth = TrueSurface(scene, 2000);
+  ASSERT_FALSE(truth.empty());
+  OraclePredictor predictor(truth);
   ScriptedPlanner planner(0, 2);
   auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();

@@ -176,6 +176,53 @@ TEST_F(HierarchicalPlannerTest, TheSameRequestGivesTheSamePlanUnderLoad) {
   for (std::thread& t : load) t.join();
 }
 
+// A drone in space it has not seen (here: everything within 30 m must be
+// known free, and the map has seen only one side) is not held there: the
+// planner plans once more without the known-free ball, and says so.
+TEST_F(HierarchicalPlannerTest, ADroneInUnseenSpaceIsNotHeldThere) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  input_.params.set_known_free_radius_m(30.0);
+  auto plan = MakeHierarchicalPlanner(options)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  EXPECT_THAT(plan->message(), ::testing::HasSubstr("unseen space near the drone allowed"));
+}
+
+// MissionState round trip: plans that find no trajectory (here: the drone
+// is about 0.2 m from the mapped wall, inside the safety margin, so every
+// trajectory fails at its start) count up in the state they return; the
+// third gives up the targets it tried, and the next plan leaves their points
+// out.
+TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePlans) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  input_.pose.position_m = {0.5, -2.72, 2.5};
+  v1::MissionState state;
+  for (int plan = 1; plan <= 3; ++plan) {
+    input_.state = state;
+    auto r = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+    ASSERT_TRUE(r.ok()) << r.status();
+    EXPECT_EQ(r->status(), v1::PLAN_STATUS_NO_PATH) << r->message();
+    EXPECT_EQ(r->state().cycle(), static_cast<uint32_t>(plan));
+    state = r->state();
+    if (plan < 3) {
+      EXPECT_EQ(state.target_failures(), static_cast<uint32_t>(plan));
+      EXPECT_EQ(state.given_up_size(), 0);
+    }
+  }
+  ASSERT_GE(state.given_up_size(), 1);
+  for (const v1::GivenUpRegion& g : state.given_up()) EXPECT_EQ(g.reason(), v1::GIVE_UP_REASON_UNREACHABLE);
+  EXPECT_EQ(state.target_failures(), 0u);
+  const uint32_t before = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)))->uncovered().total_points();
+  input_.state = state;
+  auto after = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+  ASSERT_TRUE(after.ok());
+  EXPECT_THAT(after->message(), ::testing::HasSubstr("given up"));
+  EXPECT_LT(after->uncovered().total_points(), before);
+}
+
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
   HierarchicalPlannerOptions no_cache;
   no_cache.cache_drones = 0;
