@@ -266,6 +266,16 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
   return absl::OkStatus();
 }
 
+// At most `max` positions, each within the world limit.
+absl::Status ValidatePositions(const google::protobuf::RepeatedPtrField<v1::Vec3>& positions, std::size_t max,
+                               const std::string& field) {
+  if (positions.size() > static_cast<int>(max)) return Invalid(field, absl::StrCat("more than ", max, " entries"));
+  for (int i = 0; i < positions.size(); ++i) {
+    RETURN_IF_ERROR(ValidatePosition(positions[i], absl::StrCat(field, "[", i, "]")));
+  }
+  return absl::OkStatus();
+}
+
 absl::Status ValidateMissionState(const v1::MissionState& state, const std::string& field) {
   if (state.given_up_size() > static_cast<int>(kMaxGivenUpRegions)) {
     return Invalid(Sub(field, "given_up"), absl::StrCat(state.given_up_size(), " regions exceeds ", kMaxGivenUpRegions));
@@ -282,18 +292,8 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
     RETURN_IF_ERROR(ValidatePosition(state.target_centroid_m(), Sub(field, "target_centroid_m")));
     RETURN_IF_ERROR(ValidatePose(state.target_view(), Sub(field, "target_view")));
   }
-  if (state.no_viewpoint_m_size() > static_cast<int>(kMaxGivenUpRegions)) {
-    return Invalid(Sub(field, "no_viewpoint_m"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
-  }
-  for (int i = 0; i < state.no_viewpoint_m_size(); ++i) {
-    RETURN_IF_ERROR(ValidatePosition(state.no_viewpoint_m(i), absl::StrCat(Sub(field, "no_viewpoint_m"), "[", i, "]")));
-  }
-  if (state.tour_m_size() > static_cast<int>(kMaxGivenUpRegions)) {
-    return Invalid(Sub(field, "tour_m"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
-  }
-  for (int i = 0; i < state.tour_m_size(); ++i) {
-    RETURN_IF_ERROR(ValidatePosition(state.tour_m(i), absl::StrCat(Sub(field, "tour_m"), "[", i, "]")));
-  }
+  RETURN_IF_ERROR(ValidatePositions(state.no_viewpoint_m(), kMaxGivenUpRegions, Sub(field, "no_viewpoint_m")));
+  RETURN_IF_ERROR(ValidatePositions(state.tour_m(), kMaxGivenUpRegions, Sub(field, "tour_m")));
   return absl::OkStatus();
 }
 

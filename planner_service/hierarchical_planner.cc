@@ -1,13 +1,12 @@
 #include "planner_service/hierarchical_planner.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <algorithm>
 #include <cmath>
 #include <limits>
 
 #include "absl/container/flat_hash_set.h"
-#include "absl/strings/match.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_join.h"
 #include "core/camera.h"
@@ -210,14 +209,15 @@ std::vector<int> CarriedOrder(const v1::MissionState& state, const std::vector<E
   return order;
 }
 
+// Cost of visiting the viewpoints in `order` from the drone (node 0 of `costs`).
 double OpenPathCost(const Eigen::MatrixXd& costs, const std::vector<int>& order) {
-  double sum = 0.0;
-  int from = 0;
-  for (int i : order) {
-    sum += costs(from, i + 1);
-    from = i + 1;
-  }
-  return sum;
+  std::vector<int> nodes = {0};
+  for (int i : order) nodes.push_back(i + 1);
+  return AtspOrderCost(costs, nodes, AtspForm::kOpenPath).value();
+}
+
+bool Usable(const TrajectorySummary& s) {
+  return s.status == TrajectoryStatus::kOk || s.status == TrajectoryStatus::kInfeasible;
 }
 
 // Splits a cluster into `parts` sub-clusters along its principal direction
@@ -597,54 +597,54 @@ class HierarchicalPlanner final : public Planner {
     std::vector<Pose4> local;
     std::string trajectory_error;
     int nbv = tour->order.front(), tried = 0;
-    bool unseen_fallback = false;
-    // The first pass keeps the known-free ball. When it blocks every target
-    // the drone stands in space it has not seen (it flew in where unknown
-    // counted as free): a second pass without the ball, guarded by the
-    // client's safety monitor, rather than holding there for ever.
-    for (int pass = 0; pass < 2; ++pass) {
-      if (pass == 1) {
-        const bool usable_so_far = trajectory.ok() && (trajectory->summary.status == TrajectoryStatus::kOk ||
-                                                       trajectory->summary.status == TrajectoryStatus::kInfeasible);
-        if (usable_so_far || problem.known_free_radius_m <= 0 || !trajectory.ok() ||
-            !absl::StrContains(trajectory->summary.message, "unknown space near the drone")) {
-          break;
+    // The first kTargetsTried targets of the tour in turn, until one gets a
+    // usable trajectory; the first target's failure is the one reported.
+    const auto try_targets = [&]() -> absl::Status {
+      tried = 0;
+      for (int k = 0; k < std::min<int>(kTargetsTried, tour->order.size()); ++k) {
+        const int candidate = tour->order[k];
+        t = Clock::now();
+        auto path = local_path_to(candidate);
+        if (!path.ok()) return path.status();
+        local_ms += Ms(t, Clock::now());
+        t = Clock::now();
+        problem.waypoints = *path;
+        auto attempt = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
+        trajectory_ms += Ms(t, Clock::now());
+        ++tried;
+        std::string error;
+        if (!attempt.ok()) {
+          // Out of time or cancelled: say so. Anything else (e.g. a diverged
+          // optimisation) is this plan's failure, not the request's: no path now.
+          if (absl::IsDeadlineExceeded(attempt.status()) || absl::IsCancelled(attempt.status())) {
+            return attempt.status();
+          }
+          error = absl::StrCat("; trajectory optimisation failed: ", attempt.status().message());
+          TrajectoryResult failed;
+          failed.summary.status = TrajectoryStatus::kFailed;
+          attempt = std::move(failed);
         }
-        problem.known_free_radius_m = 0.0;
-        unseen_fallback = true;
-        tried = 0;
+        const bool usable = Usable(attempt->summary);
+        if (k == 0 || usable) {
+          nbv = candidate;
+          local = *std::move(path);
+          trajectory = std::move(attempt);
+          trajectory_error = error;
+        }
+        if (usable) break;
       }
-    for (int k = 0; k < std::min<int>(kTargetsTried, tour->order.size()); ++k) {
-      const int candidate = tour->order[k];
-      t = Clock::now();
-      auto path = local_path_to(candidate);
-      if (!path.ok()) return path.status();
-      local_ms += Ms(t, Clock::now());
-      t = Clock::now();
-      problem.waypoints = *path;
-      auto attempt = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
-      trajectory_ms += Ms(t, Clock::now());
-      ++tried;
-      std::string error;
-      if (!attempt.ok()) {
-        // Out of time or cancelled: say so. Anything else (e.g. a diverged
-        // optimisation) is this plan's failure, not the request's: no path now.
-        if (absl::IsDeadlineExceeded(attempt.status()) || absl::IsCancelled(attempt.status())) return attempt.status();
-        error = absl::StrCat("; trajectory optimisation failed: ", attempt.status().message());
-        TrajectoryResult failed;
-        failed.summary.status = TrajectoryStatus::kFailed;
-        attempt = std::move(failed);
-      }
-      const bool usable = attempt->summary.status == TrajectoryStatus::kOk ||
-                          attempt->summary.status == TrajectoryStatus::kInfeasible;
-      if (k == 0 || usable) {  // the first target's failure is the one to report
-        nbv = candidate;
-        local = *std::move(path);
-        trajectory = std::move(attempt);
-        trajectory_error = error;
-      }
-      if (usable) break;
-    }
+      return absl::OkStatus();
+    };
+    if (absl::Status s = try_targets(); !s.ok()) return s;
+    // When the known-free ball blocks every target, the drone stands in space
+    // it has not seen (it flew in where unknown counted as free): plan once
+    // more without the ball, guarded by the client's safety monitor, rather
+    // than hold there for ever.
+    bool unseen_fallback = false;
+    if (!Usable(trajectory->summary) && trajectory->summary.unseen_near_start) {
+      problem.known_free_radius_m = 0.0;
+      unseen_fallback = true;
+      if (absl::Status s = try_targets(); !s.ok()) return s;
     }
     timings->set_local_ms(local_ms);
     timings->set_trajectory_ms(trajectory_ms);
@@ -659,8 +659,7 @@ class HierarchicalPlanner final : public Planner {
     {
       const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
       const bool same = viewpoint_cluster[nbv] == same_target;
-      const bool usable = trajectory->summary.status == TrajectoryStatus::kOk ||
-                          trajectory->summary.status == TrajectoryStatus::kInfeasible;
+      const bool usable = Usable(trajectory->summary);
       next.set_has_target(true);
       ToProto(target.centroid_m.cast<double>(), next.mutable_target_centroid_m());
       *next.mutable_target_view() = ToProto(target_view);
@@ -722,7 +721,7 @@ class HierarchicalPlanner final : public Planner {
                                           "; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s",
                                           tried <= 1                                  ? ""
-                                          : ts.status == TrajectoryStatus::kOk || ts.status == TrajectoryStatus::kInfeasible
+                                          : Usable(ts)
                                               ? absl::StrCat(", to tour target ", tried, ": none to the ", tried - 1, " before")
                                               : absl::StrCat(", none to the first ", tried, " tour targets"),
                                           unseen_fallback ? "; unseen space near the drone allowed: no trajectory kept to seen space" : "",

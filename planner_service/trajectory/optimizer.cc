@@ -276,6 +276,8 @@ double RetimeFactor(const TrajectoryProblem& problem, const Splines& s) {
   return std::max({m.v / v_lim, std::sqrt(m.a / a_lim), m.w / w_lim});
 }
 
+constexpr const char* kUnseenNearStart = "unknown space near the drone (not yet seen)";
+
 const char* TraversalFailure(const VoxelMap& map, const Esdf& esdf, const TrajectoryProblem& problem,
                              const Eigen::Vector3d& p, double* clearance) {
   const Eigen::Vector3i v = map.VoxelIndex(p);
@@ -286,7 +288,7 @@ const char* TraversalFailure(const VoxelMap& map, const Esdf& esdf, const Trajec
   if (state == VoxelState::kUnknown && !problem.unknown_is_free) return "unknown space";
   if (state == VoxelState::kUnknown && problem.known_free_radius_m > 0 &&
       (p - problem.waypoints.front().position_m).norm() <= problem.known_free_radius_m) {
-    return "unknown space near the drone (not yet seen)";
+    return kUnseenNearStart;
   }
   if (problem.forbidden && problem.forbidden(p)) return "inside the predicted building (S_I)";
   *clearance = esdf.VoxelDistance(v);
@@ -600,6 +602,7 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
       summary.failure_position_m = bad;
       double clearance = -1;
       const char* why = TraversalFailure(*problem.map, *problem.esdf, problem, bad, &clearance);
+      summary.unseen_near_start = why == kUnseenNearStart;
       summary.message = absl::StrFormat("not traversable at t = %.2f s (%.2f, %.2f, %.2f): %s", summary.failure_time_s,
                                         bad.x(), bad.y(), bad.z(), why);
       if (clearance >= 0) {

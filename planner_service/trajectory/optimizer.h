@@ -157,6 +157,9 @@ struct TrajectorySummary {
   // The budget or the StopCondition ended the optimisation early; the
   // trajectory is still re-timed and validated (status says whether it is usable).
   bool cut_short = false;
+  // The first collision is unknown space inside the known-free ball
+  // (TrajectoryProblem::known_free_radius_m): space the drone has not seen.
+  bool unseen_near_start = false;
   // Why status is not kOk (the failed check, its time and position); else empty.
   std::string message;
   // Time (from the start) and position of the first failed check; -1 and
