@@ -6,53 +6,60 @@
 #include "absl/time/clock.h"
 #include "core/grpc/grpc_status.h"
 #include "core/proto_convert.h"
+#include "core/status_macros.h"
 
 namespace predrecon::planner {
 
-grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
-                                  v1::PlanResponse* response) {
-  const absl::Time received = absl::Now();
-  if (absl::Status s = ValidatePlanRequest(*request, limits_); !s.ok()) return ToGrpcStatus(s);
-  const StopCondition stop = StopConditionFor(context);
-  if (absl::Status s = stop.Check("planning"); !s.ok()) return ToGrpcStatus(s);
+absl::StatusOr<v1::PlanResponse> PlanFromRequest(Planner& planner, const v1::PlanRequest& request,
+                                                 const RequestLimits& limits, const StopCondition& stop) {
+  RETURN_IF_ERROR(ValidatePlanRequest(request, limits));
+  RETURN_IF_ERROR(stop.Check("planning"));
 
   PlanInput input;
-  input.drone_id = request->drone_id();
-  input.request_id = request->request_id();
+  input.drone_id = request.drone_id();
+  input.request_id = request.request_id();
   const absl::Time decode_start = absl::Now();
-  absl::StatusOr<SnapshotContent> map = DecodeSnapshot(request->map(), "map");
-  if (!map.ok()) return ToGrpcStatus(map.status());
+  absl::StatusOr<SnapshotContent> map = DecodeSnapshot(request.map(), "map");
+  if (!map.ok()) return map.status();
   input.map = std::move(*map);
-  input.map_crc32 = request->map().payload_crc32();
+  input.map_crc32 = request.map().payload_crc32();
   input.decode_ms = absl::ToDoubleMilliseconds(absl::Now() - decode_start);
-  if (request->has_predicted_surface()) {
-    auto cloud = FromProto(request->predicted_surface(), "predicted_surface");
-    if (!cloud.ok()) return ToGrpcStatus(cloud.status());
+  if (request.has_predicted_surface()) {
+    auto cloud = FromProto(request.predicted_surface(), "predicted_surface");
+    if (!cloud.ok()) return cloud.status();
     input.predicted_surface = std::move(*cloud);
   }
-  input.pose = FromProto(request->pose());
-  input.velocity_mps = FromProto(request->velocity_mps());
-  input.acceleration_mps2 = FromProto(request->acceleration_mps2());
-  input.last_global_direction = FromProto(request->last_global_direction());
-  input.config = request->config();
-  input.params = request->params();
-  input.mode = request->mode();
-  input.time_s = request->time_s();
-  input.state = request->state();
+  input.pose = FromProto(request.pose());
+  input.velocity_mps = FromProto(request.velocity_mps());
+  input.acceleration_mps2 = FromProto(request.acceleration_mps2());
+  input.last_global_direction = FromProto(request.last_global_direction());
+  input.config = request.config();
+  input.params = request.params();
+  input.mode = request.mode();
+  input.time_s = request.time_s();
+  input.state = request.state();
 
   // A planner bug must not reach gRPC as an anonymous UNKNOWN: name it.
   absl::StatusOr<v1::PlanResponse> plan = absl::InternalError("planner did not run");
   try {
-    plan = planner_->Plan(input, stop);
+    plan = planner.Plan(input, stop);
   } catch (const std::exception& e) {
     plan = absl::InternalError(absl::StrCat("planner failed: ", e.what()));
   }
-  if (!plan.ok()) return ToGrpcStatus(plan.status());
+  if (!plan.ok()) return plan.status();
   // Never a late answer: past the deadline the client has given up anyway.
-  if (absl::Status s = stop.Check("planning"); !s.ok()) return ToGrpcStatus(s);
+  RETURN_IF_ERROR(stop.Check("planning"));
+  plan->set_request_id(request.request_id());
+  plan->mutable_timings()->set_decode_ms(input.decode_ms);
+  return plan;
+}
+
+grpc::Status PlannerService::Plan(grpc::ServerContext* context, const v1::PlanRequest* request,
+                                  v1::PlanResponse* response) {
+  const absl::Time received = absl::Now();
+  absl::StatusOr<v1::PlanResponse> plan = PlanFromRequest(*planner_, *request, limits_, StopConditionFor(context));
+  if (!plan.ok()) return ToGrpcStatus(plan.status());
   *response = std::move(*plan);
-  response->set_request_id(request->request_id());
-  response->mutable_timings()->set_decode_ms(input.decode_ms);
   response->mutable_timings()->set_total_ms(absl::ToDoubleMilliseconds(absl::Now() - received));
   return grpc::Status::OK;
 }

@@ -11,6 +11,13 @@
 
 namespace predrecon::planner {
 
+// The service's whole path without a gRPC call: validation, snapshot
+// decoding, conversion to domain types and `planner`, stopping on `stop`.
+// PlannerService::Plan is this plus the call's deadline, cancellation and
+// timings; the fuzz targets (fuzz/) call it directly. Errors as Plan's.
+absl::StatusOr<v1::PlanResponse> PlanFromRequest(Planner& planner, const v1::PlanRequest& request,
+                                                 const RequestLimits& limits, const StopCondition& stop);
+
 class PlannerService final : public v1::Planner::Service {
  public:
   // Borrows `planner`, which must outlive the service.

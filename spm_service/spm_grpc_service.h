@@ -12,6 +12,13 @@
 
 namespace predrecon::spm {
 
+// The service's Predict path without a gRPC call: validation, conversion,
+// `predictor`, conversion back, stopping on `stop`.
+// SurfacePredictionService::Predict is this plus the call's deadline,
+// cancellation and total time; the fuzz targets (fuzz/) call it directly.
+absl::StatusOr<v1::PredictResponse> PredictFromRequest(SurfacePredictor& predictor, const v1::PredictRequest& request,
+                                                       const RequestLimits& limits, const StopCondition& stop);
+
 class SurfacePredictionService final : public v1::SurfacePrediction::Service {
  public:
   // Borrows `predictor`, which must outlive the service.
