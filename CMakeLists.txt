@@ -32,6 +32,8 @@ find_package(gRPC CONFIG REQUIRED)
 find_package(absl CONFIG REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
+option(PREDRECON_FUZZ "Build the libFuzzer targets of fuzz/ (clang; scripts/fuzz.sh)" OFF)
+
 include(CTest)
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)
@@ -49,4 +51,8 @@ add_subdirectory(client)
 add_subdirectory(tools)
 if(BUILD_TESTING)
   add_subdirectory(tests)
+endif()
+# The fuzz targets (PREDRECON_FUZZ), or their seed corpora replayed as ctest tests.
+if(PREDRECON_FUZZ OR BUILD_TESTING)
+  add_subdirectory(fuzz)
 endif()

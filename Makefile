@@ -2,8 +2,13 @@
 # missing system packages, configure and build Release into build/.
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
+# `make fuzz`: seconds per fuzz target (docs/reliability.md, "Fuzzing").
+FUZZ_SECONDS ?= 60
+# `make test` ends with this many seconds per fuzz target when clang and
+# libFuzzer are installed (0: skip); the first run builds build-fuzz/.
+TEST_FUZZ_SECONDS ?= 3
 
-.PHONY: all deps configure build test mission clean
+.PHONY: all deps configure build test mission fuzz clean
 
 all: build
 
@@ -21,6 +26,14 @@ build: configure
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
+	@if [ "$(TEST_FUZZ_SECONDS)" != 0 ]; then \
+	  bash scripts/fuzz.sh --if-available --seconds=$(TEST_FUZZ_SECONDS) --jobs=$(JOBS); fi
+
+# Installs clang and libFuzzer if missing, builds build-fuzz/ and runs every
+# fuzz target for FUZZ_SECONDS (summary in build-fuzz/fuzz_summary.md).
+fuzz:
+	@bash scripts/install_deps.sh --fuzz
+	bash scripts/fuzz.sh --seconds=$(FUZZ_SECONDS) --jobs=$(JOBS)
 
 mission: build
 	@bash scripts/mission.sh $(BUILD_DIR)

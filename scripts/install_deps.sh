@@ -6,6 +6,8 @@
 #
 #   scripts/install_deps.sh            install what is missing
 #   scripts/install_deps.sh --check    list what is missing; exit 1 if anything is
+#   scripts/install_deps.sh --fuzz     also the optional fuzzing group (`make fuzz`)
+#                                      (combines with --check)
 set -euo pipefail
 
 PACKAGES=(
@@ -24,6 +26,20 @@ PACKAGES=(
   libopenblas0-pthread
 )
 
+# Optional: clang and libFuzzer for the fuzz targets (fuzz/, scripts/fuzz.sh).
+# Not installed by default: `make test` runs a short fuzz pass only where they
+# are, so a fresh machine does not pay for the clang build.
+FUZZ_PACKAGES=(clang libclang-rt-dev)
+
+check=0
+for a in "$@"; do
+  case "$a" in
+    --check) check=1 ;;
+    --fuzz) PACKAGES+=("${FUZZ_PACKAGES[@]}") ;;
+    *) echo "install_deps.sh: unknown argument $a" >&2; exit 2 ;;
+  esac
+done
+
 missing=()
 for p in "${PACKAGES[@]}"; do
   if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
@@ -31,7 +47,7 @@ for p in "${PACKAGES[@]}"; do
   fi
 done
 
-if [[ "${1:-}" == "--check" ]]; then
+if ((check)); then
   if ((${#missing[@]})); then
     echo "missing: ${missing[*]}"
     exit 1

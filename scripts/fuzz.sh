@@ -1,0 +1,140 @@
+#!/usr/bin/env bash
+# `make fuzz`: builds the libFuzzer targets of fuzz/ with clang into their own
+# folder (build-fuzz/: -fsanitize=fuzzer,address,undefined; only the libraries
+# the targets need are built) and runs each for a given time, then writes a
+# summary per target: executions, exec/s, corpus size, peak RSS and the result
+# (ok, or the kind of finding with its reproducer). docs/reliability.md,
+# "Fuzzing", describes the targets.
+#
+#   scripts/fuzz.sh [--seconds=60] [--targets=a,b,...] [--dir=build-fuzz] [--jobs=N]
+#                   [--build-only] [--if-available] [--summary=FILE]
+#
+#   FUZZ_SECONDS, FUZZ_TARGETS, FUZZ_JOBS   the same as the flags (flags win)
+#   --if-available   exit 0 with a note when clang or libFuzzer is missing
+#                    (what `make test` uses), instead of failing
+#
+# Each target fuzzes a working corpus build-fuzz/corpus/<target>/ that starts
+# from the committed seeds (fuzz/corpus/<target>/) and the reproducers of
+# crashes once found (fuzz/regressions/<target>/); what it finds stays there,
+# not in the source tree. Findings go to build-fuzz/artifacts/<target>/
+# (crash-*, timeout-*, leak-*, oom-*): copy one to fuzz/regressions/<target>/
+# with the fix, and the gcc build's ctest test fuzz_<target> replays it.
+# Exit status: 0 when no target found anything, 1 otherwise.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+SECONDS_PER_TARGET=${FUZZ_SECONDS:-60}
+TARGETS=${FUZZ_TARGETS:-}
+DIR=build-fuzz
+JOBS=${FUZZ_JOBS:-$(nproc)}
+BUILD_ONLY=0
+IF_AVAILABLE=0
+SUMMARY=""
+for a in "$@"; do
+  case "$a" in
+    --seconds=*) SECONDS_PER_TARGET=${a#*=} ;;
+    --targets=*) TARGETS=${a#*=} ;;
+    --dir=*) DIR=${a#*=} ;;
+    --jobs=*) JOBS=${a#*=} ;;
+    --build-only) BUILD_ONLY=1 ;;
+    --if-available) IF_AVAILABLE=1 ;;
+    --summary=*) SUMMARY=${a#*=} ;;
+    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    *) echo "fuzz.sh: unknown argument $a" >&2; exit 2 ;;
+  esac
+done
+SUMMARY=${SUMMARY:-$DIR/fuzz_summary.md}
+
+# Every target, with the largest input it gets (-max_len, bytes) and the
+# per-input time limit (-timeout, seconds). plan_request's harness gives the
+# planner a 1 s deadline: a run past 10 s is the planner not honouring it.
+declare -A MAX_LEN=(
+  [snapshot]=65536 [snapshot_raw]=32768 [plan_request]=131072 [predict_request]=16384
+  [recorded_mission]=65536 [mission_config]=4096 [mesh_obj]=4096 [mesh_ply]=4096
+  [point_cloud]=4096 [tsplib]=4096 [colmap]=4096)
+ALL_TARGETS="snapshot snapshot_raw plan_request predict_request recorded_mission mission_config mesh_obj mesh_ply point_cloud tsplib colmap"
+TIMEOUT_S=10
+RSS_LIMIT_MB=2048
+TARGETS=${TARGETS//,/ }
+TARGETS=${TARGETS:-$ALL_TARGETS}
+
+# clang and libFuzzer (Debian: clang, libclang-rt-dev; scripts/install_deps.sh --fuzz).
+missing=""
+command -v clang++ >/dev/null 2>&1 || missing="clang++"
+if [[ -z "$missing" ]]; then
+  rt=$(clang++ -print-file-name=libclang_rt.fuzzer-x86_64.a 2>/dev/null || true)
+  if [[ ! -f "$rt" ]]; then
+    rt="$(clang++ -print-runtime-dir 2>/dev/null || true)/libclang_rt.fuzzer-x86_64.a"
+    [[ -f "$rt" ]] || missing="libFuzzer (libclang-rt-dev)"
+  fi
+fi
+if [[ -n "$missing" ]]; then
+  if ((IF_AVAILABLE)); then
+    echo "[fuzz] skipped: no $missing (install with: bash scripts/install_deps.sh --fuzz)"
+    exit 0
+  fi
+  echo "[fuzz] error: no $missing (install with: bash scripts/install_deps.sh --fuzz)" >&2
+  exit 1
+fi
+
+if [[ ! -f "$DIR/CMakeCache.txt" ]]; then
+  gen=$(command -v ninja >/dev/null 2>&1 && echo Ninja || echo "Unix Makefiles")
+  san="-fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined -fno-sanitize=vptr"
+  san+=" -fno-omit-frame-pointer"
+  CC=clang CXX=clang++ cmake -S . -B "$DIR" -G "$gen" -DCMAKE_BUILD_TYPE=Fuzz -DPREDRECON_FUZZ=ON \
+    -DBUILD_TESTING=OFF \
+    -DCMAKE_C_FLAGS_FUZZ="-O2 -gline-tables-only" -DCMAKE_CXX_FLAGS_FUZZ="-O2 -gline-tables-only" \
+    -DCMAKE_C_FLAGS="$san" -DCMAKE_CXX_FLAGS="$san" \
+    -DCMAKE_EXE_LINKER_FLAGS="-fsanitize=address,undefined" \
+    -DCMAKE_SHARED_LINKER_FLAGS="-fsanitize=address,undefined" >/dev/null
+fi
+build_targets=()
+for t in $TARGETS; do build_targets+=(--target "fuzz_$t"); done
+echo "[fuzz] building ${TARGETS// /, } in $DIR (clang, ASan + UBSan + libFuzzer, -j$JOBS)"
+build_start=$(date +%s)
+cmake --build "$DIR" -j "$JOBS" "${build_targets[@]}"
+echo "[fuzz] build took $(( $(date +%s) - build_start )) s"
+((BUILD_ONLY)) && exit 0
+
+# LibTorch's OpenMP threads must not spin (docs/spm.md).
+export OMP_WAIT_POLICY=${OMP_WAIT_POLICY:-PASSIVE}
+export ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1:abort_on_error=1:symbolize=1}
+export UBSAN_OPTIONS=${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}
+
+mkdir -p "$(dirname "$SUMMARY")"
+{
+  echo "| target | seconds | executions | exec/s | corpus | peak RSS MB | result |"
+  echo "|---|---:|---:|---:|---:|---:|---|"
+} >"$SUMMARY"
+failed=0
+for t in $TARGETS; do
+  work="$DIR/corpus/$t"
+  art="$DIR/artifacts/$t"
+  log="$DIR/logs/$t.log"
+  mkdir -p "$work" "$art" "$(dirname "$log")"
+  seeds=("fuzz/corpus/$t")
+  [[ -d "fuzz/regressions/$t" ]] && seeds+=("fuzz/regressions/$t")
+  echo "[fuzz] $t: ${SECONDS_PER_TARGET} s, -max_len=${MAX_LEN[$t]}"
+  start=$(date +%s)
+  rc=0
+  "$DIR/bin/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -max_len="${MAX_LEN[$t]}" -timeout="$TIMEOUT_S" \
+    -rss_limit_mb="$RSS_LIMIT_MB" -print_final_stats=1 -artifact_prefix="$art/" "$work" "${seeds[@]}" \
+    >"$log" 2>&1 || rc=$?
+  took=$(( $(date +%s) - start ))
+  stat() { grep -m1 "stat::$1:" "$log" | awk '{print $2}'; }
+  execs=$(stat number_of_executed_units); rate=$(stat average_exec_per_sec); rss=$(stat peak_rss_mb)
+  corpus=$(find "$work" -type f | wc -l)
+  result="ok"
+  if ((rc != 0)); then
+    failed=1
+    finding=$(ls -t "$art" 2>/dev/null | grep -E '^(crash|timeout|leak|oom)-' | head -1 || true)
+    kind=$(grep -m1 -o -E 'ERROR: (AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer|libFuzzer): [a-zA-Z-]+' \
+      "$log" || grep -m1 -o -E 'runtime error: .{0,60}' "$log" || echo "exit $rc")
+    result="**${kind}** ${finding:+$art/$finding}"
+    echo "[fuzz] $t: $kind; log: $log"
+  fi
+  echo "| $t | $took | ${execs:-?} | ${rate:-?} | $corpus | ${rss:-?} | $result |" >>"$SUMMARY"
+done
+echo "[fuzz] summary ($SUMMARY):"
+cat "$SUMMARY"
+exit $failed
