@@ -8,6 +8,7 @@ add_library(predrecon_client STATIC
   coverage.cc
   dataset.cc
   mission.cc
+  offline_plan.cc
   oracle_predictor.cc
   report.cc
   safety_monitor.cc
@@ -16,7 +17,7 @@ add_library(predrecon_client STATIC
 target_include_directories(predrecon_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(predrecon_client SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(predrecon_client
-  PUBLIC predrecon_core predrecon_sim predrecon_spm predrecon_server_lib predrecon_grpc predrecon_pcl_io
+  PUBLIC predrecon_core predrecon_sim predrecon_offline predrecon_spm predrecon_server_lib predrecon_grpc predrecon_pcl_io
          absl::status absl::statusor absl::strings absl::str_format absl::time absl::flat_hash_map
   PRIVATE ${OpenCV_LIBS} gRPC::grpc++ Threads::Threads)
 

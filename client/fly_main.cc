@@ -25,7 +25,9 @@
 #include "spm_service/inference_engine.h"
 #include "client/services.h"
 #include "core/cli.h"
+#include "client/offline_plan.h"
 #include "core/mission_config.h"
+#include "core/proto_convert.h"
 #include "core/validation.h"
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
@@ -97,6 +99,9 @@ ABSL_FLAG(bool, pictures, true, "write the path and coverage pictures");
 ABSL_FLAG(int, prediction_every, 1, "write every n-th prediction as PLY (0: none)");
 ABSL_FLAG(double, progress_period_s, 10, "seconds of mission time between progress lines (0: none)");
 ABSL_FLAG(bool, log_cycles, false, "print one line per planning cycle (status, planner message, compute time)");
+ABSL_FLAG(std::string, plan, "",
+          "fly this offline coverage plan (predrecon-plan-offline) instead of planning online; its config and start "
+          "replace --config, --camera_pitch_deg and the default start");
 ABSL_FLAG(double, connect_timeout_s, 5, "how long to wait for a remote service, seconds");
 
 namespace {
@@ -154,6 +159,15 @@ int main(int argc, char** argv) {
     return 2;
   }
   options.orbit_first = absl::GetFlag(FLAGS_orbit_first) || options.prior == predrecon::client::PriorSource::kOrbitMap;
+  if (const std::string path = absl::GetFlag(FLAGS_plan); !path.empty()) {
+    auto plan = predrecon::client::ReadCoveragePlan(path);
+    if (!plan.ok()) return Fail(plan.status());
+    options.config = plan->config();
+    options.plan = plan->trajectory();
+    options.start_pose = predrecon::FromProto(plan->start());
+    options.prior = predrecon::client::PriorSource::kObservedMap;  // no SPM: nothing is planned online
+    options.orbit_first = false;
+  }
   options.orbit.standoff_m = absl::GetFlag(FLAGS_orbit_standoff_m);
   options.orbit.height_share = absl::GetFlag(FLAGS_orbit_height_share);
   options.start_azimuth_rad = absl::GetFlag(FLAGS_start_azimuth_deg) * M_PI / 180.0;

@@ -98,7 +98,7 @@ class Mission {
     RETURN_IF_ERROR(Setup());
     Log(absl::StrCat("scene ", scene_.name, ", planner ", services_->planner_endpoint(), ", spm ",
                      services_->spm_endpoint(), ", output ", o_.out_dir));
-    absl::Status flown = TakeOff();
+    absl::Status flown = o_.plan ? FlyPlan() : TakeOff();
     if (flown.ok()) flown = Loop();
     if (!flown.ok()) stop_reason_ = absl::StrCat("error: ", flown.message());
     absl::Status written = Finish();
@@ -196,21 +196,7 @@ class Mission {
     }
 
     // The start: on the ground, in front of the building, facing it.
-    const Bounds3d target = FromProto(config_.target_bounds());
-    Pose4 start;
-    if (o_.start_pose) {
-      start = *o_.start_pose;
-    } else {
-      // Along the azimuth, start_standoff_m beyond where the ray leaves the footprint.
-      const Eigen::Vector2d u(std::cos(o_.start_azimuth_rad), std::sin(o_.start_azimuth_rad));
-      const Eigen::Vector2d half = 0.5 * target.sizes().head<2>();
-      const double exit = std::min(std::abs(u.x()) > 1e-9 ? half.x() / std::abs(u.x()) : 1e18,
-                                   std::abs(u.y()) > 1e-9 ? half.y() / std::abs(u.y()) : 1e18);
-      const Eigen::Vector2d xy = target.center().head<2>() + u * (exit + o_.start_standoff_m);
-      start.position_m = {xy.x(), xy.y(), config_.ground_height_m() + 0.3};
-      const Eigen::Vector3d to = target.center() - start.position_m;
-      start.yaw_rad = std::atan2(to.y(), to.x());
-    }
+    const Pose4 start = o_.start_pose ? *o_.start_pose : MissionStartPose(config_, o_.start_azimuth_rad, o_.start_standoff_m);
     if (!map_->InMap(start.position_m)) {
       return absl::InvalidArgumentError(absl::StrCat("start position (", start.position_m.x(), ", ",
                                                      start.position_m.y(), ", ", start.position_m.z(),
@@ -291,6 +277,38 @@ class Mission {
     ref_goal_ = goal;
     RETURN_IF_ERROR(Sense());  // the first frame, on the ground
     return Advance(ref_end_s_ - now());
+  }
+
+  // An offline plan (MissionOptions::plan): its trajectory from now on, no planning.
+  absl::Status FlyPlan() {
+    spm_state_ = SpmState::kOff;
+    v1::Trajectory t = *o_.plan;
+    t.set_start_time_s(now());
+    auto trajectory = TrajectoryReference::Create(t);
+    if (!trajectory.ok()) return trajectory.status();
+    auto shared = std::make_shared<TrajectoryReference>(std::move(*trajectory));
+    ref_ = [shared](double time_s) { return shared->At(time_s); };
+    ref_kind_ = RefKind::kTrajectory;
+    ref_end_s_ = shared->end_time_s();
+    ref_goal_ = shared->final_position_m();
+    planned_length_m_ += shared->length_m();
+    Log(absl::StrFormat("flying the offline plan: %.1f m, %.0f s", shared->length_m(), t.duration_s()));
+    return Sense();  // the first frame, on the ground
+  }
+
+  // The plan flown to its end, or stopped by the safety monitor; else one step.
+  absl::Status PlanStep() {
+    if (ref_kind_ == RefKind::kHover) {
+      stop_reason_ = "safety stop on the offline plan (it is not safe in this world)";
+      stop_ = true;
+      return absl::OkStatus();
+    }
+    if (now() >= ref_end_s_ + 0.5) {
+      complete_ = true;
+      stop_reason_ = "the offline plan is flown";
+      return absl::OkStatus();
+    }
+    return Step(o_.sim_step_s);
   }
 
   // The predefined orbit (OrbitOptions) after the poses so far: a straight
@@ -486,6 +504,7 @@ class Mission {
   void Progress() {
     const char* what = ref_kind_ == RefKind::kTakeoff ? "take-off"
                        : ref_kind_ == RefKind::kHover ? "hovering"
+                       : o_.plan                      ? "offline plan"
                        : have_prediction_             ? "covering"
                                                       : "exploring";
     Log(absl::StrFormat("t %6.1f s | path %6.1f m | images %4d | coverage %5.1f %% | cycle %3d | %s | wall %.0f s",
@@ -496,10 +515,14 @@ class Mission {
   // --- The loop ---------------------------------------------------------------
 
   absl::Status Loop() {
-    while (!complete_) {
+    while (!complete_ && !stop_) {
       if (std::string reason = BudgetExhausted(); !reason.empty()) {
         stop_reason_ = reason;
         return absl::OkStatus();
+      }
+      if (o_.plan) {
+        RETURN_IF_ERROR(PlanStep());
+        continue;
       }
       if (SpmWanted() && now() >= next_predict_s_ - 1e-9) {
         RETURN_IF_ERROR(Predict());
@@ -897,6 +920,7 @@ class Mission {
 
   std::string MethodName() const {
     if (!o_.method.empty()) return o_.method;
+    if (o_.plan) return "offline_plan";
     return absl::StrCat(PriorSourceName(o_.prior), o_.orbit_first ? "+orbit" : "");
   }
 
@@ -1081,6 +1105,7 @@ class Mission {
   v1::Vec3 last_global_direction_;
   std::map<std::string, int64_t> triggers_;
   bool complete_ = false;
+  bool stop_ = false;  // the mission ends without completing (an offline plan's safety stop)
   std::string stop_reason_;
   double planned_length_m_ = 0.0;
   int64_t last_snapshot_bytes_ = 0;
@@ -1112,6 +1137,9 @@ const char* PriorSourceName(PriorSource source) {
 }
 
 absl::Status MissionOptions::Validate() const {
+  if (plan && (!start_pose || orbit_first)) {
+    return absl::InvalidArgumentError("plan: needs start_pose (the plan's start) and no orbit_first");
+  }
   if (prior == PriorSource::kOrbitMap && !orbit_first) {
     return absl::InvalidArgumentError("prior: orbit_map needs orbit_first (the coarse model comes from the orbit)");
   }
@@ -1182,6 +1210,21 @@ absl::Status MissionOptions::Validate() const {
     return absl::InvalidArgumentError("config: needs target_bounds and flight_bounds (see MissionConfigForScene)");
   }
   return absl::OkStatus();
+}
+
+Pose4 MissionStartPose(const v1::MissionConfig& config, double azimuth_rad, double standoff_m) {
+  const Bounds3d target = FromProto(config.target_bounds());
+  // Along the azimuth, standoff_m beyond where the ray leaves the footprint.
+  const Eigen::Vector2d u(std::cos(azimuth_rad), std::sin(azimuth_rad));
+  const Eigen::Vector2d half = 0.5 * target.sizes().head<2>();
+  const double exit = std::min(std::abs(u.x()) > 1e-9 ? half.x() / std::abs(u.x()) : 1e18,
+                               std::abs(u.y()) > 1e-9 ? half.y() / std::abs(u.y()) : 1e18);
+  const Eigen::Vector2d xy = target.center().head<2>() + u * (exit + standoff_m);
+  Pose4 start;
+  start.position_m = {xy.x(), xy.y(), config.ground_height_m() + 0.3};
+  const Eigen::Vector3d to = target.center() - start.position_m;
+  start.yaw_rad = std::atan2(to.y(), to.x());
+  return start;
 }
 
 v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m,

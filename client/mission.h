@@ -88,6 +88,13 @@ struct MissionOptions {
   // by kOrbitMap, allowed with the others).
   bool orbit_first = false;
   OrbitOptions orbit;
+  // An offline coverage plan's trajectory (predrecon-plan-offline, sampled
+  // form from time 0) to fly instead of planning: no take-off sequence, no
+  // Predict or Plan calls; the mission completes when the trajectory ends.
+  // Capture, coverage, the safety monitor and the report work as in any
+  // mission; a safety stop ends it (the plan is not safe in the world).
+  // Needs start_pose (the plan's start); excludes orbit_first.
+  std::optional<v1::Trajectory> plan;
   std::string out_dir = "out/mission";
   // Cameras, limits and bounds sent with every PlanRequest; see
   // MissionConfigForScene. The capture camera's field of view and range are
@@ -178,6 +185,11 @@ struct MissionOptions {
 // the top, from the ground.
 v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m = 8.0,
                                         double margin_z_m = 4.0);
+
+// Where a mission starts by default: on the ground (0.3 m up), along
+// `azimuth_rad` from the target bounds' centre, `standoff_m` beyond where the
+// ray leaves their footprint, facing the centre.
+Pose4 MissionStartPose(const v1::MissionConfig& config, double azimuth_rad, double standoff_m);
 
 struct MissionResult {
   bool completed = false;   // the planner said complete

@@ -37,3 +37,7 @@ target_link_libraries(predrecon_trajectory PUBLIC
 # The whole hierarchical planner (all stages above) behind the Planner interface.
 add_library(predrecon_hierarchical_planner STATIC hierarchical_planner.cc)
 target_link_libraries(predrecon_hierarchical_planner PUBLIC predrecon_planner predrecon_trajectory)
+
+# Offline coverage planning with full knowledge (issue 17, docs/offline.md). No gRPC.
+add_library(predrecon_offline STATIC offline_planner.cc)
+target_link_libraries(predrecon_offline PUBLIC predrecon_planner predrecon_core absl::flat_hash_set absl::str_format)

@@ -5,7 +5,8 @@ set(PREDRECON_PROTOS
   predrecon/v1/map.proto
   predrecon/v1/spm.proto
   predrecon/v1/planner.proto
-  predrecon/v1/mission.proto)
+  predrecon/v1/mission.proto
+  predrecon/v1/offline.proto)
 set(PREDRECON_SERVICE_PROTOS
   predrecon/v1/spm.proto
   predrecon/v1/planner.proto)

@@ -57,3 +57,7 @@ target_link_libraries(predrecon-eval-recon PRIVATE predrecon_recon predrecon_sim
   absl::str_format)
 add_executable(predrecon-bench-missions bench_missions_main.cc)
 target_link_libraries(predrecon-bench-missions PRIVATE predrecon_recon predrecon_cli absl::strings absl::str_format)
+
+# Offline coverage planning with full knowledge: re-flights and the benchmark's yardstick (issue 17, docs/offline.md).
+add_executable(predrecon-plan-offline plan_offline_main.cc)
+target_link_libraries(predrecon-plan-offline PRIVATE predrecon_client predrecon_cli absl::strings absl::str_format)

@@ -1,0 +1,556 @@
+#include "planner_service/offline_planner.h"
+
+#include <algorithm>
+#include <chrono>
+#include <memory>
+#include <cmath>
+#include <numeric>
+#include <queue>
+
+#include "absl/container/flat_hash_map.h"
+#include "absl/container/flat_hash_set.h"
+#include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
+#include "core/proto_convert.h"
+#include "planner_service/internal/parallel_for.h"
+#include "planner_service/viewpoints.h"
+#include "predrecon/v1/offline.pb.h"
+#include "predrecon/v1/planner.pb.h"
+
+namespace predrecon::planner {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double SecondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+int64_t CellKey(const Eigen::Vector3d& p, double cell) {
+  const Eigen::Vector3i c = (p / cell).array().floor().cast<int>();
+  return (int64_t{c.x()} + (1 << 20)) | ((int64_t{c.y()} + (1 << 20)) << 21) | ((int64_t{c.z()} + (1 << 20)) << 42);
+}
+
+// A candidate view: two capture poses at one yaw, a sideways baseline apart.
+struct Candidate {
+  Pose4 mid;
+  Eigen::Vector3d a, b;
+  std::vector<int> covers;  // surface samples the pair covers
+};
+
+// The coverage model shared by candidates and by CoveredByViews.
+class Visibility {
+ public:
+  Visibility(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+             std::function<bool(const Eigen::Vector3d&)> reachable = {})
+      : problem_(problem),
+        options_(options),
+        cos_max_incidence_(std::cos(options.max_incidence_angle_rad)),
+        reachable_(std::move(reachable)) {
+    PinholeCamera camera = problem.camera;
+    camera.min_range_m = std::max(camera.min_range_m, options.min_range_m);
+    camera.max_range_m = options.range_share * camera.max_range_m;
+    ViewpointOptions vo;
+    vo.clearance_m = options.clearance_m;
+    vo.occlusion_tolerance_m = options.occlusion_tolerance_m;
+    const Eigen::Vector3d margin(options.bounds_margin_m, options.bounds_margin_m, 0.0);
+    vo.flight_bounds_m = Bounds3d(problem.flight_bounds_m.min() + margin,
+                                  problem.flight_bounds_m.max() - margin - Eigen::Vector3d(0, 0, options.bounds_margin_m));
+    vo.min_height_m = problem.min_z_m;
+    sampler_ = std::make_unique<ViewpointSampler>(problem.map, problem.esdf, camera, problem.camera_pitch_rad, vo);
+  }
+
+  bool Admissible(const Eigen::Vector3d& p) const { return sampler_->Admissible(p) && (!reachable_ || reachable_(p)); }
+
+  // Whether the pose sees sample i usably (frustum, range, incidence, sight line).
+  bool Sees(const Pose4& pose, const Eigen::Isometry3d& T_C_W, int i) const {
+    const Eigen::Vector3f& s = problem_.surface.points_m[i];
+    const Eigen::Vector3d to_camera = pose.position_m - s.cast<double>();
+    const double range = to_camera.norm();
+    if (range < 1e-6) return false;
+    if (problem_.surface.normals[i].cast<double>().dot(to_camera) < cos_max_incidence_ * range) return false;
+    return sampler_->Visible(pose, T_C_W, s);
+  }
+
+  // The samples both poses see from directions the triangulation angle apart.
+  std::vector<int> PairCovers(const Pose4& a, const Pose4& b) const {
+    const Eigen::Isometry3d Ta = CameraPoseInWorld(a, problem_.camera_pitch_rad).inverse();
+    const Eigen::Isometry3d Tb = CameraPoseInWorld(b, problem_.camera_pitch_rad).inverse();
+    const double cos_min_angle = std::cos(options_.min_triangulation_angle_rad);
+    std::vector<int> out;
+    const int n = static_cast<int>(problem_.surface.size());
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d s = problem_.surface.points_m[i].cast<double>();
+      const Eigen::Vector3d ra = (a.position_m - s).normalized(), rb = (b.position_m - s).normalized();
+      if (ra.dot(rb) > cos_min_angle) continue;
+      if (Sees(a, Ta, i) && Sees(b, Tb, i)) out.push_back(i);
+    }
+    return out;
+  }
+
+ private:
+  const OfflinePlanProblem& problem_;
+  const OfflinePlannerOptions& options_;
+  double cos_max_incidence_;
+  std::function<bool(const Eigen::Vector3d&)> reachable_;
+  std::unique_ptr<ViewpointSampler> sampler_;
+};
+
+using SegmentFreeFn = std::function<bool(const Eigen::Vector3d&, const Eigen::Vector3d&)>;
+
+Eigen::Vector3d Sideways(double yaw) { return {-std::sin(yaw), std::cos(yaw), 0.0}; }
+
+// The candidate pairs around one seed (step 1 of the header).
+void SeedCandidates(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                    const Visibility& visibility, const SegmentFreeFn& segment_free, int seed,
+                    std::vector<Candidate>* out) {
+  const Eigen::Vector3d s = problem.surface.points_m[seed].cast<double>();
+  const Eigen::Vector3d n = problem.surface.normals[seed].cast<double>().normalized();
+  const bool roof = n.z() > 0.5;
+  const double base = std::atan2(n.y(), n.x());
+  const int azimuths = roof ? options.roof_azimuth_samples : options.azimuth_samples;
+  // Elevation of the direction seed -> camera: the camera's ray to the seed lies in pitch +- half.
+  const double vfov = 2.0 * std::atan(0.5 * problem.camera.height_px / problem.camera.fy);
+  const double half = 0.5 * options.elevation_share * vfov;
+  const double cos_max_incidence = std::cos(options.max_incidence_angle_rad);
+  auto lerp = [](double lo, double hi, int i, int count) { return count == 1 ? 0.5 * (lo + hi) : lo + (hi - lo) * i / (count - 1); };
+  for (int ia = 0; ia < azimuths; ++ia) {
+    const double az = roof ? 2.0 * M_PI * ia / azimuths
+                           : base + lerp(-options.azimuth_half_span_rad, options.azimuth_half_span_rad, ia, azimuths);
+    for (int ie = 0; ie < options.elevation_samples; ++ie) {
+      const double el = lerp(-problem.camera_pitch_rad - half, -problem.camera_pitch_rad + half, ie, options.elevation_samples);
+      const Eigen::Vector3d u(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
+      if (u.dot(n) < cos_max_incidence) continue;
+      for (double d : options.view_distances_m) {
+        Pose4 mid;
+        mid.position_m = s + d * u;
+        mid.yaw_rad = NormalizeAngle(az + M_PI);
+        if (!visibility.Admissible(mid.position_m)) continue;
+        const double baseline = 2.3 * d * std::tan(0.5 * options.min_triangulation_angle_rad);
+        const Eigen::Vector3d side = 0.5 * baseline * Sideways(mid.yaw_rad);
+        Candidate c;
+        c.mid = mid;
+        c.a = mid.position_m - side;
+        c.b = mid.position_m + side;
+        if (!visibility.Admissible(c.a) || !visibility.Admissible(c.b) || !segment_free(c.a, c.b)) continue;
+        out->push_back(std::move(c));
+      }
+    }
+  }
+}
+
+// Trapezoidal stop-to-stop profile: distance covered after t of a segment of length L.
+struct Profile {
+  double L = 0, v = 1, a = 1, t_acc = 0, t_total = 0;
+  Profile(double length, double v_max, double a_max) : L(length), v(v_max), a(a_max) {
+    if (L <= v * v / a) {  // triangle
+      v = std::sqrt(L * a);
+      t_acc = v / a;
+      t_total = 2 * t_acc;
+    } else {
+      t_acc = v / a;
+      t_total = 2 * t_acc + (L - v * v / a) / v;
+    }
+    if (L <= 0) t_acc = t_total = 0, v = 0;
+  }
+  // Distance and speed at t in [0, t_total].
+  void At(double t, double* s, double* speed) const {
+    t = std::clamp(t, 0.0, t_total);
+    if (t < t_acc) {
+      *s = 0.5 * a * t * t, *speed = a * t;
+    } else if (t > t_total - t_acc) {
+      const double r = t_total - t;
+      *s = L - 0.5 * a * r * r, *speed = a * r;
+    } else {
+      *s = 0.5 * a * t_acc * t_acc + v * (t - t_acc), *speed = v;
+    }
+  }
+};
+
+struct Vertex {
+  Eigen::Vector3d p;
+  double yaw;
+};
+
+// Times the polyline (stop at every vertex; yaw turns at a constant rate over each segment).
+void TimePolyline(const std::vector<Vertex>& vs, const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                  OfflinePlan* plan) {
+  const double v_max = options.speed_share * problem.v_max_mps;
+  const double dt = options.sample_period_s;
+  plan->sample_period_s = dt;
+  double t = 0.0;       // time at the current segment's start
+  double next = 0.0;    // the next sample's time
+  plan->path_length_m = 0.0;
+  auto emit = [&](const Eigen::Vector3d& p, const Eigen::Vector3d& v, double yaw) {
+    plan->positions_m.push_back(p);
+    plan->velocities_mps.push_back(v);
+    plan->yaws_rad.push_back(yaw);
+  };
+  for (size_t k = 0; k + 1 < vs.size(); ++k) {
+    const Eigen::Vector3d d = vs[k + 1].p - vs[k].p;
+    const double L = d.norm();
+    const double dyaw = NormalizeAngle(vs[k + 1].yaw - vs[k].yaw);
+    const Profile prof(L, v_max, problem.a_max_mps2);
+    const double T = std::max({prof.t_total, std::abs(dyaw) / (0.9 * problem.yaw_rate_radps), 1e-3});
+    const double scale = prof.t_total > 0 ? prof.t_total / T : 0.0;  // time scaling keeps v and a within limits
+    const Eigen::Vector3d dir = L > 1e-9 ? Eigen::Vector3d(d / L) : Eigen::Vector3d::Zero();
+    for (; next < t + T - 1e-9; next += dt) {
+      double s = 0, speed = 0;
+      prof.At((next - t) * scale, &s, &speed);
+      emit(vs[k].p + dir * s, dir * speed * scale, vs[k].yaw + dyaw * (next - t) / T);
+    }
+    t += T;
+    plan->path_length_m += L;
+  }
+  emit(vs.back().p, Eigen::Vector3d::Zero(), vs.back().yaw);  // at rest at the end
+  plan->duration_s = dt * (plan->positions_m.size() - 1);
+  for (double& y : plan->yaws_rad) y = NormalizeAngle(y);
+}
+
+// The voxels a drone can reach from `from` (6-connected through traversable
+// voxels): a view elsewhere (inside the building, in a closed courtyard) is
+// no view.
+std::vector<uint8_t> ReachableVoxels(const VoxelMap& map, const PathFinder& paths, const Eigen::Vector3d& from) {
+  const Eigen::Vector3i dims = map.dims_vox();
+  std::vector<uint8_t> seen(static_cast<size_t>(dims.prod()), 0);
+  const Eigen::Vector3i start = map.VoxelIndex(from);
+  if (!map.InMap(start)) return seen;
+  std::vector<int64_t> stack = {map.LinearIndex(start)};
+  seen[stack.back()] = 1;
+  const Eigen::Vector3i steps[6] = {{1, 0, 0}, {-1, 0, 0}, {0, 1, 0}, {0, -1, 0}, {0, 0, 1}, {0, 0, -1}};
+  while (!stack.empty()) {
+    const Eigen::Vector3i v = map.FromLinear(stack.back());
+    stack.pop_back();
+    for (const Eigen::Vector3i& d : steps) {
+      const Eigen::Vector3i u = v + d;
+      if (!map.InMap(u)) continue;
+      const int64_t i = map.LinearIndex(u);
+      if (seen[i] || !paths.Traversable(map.VoxelCenter(u))) continue;
+      seen[i] = 1;
+      stack.push_back(i);
+    }
+  }
+  return seen;
+}
+
+}  // namespace
+
+absl::Status OfflinePlannerOptions::Validate() const {
+  if (!(seed_spacing_m > 0.05)) return absl::InvalidArgumentError("seed_spacing_m: must be > 0.05");
+  if (view_distances_m.empty()) return absl::InvalidArgumentError("view_distances_m: empty");
+  for (double d : view_distances_m) {
+    if (!(d > 0 && d < 100)) return absl::InvalidArgumentError("view_distances_m: each in (0, 100)");
+  }
+  if (azimuth_samples < 1 || roof_azimuth_samples < 1 || elevation_samples < 1) {
+    return absl::InvalidArgumentError("azimuth_samples, roof_azimuth_samples, elevation_samples: must be >= 1");
+  }
+  if (!(elevation_share > 0 && elevation_share <= 1)) return absl::InvalidArgumentError("elevation_share: in (0, 1]");
+  if (!(min_triangulation_angle_rad > 0 && min_triangulation_angle_rad < M_PI / 2)) {
+    return absl::InvalidArgumentError("min_triangulation_angle_rad: in (0, pi/2)");
+  }
+  if (!(max_incidence_angle_rad > 0 && max_incidence_angle_rad < M_PI / 2)) {
+    return absl::InvalidArgumentError("max_incidence_angle_rad: in (0, pi/2)");
+  }
+  if (!(range_share > 0 && range_share <= 1)) return absl::InvalidArgumentError("range_share: in (0, 1]");
+  if (!(clearance_m >= 0) || !(bounds_margin_m >= 0) || !(occlusion_tolerance_m >= 0)) {
+    return absl::InvalidArgumentError("clearance_m, bounds_margin_m, occlusion_tolerance_m: must be >= 0");
+  }
+  if (min_gain < 1) return absl::InvalidArgumentError("min_gain: must be >= 1");
+  if (!(speed_share > 0 && speed_share <= 1)) return absl::InvalidArgumentError("speed_share: in (0, 1]");
+  if (!(sample_period_s >= 0.01 && sample_period_s <= 1)) return absl::InvalidArgumentError("sample_period_s: in [0.01, 1]");
+  if (threads < 1) return absl::InvalidArgumentError("threads: must be >= 1");
+  if (absl::Status s = path.Validate(); !s.ok()) return absl::InvalidArgumentError(absl::StrCat("path: ", s.message()));
+  if (absl::Status s = tour.Validate(); !s.ok()) return absl::InvalidArgumentError(absl::StrCat("tour: ", s.message()));
+  return absl::OkStatus();
+}
+
+OfflinePlanProblem ProblemFromConfig(const v1::MissionConfig& config) {
+  OfflinePlanProblem p;
+  p.camera = PinholeCamera::FromProto(config.capture_camera());
+  p.camera_pitch_rad = config.capture_camera().pitch_rad();
+  p.v_max_mps = config.limits().max_velocity_mps();
+  p.a_max_mps2 = config.limits().max_acceleration_mps2();
+  p.yaw_rate_radps = config.limits().max_yaw_rate_radps();
+  p.flight_bounds_m = FromProto(config.flight_bounds());
+  p.min_z_m = config.ground_height_m() + config.min_height_m();
+  return p;
+}
+
+PointCloud3f ThinSurface(const PointCloud3f& cloud, double spacing_m) {
+  PointCloud3f out;
+  absl::flat_hash_set<int64_t> taken;
+  for (size_t i = 0; i < cloud.size(); ++i) {
+    if (!taken.insert(CellKey(cloud.points_m[i].cast<double>(), spacing_m)).second) continue;
+    out.points_m.push_back(cloud.points_m[i]);
+    if (cloud.has_normals()) out.normals.push_back(cloud.normals[i]);
+  }
+  return out;
+}
+
+std::vector<uint8_t> CoveredByViews(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                                    const std::vector<Pose4>& views) {
+  const Visibility visibility(problem, options);
+  const int n = static_cast<int>(problem.surface.size());
+  const double cos_min_angle = std::cos(options.min_triangulation_angle_rad);
+  std::vector<Eigen::Isometry3d> T(views.size());
+  for (size_t k = 0; k < views.size(); ++k) T[k] = CameraPoseInWorld(views[k], problem.camera_pitch_rad).inverse();
+  std::vector<uint8_t> covered(n, 0);
+  internal::ParallelFor(n, options.threads, [&](int i) {
+    const Eigen::Vector3d s = problem.surface.points_m[i].cast<double>();
+    std::vector<Eigen::Vector3d> dirs;
+    for (size_t k = 0; k < views.size() && !covered[i]; ++k) {
+      if ((views[k].position_m - s).norm() > problem.camera.max_range_m) continue;
+      if (!visibility.Sees(views[k], T[k], i)) continue;
+      const Eigen::Vector3d r = (views[k].position_m - s).normalized();
+      for (const Eigen::Vector3d& d : dirs) {
+        if (d.dot(r) <= cos_min_angle) covered[i] = 1;
+      }
+      if (dirs.size() < 16) dirs.push_back(r);
+    }
+  });
+  return covered;
+}
+
+absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& problem,
+                                                const OfflinePlannerOptions& options) {
+  const auto t0 = Clock::now();
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (problem.map == nullptr || problem.esdf == nullptr) return absl::InvalidArgumentError("map, esdf: required");
+  if (problem.surface.empty()) return absl::InvalidArgumentError("surface: no samples");
+  if (problem.surface.normals.size() != problem.surface.size()) {
+    return absl::InvalidArgumentError("surface: every sample needs a normal");
+  }
+  if (!problem.target.empty() && problem.target.size() != problem.surface.size()) {
+    return absl::InvalidArgumentError("target: one flag per surface sample");
+  }
+  if (!problem.flight_bounds_m.contains(problem.start.position_m)) {
+    return absl::InvalidArgumentError("start: outside the flight bounds");
+  }
+  if (!(problem.v_max_mps > 0 && problem.a_max_mps2 > 0 && problem.yaw_rate_radps > 0)) {
+    return absl::InvalidArgumentError("limits: v_max, a_max and the yaw rate must be > 0");
+  }
+  auto log = [&](const std::string& line) {
+    if (options.log) options.log(line);
+  };
+  const int n = static_cast<int>(problem.surface.size());
+  auto is_target = [&](int i) { return problem.target.empty() || problem.target[i] != 0; };
+  OfflinePlan plan;
+  plan.surface_samples = n;
+  for (int i = 0; i < n; ++i) plan.target_samples += is_target(i);
+
+  PathOptions path_options = options.path;
+  path_options.unknown_is_free = true;
+  path_options.known_free_radius_m = 0.0;
+  const PathFinder paths(problem.map, problem.esdf, path_options);
+  const SegmentFreeFn segment_free = [&paths](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    return paths.SegmentFree(a, b);
+  };
+  // Where the drone can get to: from above the start (the take-off climbs there).
+  Pose4 takeoff = problem.start;
+  takeoff.position_m.z() = std::clamp(problem.takeoff_height_m > 0 ? problem.takeoff_height_m : problem.min_z_m + 1.0,
+                                      problem.min_z_m + 0.5, problem.flight_bounds_m.max().z() - options.bounds_margin_m);
+  if (!paths.Traversable(takeoff.position_m)) {
+    return absl::InvalidArgumentError("start: the point above it is not free (too close to the building?)");
+  }
+  const std::vector<uint8_t> reachable = ReachableVoxels(*problem.map, paths, takeoff.position_m);
+  const Visibility visibility(problem, options, [&](const Eigen::Vector3d& p) {
+    const Eigen::Vector3i v = problem.map->VoxelIndex(p);
+    return problem.map->InMap(v) && reachable[problem.map->LinearIndex(v)] != 0;
+  });
+
+  // 1. Candidates around the seeds (target samples only), deduplicated.
+  std::vector<int> seeds;
+  {
+    absl::flat_hash_set<int64_t> taken;
+    for (int i = 0; i < n; ++i) {
+      if (is_target(i) && taken.insert(CellKey(problem.surface.points_m[i].cast<double>(), options.seed_spacing_m)).second) {
+        seeds.push_back(i);
+      }
+    }
+  }
+  std::vector<std::vector<Candidate>> per_seed(seeds.size());
+  internal::ParallelFor(static_cast<int>(seeds.size()), options.threads, [&](int k) {
+    SeedCandidates(problem, options, visibility, segment_free, seeds[k], &per_seed[k]);
+  });
+  std::vector<Candidate> candidates;
+  {
+    absl::flat_hash_set<std::pair<int64_t, int>> taken;
+    for (auto& list : per_seed) {
+      for (Candidate& c : list) {
+        const int yaw_bin = static_cast<int>(std::floor((c.mid.yaw_rad + M_PI) / (15.0 * M_PI / 180.0)));
+        if (taken.insert({CellKey(c.mid.position_m, 0.4), yaw_bin}).second) candidates.push_back(std::move(c));
+      }
+    }
+  }
+  plan.candidates = static_cast<int>(candidates.size());
+  log(absl::StrFormat("offline: %d surface samples (%d to cover), %zu seeds, %d admissible candidate views", n,
+                      plan.target_samples, seeds.size(), plan.candidates));
+  if (candidates.empty()) return absl::FailedPreconditionError("no admissible candidate view (bounds, clearance)");
+
+  // 2. What each pair covers.
+  internal::ParallelFor(static_cast<int>(candidates.size()), options.threads, [&](int k) {
+    Candidate& c = candidates[k];
+    Pose4 a = c.mid, b = c.mid;
+    a.position_m = c.a;
+    b.position_m = c.b;
+    std::vector<int> all = visibility.PairCovers(a, b);
+    for (int i : all) {
+      if (is_target(i)) c.covers.push_back(i);
+    }
+  });
+  std::vector<uint8_t> coverable(n, 0);
+  for (const Candidate& c : candidates) {
+    for (int i : c.covers) coverable[i] = 1;
+  }
+  plan.coverable_samples = static_cast<int>(std::count(coverable.begin(), coverable.end(), 1));
+  log(absl::StrFormat("offline: visibility done, %d of %d target samples coverable (%.1f s)", plan.coverable_samples,
+                      plan.target_samples, SecondsSince(t0)));
+
+  // 3. Lazy greedy set cover, then drop redundant picks.
+  std::vector<uint8_t> covered(n, 0);
+  std::vector<int> chosen, gains;
+  {
+    std::priority_queue<std::pair<int, int>> heap;  // (gain, -index)
+    for (int k = 0; k < static_cast<int>(candidates.size()); ++k) {
+      heap.push({static_cast<int>(candidates[k].covers.size()), -k});
+    }
+    while (!heap.empty()) {
+      auto [stale, neg] = heap.top();
+      heap.pop();
+      const int k = -neg;
+      int gain = 0;
+      for (int i : candidates[k].covers) gain += !covered[i];
+      if (gain < options.min_gain) continue;
+      if (!heap.empty() && gain < heap.top().first) {
+        heap.push({gain, neg});
+        continue;
+      }
+      chosen.push_back(k);
+      gains.push_back(gain);
+      for (int i : candidates[k].covers) covered[i] = 1;
+    }
+    std::vector<int> count(n, 0);
+    for (int k : chosen) {
+      for (int i : candidates[k].covers) ++count[i];
+    }
+    std::vector<uint8_t> keep(chosen.size(), 1);
+    for (int c = static_cast<int>(chosen.size()) - 1; c >= 0; --c) {
+      const auto& covers = candidates[chosen[c]].covers;
+      if (std::all_of(covers.begin(), covers.end(), [&](int i) { return count[i] >= 2; })) {
+        keep[c] = 0;
+        for (int i : covers) --count[i];
+      }
+    }
+    std::vector<int> kept, kept_gains;
+    for (size_t c = 0; c < chosen.size(); ++c) {
+      if (keep[c]) kept.push_back(chosen[c]), kept_gains.push_back(gains[c]);
+    }
+    log(absl::StrFormat("offline: set cover picked %zu views, %zu after dropping redundant ones (%.1f s)",
+                        chosen.size(), kept.size(), SecondsSince(t0)));
+    chosen = std::move(kept);
+    gains = std::move(kept_gains);
+  }
+
+  // 4. The tour from above the start, then the legs.
+  std::vector<Pose4> nodes;
+  for (int k : chosen) nodes.push_back(candidates[k].mid);
+  GlobalTourOptions tour_options = options.tour;
+  tour_options.consistency_cost = false;
+  tour_options.v_max_mps = problem.v_max_mps;
+  tour_options.threads = options.threads;
+  auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options);
+  if (!tour.ok()) return tour.status();
+  log(absl::StrFormat("offline: tour of %zu views ordered (%d A* queries, %d unreachable pairs, %.1f s)", nodes.size(),
+                      tour->path_queries, tour->unreachable_pairs, SecondsSince(t0)));
+
+  std::vector<Vertex> vs = {{problem.start.position_m, problem.start.yaw_rad}, {takeoff.position_m, problem.start.yaw_rad}};
+  std::fill(plan.covered.begin(), plan.covered.end(), 0);
+  plan.covered.assign(n, 0);
+  for (int i = 0; i < n; ++i) plan.covered[i] = !is_target(i);
+  for (int idx : tour->order) {
+    const Candidate& c = candidates[chosen[idx]];
+    const Eigen::Vector3d here = vs.back().p;
+    const bool forward = (c.a - here).norm() <= (c.b - here).norm();
+    const Eigen::Vector3d entry = forward ? c.a : c.b, exit = forward ? c.b : c.a;
+    PathResult leg = paths.FindPath(here, entry);
+    if (!leg.found()) {
+      ++plan.unreachable_legs;
+      log(absl::StrFormat("offline: no path from (%.1f, %.1f, %.1f) to the view at (%.1f, %.1f, %.1f): %s; view dropped",
+                          here.x(), here.y(), here.z(), entry.x(), entry.y(), entry.z(), PathStatusName(leg.status)));
+      continue;
+    }
+    const double yaw0 = vs.back().yaw;
+    // Turn over the leg in proportion to its length, to the view's yaw at the entry.
+    double along = 0.0;
+    for (size_t w = 1; w < leg.waypoints_m.size(); ++w) {
+      along += (leg.waypoints_m[w] - leg.waypoints_m[w - 1]).norm();
+      const double share = leg.length_m > 1e-9 ? along / leg.length_m : 1.0;
+      vs.push_back({leg.waypoints_m[w], yaw0 + share * NormalizeAngle(c.mid.yaw_rad - yaw0)});
+    }
+    if (leg.waypoints_m.size() < 2) vs.push_back({entry, c.mid.yaw_rad});
+    vs.back().yaw = c.mid.yaw_rad;
+    vs.push_back({exit, c.mid.yaw_rad});
+    OfflineView view;
+    view.pose = c.mid;
+    view.pair_start_m = entry;
+    view.pair_end_m = exit;
+    view.new_samples = gains[idx];
+    plan.views.push_back(view);
+    for (int i : c.covers) plan.covered[i] = 1;
+  }
+  // Drop zero-length segments (a leg that starts where the last one ended).
+  std::vector<Vertex> flown;
+  for (const Vertex& v : vs) {
+    if (!flown.empty() && (v.p - flown.back().p).norm() < 1e-6) {
+      flown.back().yaw = v.yaw;
+      continue;
+    }
+    flown.push_back(v);
+  }
+  for (const Vertex& v : flown) plan.polyline_m.push_back(v.p);
+  TimePolyline(flown, problem, options, &plan);
+  plan.covered_samples = 0;
+  for (int i = 0; i < n; ++i) plan.covered_samples += is_target(i) && plan.covered[i];
+  plan.planning_s = SecondsSince(t0);
+  log(absl::StrFormat("offline: %zu views, %.1f m, %.0f s of flight, %d of %d target samples covered (%.1f %%), "
+                      "%d unreachable legs; planned in %.1f s",
+                      plan.views.size(), plan.path_length_m, plan.duration_s, plan.covered_samples, plan.target_samples,
+                      plan.target_samples ? 100.0 * plan.covered_samples / plan.target_samples : 0.0,
+                      plan.unreachable_legs, plan.planning_s));
+  return plan;
+}
+
+void ToProto(const OfflinePlan& plan, const OfflinePlanProblem& problem, v1::CoveragePlan* out) {
+  out->set_format_version(1);
+  *out->mutable_start() = predrecon::ToProto(problem.start);
+  out->clear_views();
+  for (const OfflineView& v : plan.views) {
+    v1::PlannedView* pv = out->add_views();
+    *pv->mutable_pose() = predrecon::ToProto(v.pose);
+    predrecon::ToProto(v.pair_start_m, pv->mutable_pair_start_m());
+    predrecon::ToProto(v.pair_end_m, pv->mutable_pair_end_m());
+    pv->set_new_samples(v.new_samples);
+  }
+  v1::Trajectory* t = out->mutable_trajectory();
+  t->Clear();
+  t->set_start_time_s(0.0);
+  t->set_duration_s(plan.duration_s);
+  t->set_sample_period_s(plan.sample_period_s);
+  for (size_t k = 0; k < plan.positions_m.size(); ++k) {
+    for (int d = 0; d < 3; ++d) {
+      t->add_sample_positions_m(plan.positions_m[k][d]);
+      t->add_sample_velocities_mps(plan.velocities_mps[k][d]);
+    }
+    t->add_sample_yaws_rad(plan.yaws_rad[k]);
+  }
+  v1::CoveragePlanStats* s = out->mutable_stats();
+  s->set_surface_samples(plan.surface_samples);
+  s->set_target_samples(plan.target_samples);
+  s->set_coverable_samples(plan.coverable_samples);
+  s->set_covered_samples(plan.covered_samples);
+  s->set_candidates(plan.candidates);
+  s->set_path_length_m(plan.path_length_m);
+  s->set_duration_s(plan.duration_s);
+  s->set_planning_s(plan.planning_s);
+  s->set_unreachable_legs(plan.unreachable_legs);
+}
+
+}  // namespace predrecon::planner
