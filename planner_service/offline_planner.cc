@@ -5,6 +5,7 @@
 #include <memory>
 #include <cmath>
 #include <numeric>
+#include <optional>
 #include <queue>
 
 #include "absl/container/flat_hash_map.h"
@@ -254,6 +255,11 @@ absl::Status OfflinePlannerOptions::Validate() const {
     return absl::InvalidArgumentError("clearance_m, bounds_margin_m, occlusion_tolerance_m: must be >= 0");
   }
   if (min_gain < 1) return absl::InvalidArgumentError("min_gain: must be >= 1");
+  for (double share : prune_gain_shares) {
+    if (!(share > 0 && share < 1)) return absl::InvalidArgumentError("prune_gain_shares: each in (0, 1)");
+  }
+  if (!(coverage_tolerance >= 0 && coverage_tolerance < 1)) return absl::InvalidArgumentError("coverage_tolerance: in [0, 1)");
+  if (!(capture_period_s > 0)) return absl::InvalidArgumentError("capture_period_s: must be > 0");
   if (!(speed_share > 0 && speed_share <= 1)) return absl::InvalidArgumentError("speed_share: in (0, 1]");
   if (!(sample_period_s >= 0.01 && sample_period_s <= 1)) return absl::InvalidArgumentError("sample_period_s: in [0.01, 1]");
   if (threads < 1) return absl::InvalidArgumentError("threads: must be >= 1");
@@ -449,71 +455,120 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
     gains = std::move(kept_gains);
   }
 
-  // 4. The tour from above the start, then the legs.
-  std::vector<Pose4> nodes;
-  for (int k : chosen) nodes.push_back(candidates[k].mid);
+  // 4. The tour from above the start, the legs and the timing, for the chosen
+  // views whose gain is at least `min_gain` (the tail of the greedy is often
+  // captured on the way anyway, which the flown coverage model tells).
   GlobalTourOptions tour_options = options.tour;
   tour_options.consistency_cost = false;
   tour_options.v_max_mps = problem.v_max_mps;
   tour_options.threads = options.threads;
-  auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options);
-  if (!tour.ok()) return tour.status();
-  log(absl::StrFormat("offline: tour of %zu views ordered (%d A* queries, %d unreachable pairs, %.1f s)", nodes.size(),
-                      tour->path_queries, tour->unreachable_pairs, SecondsSince(t0)));
-
-  std::vector<Vertex> vs = {{problem.start.position_m, problem.start.yaw_rad}, {takeoff.position_m, problem.start.yaw_rad}};
-  std::fill(plan.covered.begin(), plan.covered.end(), 0);
-  plan.covered.assign(n, 0);
-  for (int i = 0; i < n; ++i) plan.covered[i] = !is_target(i);
-  for (int idx : tour->order) {
-    const Candidate& c = candidates[chosen[idx]];
-    const Eigen::Vector3d here = vs.back().p;
-    const bool forward = (c.a - here).norm() <= (c.b - here).norm();
-    const Eigen::Vector3d entry = forward ? c.a : c.b, exit = forward ? c.b : c.a;
-    PathResult leg = paths.FindPath(here, entry);
-    if (!leg.found()) {
-      ++plan.unreachable_legs;
-      log(absl::StrFormat("offline: no path from (%.1f, %.1f, %.1f) to the view at (%.1f, %.1f, %.1f): %s; view dropped",
-                          here.x(), here.y(), here.z(), entry.x(), entry.y(), entry.z(), PathStatusName(leg.status)));
-      continue;
+  const OfflinePlan base = plan;
+  auto fly = [&](int min_gain) -> absl::StatusOr<OfflinePlan> {
+    OfflinePlan out = base;
+    std::vector<int> subset;
+    std::vector<Pose4> nodes;
+    for (size_t c = 0; c < chosen.size(); ++c) {
+      if (gains[c] < min_gain) continue;
+      subset.push_back(static_cast<int>(c));
+      nodes.push_back(candidates[chosen[c]].mid);
     }
-    const double yaw0 = vs.back().yaw;
-    // Turn over the leg in proportion to its length, to the view's yaw at the entry.
-    double along = 0.0;
-    for (size_t w = 1; w < leg.waypoints_m.size(); ++w) {
-      along += (leg.waypoints_m[w] - leg.waypoints_m[w - 1]).norm();
-      const double share = leg.length_m > 1e-9 ? along / leg.length_m : 1.0;
-      vs.push_back({leg.waypoints_m[w], yaw0 + share * NormalizeAngle(c.mid.yaw_rad - yaw0)});
+    auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options);
+    if (!tour.ok()) return tour.status();
+    std::vector<Vertex> vs = {{problem.start.position_m, problem.start.yaw_rad},
+                              {takeoff.position_m, problem.start.yaw_rad}};
+    out.covered.assign(n, 0);
+    for (int i = 0; i < n; ++i) out.covered[i] = !is_target(i);
+    for (int idx : tour->order) {
+      const int c_index = subset[idx];
+      const Candidate& c = candidates[chosen[c_index]];
+      const Eigen::Vector3d here = vs.back().p;
+      const bool forward = (c.a - here).norm() <= (c.b - here).norm();
+      const Eigen::Vector3d entry = forward ? c.a : c.b, exit = forward ? c.b : c.a;
+      PathResult leg = paths.FindPath(here, entry);
+      if (!leg.found()) {
+        ++out.unreachable_legs;
+        log(absl::StrFormat("offline: no path from (%.1f, %.1f, %.1f) to the view at (%.1f, %.1f, %.1f): %s; view dropped",
+                            here.x(), here.y(), here.z(), entry.x(), entry.y(), entry.z(), PathStatusName(leg.status)));
+        continue;
+      }
+      const double yaw0 = vs.back().yaw;
+      // Turn over the leg in proportion to its length, to the view's yaw at the entry.
+      double along = 0.0;
+      for (size_t w = 1; w < leg.waypoints_m.size(); ++w) {
+        along += (leg.waypoints_m[w] - leg.waypoints_m[w - 1]).norm();
+        const double share = leg.length_m > 1e-9 ? along / leg.length_m : 1.0;
+        vs.push_back({leg.waypoints_m[w], yaw0 + share * NormalizeAngle(c.mid.yaw_rad - yaw0)});
+      }
+      if (leg.waypoints_m.size() < 2) vs.push_back({entry, c.mid.yaw_rad});
+      vs.back().yaw = c.mid.yaw_rad;
+      vs.push_back({exit, c.mid.yaw_rad});
+      OfflineView view;
+      view.pose = c.mid;
+      view.pair_start_m = entry;
+      view.pair_end_m = exit;
+      view.new_samples = gains[c_index];
+      out.views.push_back(view);
+      for (int i : c.covers) out.covered[i] = 1;
     }
-    if (leg.waypoints_m.size() < 2) vs.push_back({entry, c.mid.yaw_rad});
-    vs.back().yaw = c.mid.yaw_rad;
-    vs.push_back({exit, c.mid.yaw_rad});
-    OfflineView view;
-    view.pose = c.mid;
-    view.pair_start_m = entry;
-    view.pair_end_m = exit;
-    view.new_samples = gains[idx];
-    plan.views.push_back(view);
-    for (int i : c.covers) plan.covered[i] = 1;
+    // Drop zero-length segments (a leg that starts where the last one ended).
+    std::vector<Vertex> flown;
+    for (const Vertex& v : vs) {
+      if (!flown.empty() && (v.p - flown.back().p).norm() < 1e-6) {
+        flown.back().yaw = v.yaw;
+        continue;
+      }
+      flown.push_back(v);
+    }
+    for (const Vertex& v : flown) out.polyline_m.push_back(v.p);
+    TimePolyline(flown, problem, options, &out);
+    // The flown coverage model: the images the mission's capture policy takes along the trajectory.
+    std::vector<Pose4> captures;
+    const int every = std::max(1, static_cast<int>(std::lround(options.capture_period_s / out.sample_period_s)));
+    for (size_t k = 0; k < out.positions_m.size(); k += every) {
+      Pose4 p;
+      p.position_m = out.positions_m[k];
+      p.yaw_rad = out.yaws_rad[k];
+      if (!captures.empty() && (p.position_m - captures.back().position_m).norm() < 0.05 &&
+          std::abs(NormalizeAngle(p.yaw_rad - captures.back().yaw_rad)) < 2.0 * M_PI / 180.0) {
+        continue;  // not moved: the capture policy takes no duplicate
+      }
+      captures.push_back(p);
+    }
+    const std::vector<uint8_t> by_images = CoveredByViews(problem, options, captures);
+    out.covered_samples = out.flown_covered_samples = 0;
+    for (int i = 0; i < n; ++i) {
+      if (!is_target(i)) continue;
+      out.covered_samples += out.covered[i] != 0;
+      out.flown_covered_samples += by_images[i] != 0;
+    }
+    return out;
+  };
+  // The shortest flight whose flown coverage stays within the tolerance of the full cover's.
+  std::vector<int> thresholds = {options.min_gain};
+  for (double share : options.prune_gain_shares) {
+    const int g = static_cast<int>(std::ceil(share * plan.target_samples));
+    if (g > thresholds.back()) thresholds.push_back(g);
   }
-  // Drop zero-length segments (a leg that starts where the last one ended).
-  std::vector<Vertex> flown;
-  for (const Vertex& v : vs) {
-    if (!flown.empty() && (v.p - flown.back().p).norm() < 1e-6) {
-      flown.back().yaw = v.yaw;
-      continue;
-    }
-    flown.push_back(v);
+  std::optional<OfflinePlan> best;
+  int full_flown = 0;
+  for (int g : thresholds) {
+    auto flown = fly(g);
+    if (!flown.ok()) return flown.status();
+    if (g == options.min_gain) full_flown = flown->flown_covered_samples;
+    const bool within = flown->flown_covered_samples >= full_flown - options.coverage_tolerance * plan.target_samples;
+    log(absl::StrFormat("offline: views adding >= %d samples: %zu views, %.1f m, flown coverage %.1f %% of the target%s",
+                        g, flown->views.size(), flown->path_length_m,
+                        plan.target_samples ? 100.0 * flown->flown_covered_samples / plan.target_samples : 0.0,
+                        within ? "" : " (below the tolerance)"));
+    if (within && (!best || flown->path_length_m < best->path_length_m)) best = std::move(*flown);
   }
-  for (const Vertex& v : flown) plan.polyline_m.push_back(v.p);
-  TimePolyline(flown, problem, options, &plan);
-  plan.covered_samples = 0;
-  for (int i = 0; i < n; ++i) plan.covered_samples += is_target(i) && plan.covered[i];
+  plan = std::move(*best);
   plan.planning_s = SecondsSince(t0);
-  log(absl::StrFormat("offline: %zu views, %.1f m, %.0f s of flight, %d of %d target samples covered (%.1f %%), "
-                      "%d unreachable legs; planned in %.1f s",
+  log(absl::StrFormat("offline: %zu views, %.1f m, %.0f s of flight, %d of %d target samples covered by the views "
+                      "(%.1f %%), %.1f %% by the images along the flight; %d unreachable legs; planned in %.1f s",
                       plan.views.size(), plan.path_length_m, plan.duration_s, plan.covered_samples, plan.target_samples,
                       plan.target_samples ? 100.0 * plan.covered_samples / plan.target_samples : 0.0,
+                      plan.target_samples ? 100.0 * plan.flown_covered_samples / plan.target_samples : 0.0,
                       plan.unreachable_legs, plan.planning_s));
   return plan;
 }
@@ -546,6 +601,7 @@ void ToProto(const OfflinePlan& plan, const OfflinePlanProblem& problem, v1::Cov
   s->set_target_samples(plan.target_samples);
   s->set_coverable_samples(plan.coverable_samples);
   s->set_covered_samples(plan.covered_samples);
+  s->set_flown_covered_samples(plan.flown_covered_samples);
   s->set_candidates(plan.candidates);
   s->set_path_length_m(plan.path_length_m);
   s->set_duration_s(plan.duration_s);

@@ -21,7 +21,10 @@
 //     the two sight lines are at least min_triangulation_angle_rad apart.
 //  3. Set cover: lazy greedy (the pair covering the most still uncovered
 //     target samples, ties by index), until no pair adds min_gain samples;
-//     then redundant pairs are dropped (last picked first).
+//     then redundant pairs are dropped (last picked first). The greedy's
+//     tail (views adding a few samples each) is tried without: the images
+//     taken on the way between views often cover those samples, and the
+//     shortest flight that keeps the flown coverage is chosen.
 //  4. The tour and the flight: the chosen views ordered by our ATSP solver
 //     over real path costs (PlanGlobalTour: A* around the building, Eq. 5
 //     motion cost), each pair's segment entered from its nearer end; legs
@@ -81,6 +84,14 @@ struct OfflinePlannerOptions {
   double bounds_margin_m = 0.5;  // inside the flight bounds' sides and top
   // Set cover: stop when the best pair adds fewer target samples than this.
   int min_gain = 2;
+  // Then the tail: the flight is also flown (in the model) without the views
+  // adding fewer than each of these shares of the target samples, and the
+  // shortest flight whose flown coverage (the images the capture policy
+  // takes every capture_period_s along it, not only at the views) stays
+  // within coverage_tolerance of the full cover's is kept.
+  std::vector<double> prune_gain_shares = {0.001, 0.002, 0.004, 0.008};
+  double coverage_tolerance = 0.005;
+  double capture_period_s = 0.4;  // CaptureOptions::period_s
   // Tour and legs.
   // Clearance from the config's safety margin; unknown space is free (full
   // knowledge). Offline there is time for longer searches than online.
@@ -136,7 +147,9 @@ struct OfflinePlan {
   std::vector<double> yaws_rad;
   std::vector<Eigen::Vector3d> polyline_m;  // the flown polyline's vertices
   // Figures.
-  int surface_samples = 0, target_samples = 0, coverable_samples = 0, covered_samples = 0;
+  int surface_samples = 0, target_samples = 0, coverable_samples = 0;
+  int covered_samples = 0;        // target samples the chosen views' pairs cover
+  int flown_covered_samples = 0;  // target samples the images along the whole flight cover
   int candidates = 0, unreachable_legs = 0;
   double path_length_m = 0.0, duration_s = 0.0, planning_s = 0.0;
   std::vector<uint8_t> covered;  // per surface sample, by the chosen views (or already, for non-targets)

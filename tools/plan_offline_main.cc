@@ -16,8 +16,10 @@
 #include <fstream>
 #include <iostream>
 #include <string>
+#include <vector>
 
 #include "absl/flags/flag.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "client/mission.h"
 #include "client/offline_plan.h"
@@ -40,6 +42,8 @@ ABSL_FLAG(std::string, reflight, "",
 ABSL_FLAG(double, density, 4.0, "planning samples of the surface per square metre");
 ABSL_FLAG(double, map_resolution_m, 0.2, "voxel size of the full-knowledge map, metres");
 ABSL_FLAG(double, seed_spacing_m, 1.5, "one candidate seed per cell of this size");
+ABSL_FLAG(std::vector<std::string>, view_distances_m, {},
+          "candidate view distances from the surface, metres, comma-separated (empty: the planner's default)");
 ABSL_FLAG(int, threads, 2, "worker threads (the plan is the same for any count)");
 ABSL_FLAG(bool, pictures, true, "write the tour pictures (needs the scene's mesh)");
 
@@ -76,6 +80,17 @@ int main(int argc, char** argv) {
   options.start_azimuth_rad = absl::GetFlag(FLAGS_start_azimuth_deg) * M_PI / 180.0;
   options.planner.seed_spacing_m = absl::GetFlag(FLAGS_seed_spacing_m);
   options.planner.threads = absl::GetFlag(FLAGS_threads);
+  if (const auto distances = absl::GetFlag(FLAGS_view_distances_m); !distances.empty()) {
+    options.planner.view_distances_m.clear();
+    for (const std::string& d : distances) {
+      double value = 0;
+      if (!absl::SimpleAtod(d, &value)) {
+        std::cerr << "predrecon-plan-offline: --view_distances_m: not a number: '" << d << "'\n";
+        return 2;
+      }
+      options.planner.view_distances_m.push_back(value);
+    }
+  }
   options.planner.path.clearance_m = config.safety_margin_m();
   options.planner.log = [](const std::string& line) { std::cout << "[plan-offline] " << line << std::endl; };
   if (options.planner.threads < 1) {

@@ -4,3 +4,4 @@ predrecon_add_test(client_trajectory_follower_test trajectory_follower_test.cc p
 predrecon_add_test(client_report_test report_test.cc predrecon_client)
 predrecon_add_test(client_mission_test mission_test.cc predrecon_client)
 predrecon_add_test(client_safety_monitor_test safety_monitor_test.cc predrecon_client)
+predrecon_add_test(client_offline_plan_test offline_plan_test.cc predrecon_client)
