@@ -74,8 +74,8 @@ struct OfflinePlannerOptions {
   double elevation_share = 0.7;
   // The coverage model (client/coverage.h measures 2 views >= 5 deg apart at
   // <= 75 deg incidence; the plan asks for a margin on both).
-  double min_triangulation_angle_rad = 7.0 * M_PI / 180.0;
-  double max_incidence_angle_rad = 70.0 * M_PI / 180.0;
+  double min_triangulation_angle_rad = 6.0 * M_PI / 180.0;
+  double max_incidence_angle_rad = 73.0 * M_PI / 180.0;
   double min_range_m = 1.0;
   double range_share = 0.9;  // of the camera's max range
   double occlusion_tolerance_m = 0.3;

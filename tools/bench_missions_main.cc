@@ -21,6 +21,8 @@
 //   no_spm          ablation: coverage of the map's own surface, no prediction (--prior=observed_map)
 //   no_local_mvs    ablation: no local MVS planning (enable_local_mvs: false)
 //   no_consistency  ablation: no global consistency cost (enable_consistency_cost: false)
+//   offline_optimal the yardstick: predrecon-plan-offline with full knowledge of the true mesh (same start), flown
+//                   with --plan; the tables give every method's path as a multiple of it
 //
 // Exit status: 0 when every run flew (failures are listed in the doc), 1 on
 // an error, 2 on bad usage.
@@ -57,7 +59,7 @@
 
 ABSL_FLAG(std::string, scenes, "palace,village_house",
           "comma-separated scenes: built-in names, seed:N (procedural buildings) or .obj / .ply mesh paths");
-ABSL_FLAG(std::string, methods, "ours,plan3d,capp,exploration,no_spm,no_local_mvs,no_consistency",
+ABSL_FLAG(std::string, methods, "ours,plan3d,capp,exploration,offline_optimal,no_spm,no_local_mvs,no_consistency",
           "comma-separated methods (see the file's header)");
 ABSL_FLAG(int, seeds, 2, "runs per scene and method; seed k starts the drone at azimuth -90 + k * azimuth_step_deg");
 ABSL_FLAG(std::string, ablation_seeds, "1",
@@ -93,6 +95,8 @@ struct Method {
   std::vector<std::string> fly_flags;
   std::string what;
   std::array<int, 3> rgb;
+  // Plan offline first (predrecon-plan-offline on the true mesh, same start), then fly the plan.
+  bool offline_plan = false;
 };
 
 const std::vector<Method>& Methods() {
@@ -109,6 +113,10 @@ const std::vector<Method>& Methods() {
        {140, 86, 75}},
       {"no_consistency", "", false, true, {"--planner_params=enable_consistency_cost: false"},
        "ours without the global consistency cost", {127, 127, 127}},
+      {"offline_optimal", "", true, false, {}, 
+       "the yardstick: the offline plan with full knowledge of the true mesh (predrecon-plan-offline), flown with "
+       "--plan",
+       {23, 190, 207}, true},
   };
   return kMethods;
 }
@@ -192,6 +200,19 @@ std::string Execute(const Run& run, const std::string& bin) {
         "--prediction_every=10",
     };
     for (const std::string& f : run.method->fly_flags) args.push_back(f);
+    if (run.method->offline_plan) {
+      const std::string plan_dir = run.dir + "/plan";
+      if (!fs::exists(plan_dir + "/plan.textproto")) {
+        const std::string plan_command = absl::StrCat(
+            Quote(bin + "/predrecon-plan-offline"), " --scene=", Quote(run.scene), " --out=", Quote(plan_dir),
+            absl::StrFormat(" --start_azimuth_deg=%g", azimuth), " > ", Quote(run.dir + "/plan.log"), " 2>&1");
+        Say(absl::StrCat("plan  ", run.scene, " ", run.method->name, " seed ", run.seed));
+        if (const int rc = Shell(plan_command); rc != 0) {
+          return absl::StrFormat("predrecon-plan-offline exited %d (see %s/plan.log)", rc, run.dir);
+        }
+      }
+      args.push_back("--plan=" + plan_dir + "/plan.textproto");
+    }
     std::string command;
     for (const std::string& a : args) absl::StrAppend(&command, Quote(a), " ");
     absl::StrAppend(&command, absl::GetFlag(FLAGS_fly_args), " > ", Quote(run.dir + "/fly.log"), " 2>&1");
@@ -464,15 +485,22 @@ int main(int argc, char** argv) {
   }
   for (const std::string& scene : scenes) {
     absl::StrAppend(&doc, "\n## ", scene, "\n\n",
-                    "| method | prior model | path (m) | time (s) | coverage (%) | recall (%) | precision (%) | F-score (%) | "
-                    "collisions (all runs) | runs | paper path (m) | paper time (s) | paper R / P / F (%) |\n"
-                    "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+                    "| method | prior model | path (m) | path / offline_optimal | time (s) | coverage (%) | recall (%) | "
+                    "precision (%) | F-score (%) | collisions (all runs) | runs | paper path (m) | paper time (s) | "
+                    "paper R / P / F (%) |\n"
+                    "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    // The yardstick: every method's mean path as a multiple of the offline plan's.
+    const auto yardstick = table.find({scene, "offline_optimal"});
+    const double optimal_path =
+        yardstick != table.end() && yardstick->second.runs > 0 ? yardstick->second.path.Mean() : 0.0;
     for (const Method* m : methods) {
       const Aggregate& a = table[{scene, m->name}];
       const auto paper = PaperFigure(scene, m->paper_name);
       absl::StrAppend(&doc, absl::StrFormat(
-                                "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %d | %s | %s | %s |\n", m->name,
-                                m->prior_model ? "yes" : "no", Range(a.path), Range(a.time), Range(a.coverage),
+                                "| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %d | %s | %s | %s |\n", m->name,
+                                m->prior_model ? "yes" : "no", Range(a.path),
+                                optimal_path > 0 && a.runs > 0 ? Fmt(a.path.Mean() / optimal_path, "%.2f×") : "–",
+                                Range(a.time), Range(a.coverage),
                                 Range(a.recall), Range(a.precision), Range(a.f),
                                 Fmt(a.collisions.Sum(), "%.0f"), a.runs,
                                 paper ? Fmt(paper->path) : "", paper ? Fmt(paper->time) : "",

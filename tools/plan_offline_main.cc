@@ -44,6 +44,11 @@ ABSL_FLAG(double, map_resolution_m, 0.2, "voxel size of the full-knowledge map, 
 ABSL_FLAG(double, seed_spacing_m, 1.5, "one candidate seed per cell of this size");
 ABSL_FLAG(std::vector<std::string>, view_distances_m, {},
           "candidate view distances from the surface, metres, comma-separated (empty: the planner's default)");
+ABSL_FLAG(double, min_triangulation_deg, 6.0,
+          "a sample counts as covered when two views see it this far apart (the mission's coverage asks 5 deg)");
+ABSL_FLAG(double, max_incidence_deg, 73.0, "largest usable angle between a view and the surface normal (coverage: 75)");
+ABSL_FLAG(double, coverage_tolerance, 0.005,
+          "the greedy's tail is dropped while the flown coverage stays within this share of the full cover's");
 ABSL_FLAG(int, threads, 2, "worker threads (the plan is the same for any count)");
 ABSL_FLAG(bool, pictures, true, "write the tour pictures (needs the scene's mesh)");
 
@@ -80,6 +85,9 @@ int main(int argc, char** argv) {
   options.start_azimuth_rad = absl::GetFlag(FLAGS_start_azimuth_deg) * M_PI / 180.0;
   options.planner.seed_spacing_m = absl::GetFlag(FLAGS_seed_spacing_m);
   options.planner.threads = absl::GetFlag(FLAGS_threads);
+  options.planner.min_triangulation_angle_rad = absl::GetFlag(FLAGS_min_triangulation_deg) * M_PI / 180.0;
+  options.planner.max_incidence_angle_rad = absl::GetFlag(FLAGS_max_incidence_deg) * M_PI / 180.0;
+  options.planner.coverage_tolerance = absl::GetFlag(FLAGS_coverage_tolerance);
   if (const auto distances = absl::GetFlag(FLAGS_view_distances_m); !distances.empty()) {
     options.planner.view_distances_m.clear();
     for (const std::string& d : distances) {
