@@ -79,6 +79,29 @@ TEST(OfflinePlanTest, TheBoxHousePlanCoversItWhenFlown) {
   EXPECT_EQ(result->collisions, 0);
   EXPECT_EQ(result->safety_stops, 0);
   EXPECT_NEAR(result->path_length_m, plan.stats().path_length_m(), 0.1 * plan.stats().path_length_m());
+
+  // The re-flight after a first flight cut short: the map of the whole flight,
+  // but only the first third of its images.
+  const std::string first = dir + "_cut";
+  std::filesystem::create_directories(first);
+  std::filesystem::copy_file(dir + "/map.ply", first + "/map.ply", std::filesystem::copy_options::overwrite_existing);
+  {
+    std::ifstream in(dir + "/manifest.csv");
+    std::vector<std::string> lines;
+    for (std::string line; std::getline(in, line);) lines.push_back(line);
+    ASSERT_GT(lines.size(), 30u);
+    std::ofstream cut(first + "/manifest.csv");
+    for (size_t k = 0; k < 1 + (lines.size() - 1) / 3; ++k) cut << lines[k] << "\n";
+  }
+  auto reflight = PlanReflight(first, read->config(), OfflineFlightOptions{});
+  ASSERT_TRUE(reflight.ok()) << reflight.status();
+  const v1::CoveragePlanStats& st = reflight->stats();
+  std::cout << "re-flight: first flight " << st.prior_covered_share() << ", expected after " << st.expected_covered_share()
+            << ", " << reflight->views_size() << " views, " << st.path_length_m() << " m" << std::endl;
+  EXPECT_LT(st.prior_covered_share(), 0.9);
+  EXPECT_GT(st.target_samples(), 0u);
+  EXPECT_GT(reflight->views_size(), 0);
+  EXPECT_GE(st.expected_covered_share(), st.prior_covered_share() + 0.1);
 }
 
 TEST(OfflinePlanTest, EveryViewIsAdmissibleAndVisitedOnce) {
