@@ -1,6 +1,7 @@
 // Triangle mesh utilities and the OBJ / PLY readers and writers.
 #include "sim/mesh.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -19,6 +20,9 @@
 
 namespace predrecon::sim {
 namespace {
+
+// Longest PLY list (a face's vertex count) accepted.
+constexpr double kMaxPlyListLength = 1 << 20;
 
 constexpr const char* kStandardNames[kNumStandardMaterials] = {"wall", "roof", "window",
                                                                 "door", "trim", "ground"};
@@ -419,7 +423,9 @@ absl::StatusOr<TriangleMesh> LoadPly(const std::string& path) {
     if (is_face && !have_vertices) {
       return absl::InvalidArgumentError(absl::StrCat(path, ": element face comes before element vertex"));
     }
-    if (is_vertex) mesh.vertices_m.reserve(e.count);
+    // A header may promise any count: reserve no more than the file can hold
+    // (a vertex takes at least 3 bytes in either form).
+    if (is_vertex) mesh.vertices_m.reserve(std::min<std::size_t>(e.count, text.size() / 3 + 1));
     for (std::size_t i = 0; i < e.count; ++i) {
       Eigen::Vector3d v = Eigen::Vector3d::Zero();
       uint16_t material = MaterialId(Material::kWall);
@@ -430,14 +436,17 @@ absl::StatusOr<TriangleMesh> LoadPly(const std::string& path) {
         if (p.is_list) {
           double count = 0;
           RETURN_IF_ERROR(reader.Read(p.count_type, &count));
-          if (count < 0) return reader.Error("negative list length");
+          // ASCII gives any number for a list length (fuzz/mesh_ply: 6.7e58 overflowed the int).
+          if (!(count >= 0 && count <= kMaxPlyListLength)) {
+            return reader.Error(absl::StrCat("list length ", count, " is not in [0, ", kMaxPlyListLength, "]"));
+          }
           for (int j = 0; j < static_cast<int>(count); ++j) {
             RETURN_IF_ERROR(reader.Read(p.type, &value));
             if (is_face && k == iidx) {
               if (!IsIntegerType(p.type)) return reader.Error("vertex indices must have an integer type");
               const int n = static_cast<int>(mesh.vertices_m.size());
-              if (value < 0 || value >= n) {
-                return reader.Error(absl::StrCat("face ", i, ": vertex index ", static_cast<int64_t>(value),
+              if (!(value >= 0 && value < n)) {  // NaN too
+                return reader.Error(absl::StrCat("face ", i, ": vertex index ", value,
                                                  " out of range (", n, " vertices)"));
               }
               poly.push_back(static_cast<int>(value));
