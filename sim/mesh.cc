@@ -22,7 +22,7 @@ namespace predrecon::sim {
 namespace {
 
 // Longest PLY list (a face's vertex count) accepted.
-constexpr double kMaxPlyListLength = 1 << 20;
+constexpr int kMaxPlyListLength = 1 << 20;
 
 constexpr const char* kStandardNames[kNumStandardMaterials] = {"wall", "roof", "window",
                                                                 "door", "trim", "ground"};

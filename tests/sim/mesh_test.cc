@@ -141,9 +141,9 @@ TEST(PlyTest, Errors) {
       {"ply\nformat binary_big_endian 1.0\nend_header\n", ":2: unsupported PLY format 'binary_big_endian'"},
       {"solid\n", ":1: not a PLY file"},
       // Found by fuzz/mesh_ply (fuzz/regressions/mesh_ply/): an ASCII list
-      // length beyond int, a NaN index, a vertex count no file can hold.
+      // length beyond int, a vertex count no file can hold; and a NaN index.
       {header3 + "0 0 0\n1 0 0\n0 1 0\n6.66667e+58 0 1 2\n", "list length 6.66667e+58 is not in [0, 1048576]"},
-      {header3 + "0 0 0\n1 0 0\n0 1 0\n3 0 nan 2\n", "face 0: vertex index nan out of range"},
+      {header3 + "0 0 0\n1 0 0\n0 1 0\n3 0 nan 2\n", "'nan' is not an integer"},
       {"ply\nformat binary_little_endian 1.0\nelement vertex 18446744073709551615\nproperty float x\n"
        "property float y\nproperty float z\nend_header\n",
        "unexpected end of file"},
