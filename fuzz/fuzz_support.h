@@ -17,6 +17,7 @@
 #include <fstream>
 #include <string>
 
+#include "google/protobuf/stubs/logging.h"
 #include "predrecon/v1/map.pb.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size);
@@ -40,6 +41,16 @@ inline const std::string& ScratchDir() {
     return d;
   }();
   return *dir;
+}
+
+// Silences protobuf's log (a line per invalid UTF-8 string the parser
+// meets, which would fill the fuzz log and cost time). Call once, first.
+inline void QuietProtobuf() {
+  static const bool done = [] {
+    google::protobuf::SetLogHandler([](google::protobuf::LogLevel, const char*, int, const std::string&) {});
+    return true;
+  }();
+  (void)done;
 }
 
 // Writes `size` bytes to ScratchDir()/name and returns the path.

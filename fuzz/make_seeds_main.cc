@@ -2,17 +2,23 @@
 // (fuzz/corpus/<target>/, a few small real inputs each).
 //
 //   predrecon-fuzz-seeds OUT_DIR [RECORDING.prmission ...]
+//   (the committed corpus: predrecon-fuzz-seeds fuzz/corpus out/mission/mission.prmission
+//    out/bench_buildings/munich_l_footprint/ours/seed0/mission.prmission)
 //
 // Synthetic inputs come from the code itself (a small map, the default
 // mission configuration, a cube mesh, a small ATSP instance, a COLMAP model);
 // from each recording (predrecon-fly --record) it takes the first and a
 // middle planning cycle, with the map coarsened to 0.4 m voxels and the point
 // clouds downsampled so that each input stays a few tens of kB and one
-// execution stays fast. Snapshots in the plan_request and snapshot seeds carry
+// execution stays fast; from the first recording also issue 15's reduced
+// crash (one predicted point moved to x = -4.58e11 m, and to -1e6 m) into
+// OUT_DIR/../regressions/plan_request/. Snapshots in the plan_request and snapshot seeds carry
 // their raw (inflated) payload, the form those harnesses take
 // (fuzz/fuzz_support.h, SealSnapshot).
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <utility>
 #include <filesystem>
 #include <fstream>
 #include <map>
@@ -200,6 +206,17 @@ void FromRecording(const std::string& path, int index) {
     *r.mutable_map() = Unsealed(coarse);
     if (r.has_predicted_surface()) *r.mutable_predicted_surface() = Smaller(r.predicted_surface(), 256);
     Put("plan_request", name + "_coarse4", r.SerializeAsString());
+    if (k != 0 && index == 0 && r.has_predicted_surface()) {
+      // Issue 15's reduced crash: one predicted point moved far out (finite;
+      // now refused by the world limit), at -4.58e11 m and at -1e6 m.
+      for (const auto& [tag_x, x] : {std::pair<const char*, float>{"4.58e11", -4.58e11f}, {"1e6", -1.0e6f}}) {
+        v1::PlanRequest far = r;
+        std::string* bytes = far.mutable_predicted_surface()->mutable_xyz_f32le();
+        std::memcpy(bytes->data(), &x, sizeof(x));
+        Put("../regressions/plan_request", std::string("issue15_predicted_point_at_minus_") + tag_x,
+            far.SerializeAsString());
+      }
+    }
     if (k == 0) {
       small_cycle = c;
       *small_cycle.mutable_plan_request()->mutable_map() = coarse;

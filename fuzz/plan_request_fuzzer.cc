@@ -53,6 +53,7 @@ void CapBudgets(predrecon::v1::PlannerParams* p) {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  predrecon::fuzz::QuietProtobuf();
   predrecon::v1::PlanRequest request;
   if (!request.ParseFromArray(data, static_cast<int>(size))) return 0;
   if (request.has_map()) predrecon::fuzz::SealSnapshot(request.mutable_map());

@@ -50,6 +50,7 @@ predrecon::spm::SurfacePredictor& ThePredictor() {
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  predrecon::fuzz::QuietProtobuf();
   predrecon::v1::PredictRequest request;
   if (!request.ParseFromArray(data, static_cast<int>(size))) return 0;
   const predrecon::StopCondition stop = predrecon::StopCondition::WithTimeout(absl::Seconds(2));

@@ -6,6 +6,7 @@
 #include "fuzz/fuzz_support.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  predrecon::fuzz::QuietProtobuf();
   const std::string path = predrecon::fuzz::WriteScratch("mission.prmission", data, size);
   auto reader = predrecon::RecordedMissionReader::Open(path);
   if (!reader.ok()) return 0;

@@ -26,6 +26,7 @@ bool SameContent(const predrecon::SnapshotContent& a, const predrecon::SnapshotC
 }  // namespace
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  predrecon::fuzz::QuietProtobuf();
   predrecon::v1::VoxelMapSnapshot snapshot;
   if (!snapshot.ParseFromArray(data, static_cast<int>(size))) return 0;
   predrecon::fuzz::SealSnapshot(&snapshot);

@@ -7,6 +7,7 @@
 #include "fuzz/fuzz_support.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  predrecon::fuzz::QuietProtobuf();
   predrecon::v1::VoxelMapSnapshot snapshot;
   if (!snapshot.ParseFromArray(data, static_cast<int>(size))) return 0;
   (void)predrecon::ValidateSnapshotHeader(snapshot, "map");
