@@ -455,13 +455,73 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
     gains = std::move(kept_gains);
   }
 
-  // 4. The tour from above the start, the legs and the timing, for the chosen
-  // views whose gain is at least `min_gain` (the tail of the greedy is often
-  // captured on the way anyway, which the flown coverage model tells).
+  // Where the tour starts: above the start (the take-off climbs there).
   GlobalTourOptions tour_options = options.tour;
   tour_options.consistency_cost = false;
   tour_options.v_max_mps = problem.v_max_mps;
   tour_options.threads = options.threads;
+
+  // 3b. The tail by cost: the core (views adding at least core_gain_share of
+  // the target each) is toured; then, one at a time, the candidate with the
+  // most newly covered samples per metre of detour (cheapest insertion into
+  // the tour so far, straight lines) joins, while it brings at least
+  // tail_share_per_m of the target per metre.
+  if (options.core_gain_share > 0) {
+    const int core_gain = std::max(options.min_gain,
+                                   static_cast<int>(std::ceil(options.core_gain_share * plan.target_samples)));
+    std::vector<int> core, core_gains;
+    for (size_t c = 0; c < chosen.size(); ++c) {
+      if (gains[c] >= core_gain) core.push_back(chosen[c]), core_gains.push_back(gains[c]);
+    }
+    std::vector<Pose4> nodes;
+    for (int k : core) nodes.push_back(candidates[k].mid);
+    auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options);
+    if (!tour.ok()) return tour.status();
+    std::vector<Eigen::Vector3d> seq = {takeoff.position_m};
+    for (int idx : tour->order) seq.push_back(candidates[core[idx]].mid.position_m);
+    std::fill(covered.begin(), covered.end(), 0);
+    for (int k : core) {
+      for (int i : candidates[k].covers) covered[i] = 1;
+    }
+    std::vector<uint8_t> in_plan(candidates.size(), 0);
+    for (int k : core) in_plan[k] = 1;
+    const double per_m = options.tail_share_per_m * plan.target_samples;
+    const int tail_start = static_cast<int>(core.size());
+    for (;;) {
+      int best = -1, best_gain = 0;
+      size_t best_at = 0;
+      double best_ratio = 0.0;
+      for (size_t k = 0; k < candidates.size(); ++k) {
+        if (in_plan[k]) continue;
+        int gain = 0;
+        for (int i : candidates[k].covers) gain += !covered[i];
+        if (gain < options.min_gain) continue;
+        const Eigen::Vector3d& p = candidates[k].mid.position_m;
+        double detour = (p - seq.back()).norm();  // appended at the end
+        size_t at = seq.size();
+        for (size_t j = 0; j + 1 < seq.size(); ++j) {
+          const double d = (p - seq[j]).norm() + (p - seq[j + 1]).norm() - (seq[j + 1] - seq[j]).norm();
+          if (d < detour) detour = d, at = j + 1;
+        }
+        const double ratio = gain / (detour + options.tail_detour_offset_m);
+        if (ratio > best_ratio) best_ratio = ratio, best = static_cast<int>(k), best_gain = gain, best_at = at;
+      }
+      if (best < 0 || best_ratio < per_m) break;
+      in_plan[best] = 1;
+      core.push_back(best);
+      core_gains.push_back(best_gain);
+      seq.insert(seq.begin() + static_cast<std::ptrdiff_t>(best_at), candidates[best].mid.position_m);
+      for (int i : candidates[best].covers) covered[i] = 1;
+    }
+    log(absl::StrFormat("offline: %d core views (adding >= %d samples each), %zu more by gain per metre of detour",
+                        tail_start, core_gain, core.size() - tail_start));
+    chosen = std::move(core);
+    gains = std::move(core_gains);
+  }
+
+  // 4. The tour from above the start, the legs and the timing, for the chosen
+  // views whose gain is at least `min_gain` (the tail of the greedy is often
+  // captured on the way anyway, which the flown coverage model tells).
   const OfflinePlan base = plan;
   auto fly = [&](int min_gain) -> absl::StatusOr<OfflinePlan> {
     OfflinePlan out = base;

@@ -66,7 +66,7 @@ namespace predrecon::planner {
 struct OfflinePlannerOptions {
   // Candidate views.
   double seed_spacing_m = 1.5;
-  std::vector<double> view_distances_m = {3.5, 5.5, 8.0, 10.0};
+  std::vector<double> view_distances_m = {3.5, 5.5, 8.0};
   int azimuth_samples = 3;                            // about a wall's normal ...
   double azimuth_half_span_rad = 40.0 * M_PI / 180.0; // ... within +- this
   int roof_azimuth_samples = 8;                       // all round a roof (normal within 60 deg of up)
@@ -90,6 +90,14 @@ struct OfflinePlannerOptions {
   // takes every capture_period_s along it, not only at the views) stays
   // within coverage_tolerance of the full cover's is kept.
   std::vector<double> prune_gain_shares = {0.001, 0.002, 0.004, 0.008};
+  // The tail by cost (0: off): the views adding at least core_gain_share of
+  // the target are the core; the rest is chosen again by newly covered
+  // samples per metre of detour from the core's tour (gain / (detour +
+  // tail_detour_offset_m)), while that is at least tail_share_per_m of the
+  // target per metre.
+  double core_gain_share = 0.004;
+  double tail_share_per_m = 0.0002;
+  double tail_detour_offset_m = 2.0;
   double coverage_tolerance = 0.005;
   double capture_period_s = 0.4;  // CaptureOptions::period_s
   // Tour and legs.

@@ -49,6 +49,8 @@ ABSL_FLAG(double, min_triangulation_deg, 6.0,
 ABSL_FLAG(double, max_incidence_deg, 73.0, "largest usable angle between a view and the surface normal (coverage: 75)");
 ABSL_FLAG(double, coverage_tolerance, 0.005,
           "the greedy's tail is dropped while the flown coverage stays within this share of the full cover's");
+ABSL_FLAG(double, core_gain_share, 0.004, "views adding this share of the surface each are the core (0: no tail by cost)");
+ABSL_FLAG(double, tail_share_per_m, 0.0002, "a tail view must bring this share of the surface per metre of detour");
 ABSL_FLAG(int, threads, 2, "worker threads (the plan is the same for any count)");
 ABSL_FLAG(bool, pictures, true, "write the tour pictures (needs the scene's mesh)");
 
@@ -88,6 +90,8 @@ int main(int argc, char** argv) {
   options.planner.min_triangulation_angle_rad = absl::GetFlag(FLAGS_min_triangulation_deg) * M_PI / 180.0;
   options.planner.max_incidence_angle_rad = absl::GetFlag(FLAGS_max_incidence_deg) * M_PI / 180.0;
   options.planner.coverage_tolerance = absl::GetFlag(FLAGS_coverage_tolerance);
+  options.planner.core_gain_share = absl::GetFlag(FLAGS_core_gain_share);
+  options.planner.tail_share_per_m = absl::GetFlag(FLAGS_tail_share_per_m);
   if (const auto distances = absl::GetFlag(FLAGS_view_distances_m); !distances.empty()) {
     options.planner.view_distances_m.clear();
     for (const std::string& d : distances) {
