@@ -23,9 +23,15 @@ endif()
 
 add_custom_target(predrecon_fuzzers)
 
-# predrecon_fuzz_target(<name> SOURCES <files> LIBS <libs>)
+# predrecon_fuzz_target(<name> SOURCES <files> LIBS <libs> [DEFINES <definitions>]
+#                       [CORPUS <name of the target whose seeds and regressions it shares>])
 function(predrecon_fuzz_target name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "" "CORPUS" "SOURCES;LIBS;DEFINES" ${ARGN})
+  if(NOT ARG_CORPUS)
+    set(ARG_CORPUS ${name})
+  elseif(NOT PREDRECON_FUZZ)
+    return()  # its twin replays the same inputs through the whole path
+  endif()
   if(PREDRECON_FUZZ)
     set(exe fuzz_${name})
     add_executable(${exe} ${ARG_SOURCES})
@@ -34,12 +40,12 @@ function(predrecon_fuzz_target name)
     set(exe fuzz_${name}_replay)
     add_executable(${exe} ${ARG_SOURCES} ${FUZZ_DIR}/replay_main.cc)
     add_test(NAME fuzz_${name}
-             COMMAND ${exe} ${FUZZ_DIR}/corpus/${name} ${FUZZ_DIR}/regressions/${name})
+             COMMAND ${exe} ${FUZZ_DIR}/corpus/${ARG_CORPUS} ${FUZZ_DIR}/regressions/${ARG_CORPUS})
     set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT 300)
   endif()
   target_include_directories(${exe} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${exe} PRIVATE ${ARG_LIBS})
-  target_compile_definitions(${exe} PRIVATE PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  target_compile_definitions(${exe} PRIVATE PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}" ${ARG_DEFINES})
   add_dependencies(predrecon_fuzzers ${exe})
 endfunction()
 
@@ -49,6 +55,14 @@ predrecon_fuzz_target(plan_request SOURCES plan_request_fuzzer.cc
   LIBS predrecon_planner_grpc predrecon_hierarchical_planner ZLIB::ZLIB)
 predrecon_fuzz_target(predict_request SOURCES predict_request_fuzzer.cc
   LIBS predrecon_spm_grpc predrecon_spm_engine)
+# The same two harnesses with a planner / predictor that answers at once:
+# validation, decoding and conversion only, at thousands of inputs a second.
+predrecon_fuzz_target(plan_validation SOURCES plan_request_fuzzer.cc
+  LIBS predrecon_planner_grpc predrecon_hierarchical_planner ZLIB::ZLIB DEFINES PREDRECON_FUZZ_VALIDATION_ONLY
+  CORPUS plan_request)
+predrecon_fuzz_target(predict_validation SOURCES predict_request_fuzzer.cc
+  LIBS predrecon_spm_grpc predrecon_spm_engine DEFINES PREDRECON_FUZZ_VALIDATION_ONLY
+  CORPUS predict_request)
 predrecon_fuzz_target(recorded_mission SOURCES recorded_mission_fuzzer.cc LIBS predrecon_core)
 predrecon_fuzz_target(mission_config SOURCES mission_config_fuzzer.cc LIBS predrecon_core)
 predrecon_fuzz_target(mesh_obj SOURCES mesh_obj_fuzzer.cc ${PROJECT_SOURCE_DIR}/sim/mesh.cc LIBS predrecon_core)

@@ -13,6 +13,10 @@
 // libFuzzer -timeout several times longer, so a planner that runs on past its
 // deadline is reported as a hang. No drone cache and one thread: every input
 // is planned from scratch, as its reproducer will be.
+//
+// Built with PREDRECON_FUZZ_VALIDATION_ONLY it is the target "plan_validation":
+// the same path with a planner that answers UNIMPLEMENTED at once, so that
+// validation, decoding and conversion get millions of inputs.
 #include <algorithm>
 #include <cstdio>
 #include <cstdlib>
@@ -27,6 +31,9 @@ namespace {
 
 predrecon::planner::Planner& ThePlanner() {
   static predrecon::planner::Planner* planner = [] {
+#ifdef PREDRECON_FUZZ_VALIDATION_ONLY
+    return predrecon::planner::MakeUnavailablePlanner("validation only").release();
+#endif
     predrecon::planner::HierarchicalPlannerOptions options;
     options.cache_drones = 0;
     options.threads = 1;

@@ -11,6 +11,9 @@
 // models/spm.weights in the source tree; without them the target still
 // fuzzes validation and conversion (with a predictor that answers
 // UNIMPLEMENTED) and says so once.
+//
+// Built with PREDRECON_FUZZ_VALIDATION_ONLY it is the target
+// "predict_validation": that predictor always, at thousands of inputs a second.
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
@@ -25,6 +28,9 @@ namespace {
 
 predrecon::spm::SurfacePredictor& ThePredictor() {
   static predrecon::spm::SurfacePredictor* predictor = []() -> predrecon::spm::SurfacePredictor* {
+#ifdef PREDRECON_FUZZ_VALIDATION_ONLY
+    return predrecon::spm::MakeUnavailableSurfacePredictor("validation only").release();
+#endif
     predrecon::spm::InferenceEngineOptions options;
     const char* w = std::getenv("PREDRECON_SPM_WEIGHTS");
     options.weights_path = w != nullptr ? w : PREDRECON_SOURCE_DIR "/models/spm.weights";

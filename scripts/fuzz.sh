@@ -50,9 +50,12 @@ SUMMARY=${SUMMARY:-$DIR/fuzz_summary.md}
 # planner a 1 s deadline: a run past 10 s is the planner not honouring it.
 declare -A MAX_LEN=(
   [snapshot]=65536 [snapshot_raw]=32768 [plan_request]=131072 [predict_request]=16384
+  [plan_validation]=131072 [predict_validation]=16384
   [recorded_mission]=65536 [mission_config]=4096 [mesh_obj]=4096 [mesh_ply]=4096
   [point_cloud]=4096 [tsplib]=4096 [colmap]=4096)
-ALL_TARGETS="snapshot snapshot_raw plan_request predict_request recorded_mission mission_config mesh_obj mesh_ply point_cloud tsplib colmap"
+ALL_TARGETS="snapshot snapshot_raw plan_request plan_validation predict_request predict_validation recorded_mission mission_config mesh_obj mesh_ply point_cloud tsplib colmap"
+# The validation-only targets share the seeds of their end-to-end twins.
+declare -A CORPUS=([plan_validation]=plan_request [predict_validation]=predict_request)
 TIMEOUT_S=10
 RSS_LIMIT_MB=2048
 TARGETS=${TARGETS//,/ }
@@ -112,8 +115,9 @@ for t in $TARGETS; do
   art="$DIR/artifacts/$t"
   log="$DIR/logs/$t.log"
   mkdir -p "$work" "$art" "$(dirname "$log")"
-  seeds=("fuzz/corpus/$t")
-  [[ -d "fuzz/regressions/$t" ]] && seeds+=("fuzz/regressions/$t")
+  c=${CORPUS[$t]:-$t}
+  seeds=("fuzz/corpus/$c")
+  [[ -d "fuzz/regressions/$c" ]] && seeds+=("fuzz/regressions/$c")
   echo "[fuzz] $t: ${SECONDS_PER_TARGET} s, -max_len=${MAX_LEN[$t]}"
   start=$(date +%s)
   rc=0
