@@ -78,6 +78,53 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
   return out;
 }
 
+// Look where you fly: where a leg of the local path crosses unknown space
+// (which a trajectory may cross beyond the known-free ball) and runs mostly
+// horizontally, the drone faces along the leg from kLookAhead_m before it
+// enters the unknown until just past it, so the depth camera maps what the
+// drone flies into before it gets there; the view's own yaw comes after. The
+// legs' positions are kept (waypoints are only added on them). On palace,
+// drones flew sideways or backwards into walls they had never seen (the
+// camera faced the next view); the safety monitor only stops for what the
+// map has seen.
+constexpr double kLookAhead_m = 1.5;
+std::vector<Pose4> LookWhereYouFly(const std::vector<Pose4>& path, const VoxelMap& map) {
+  if (path.size() < 2) return path;
+  std::vector<Pose4> out = {path.front()};
+  const double step = 0.5 * map.resolution();
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    const Eigen::Vector3d a = path[i].position_m, d = path[i + 1].position_m - a;
+    const double length = d.norm();
+    const double horizontal = d.head<2>().norm();
+    double first = -1.0, last = -1.0;
+    if (length > 0.3 && horizontal >= 0.7 * length) {
+      for (double s = 0.0; s <= length; s += step) {
+        const Eigen::Vector3i v = map.VoxelIndex(a + d * (s / length));
+        if (!map.InMap(v) || map.State(v) == VoxelState::kUnknown) {
+          if (first < 0) first = s;
+          last = s;
+        }
+      }
+    }
+    if (first >= 0) {
+      const double heading = std::atan2(d.y(), d.x());
+      const double s0 = std::clamp(first - kLookAhead_m, 0.2 * length, length);
+      const double s1 = std::min(last + 0.5, length - 0.2);
+      Pose4 enter;
+      enter.position_m = a + d * (s0 / length);
+      enter.yaw_rad = heading;
+      out.push_back(enter);
+      if (s1 > s0 + 0.2) {
+        Pose4 leave = enter;
+        leave.position_m = a + d * (s1 / length);
+        out.push_back(leave);
+      }
+    }
+    out.push_back(path[i + 1]);
+  }
+  return out;
+}
+
 // Mission progress (MissionState, planner.proto): what the planner tracks
 // across a drone's plans, carried by the requests.
 constexpr double kReachedDistance_m = 0.6;             // the drone is at its target view ...
@@ -608,7 +655,7 @@ class HierarchicalPlanner final : public Planner {
         if (!path.ok()) return path.status();
         local_ms += Ms(t, Clock::now());
         t = Clock::now();
-        problem.waypoints = *path;
+        problem.waypoints = LookWhereYouFly(*path, *map);
         auto attempt = OptimizeTrajectory(problem, TrajectoryOptions(), stop);
         trajectory_ms += Ms(t, Clock::now());
         ++tried;

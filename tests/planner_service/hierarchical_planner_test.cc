@@ -179,6 +179,36 @@ TEST_F(HierarchicalPlannerTest, TheSameRequestGivesTheSamePlanUnderLoad) {
 // A drone in space it has not seen (here: everything within 30 m must be
 // known free, and the map has seen only one side) is not held there: the
 // planner plans once more without the known-free ball, and says so.
+// Look where you fly: where the trajectory crosses space the map has not
+// seen, the drone faces the way it moves (its depth camera maps what it flies
+// into), never sideways or backwards. The map here saw only the -y side, so
+// every route to the other sides crosses unseen space.
+TEST_F(HierarchicalPlannerTest, TheDroneFacesWhereItFliesThroughUnseenSpace) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto map = VoxelMap::FromSnapshotContent(input_.map);
+  ASSERT_TRUE(map.ok());
+  int checked = 0;
+  for (const Eigen::Vector3d& start : {Eigen::Vector3d(0.5, -7.0, 2.5), Eigen::Vector3d(-4.0, -6.0, 3.0)}) {
+    input_.pose.position_m = start;
+    input_.pose.yaw_rad = M_PI / 2;  // facing the house
+    auto plan = MakeHierarchicalPlanner(options)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+    ASSERT_TRUE(plan.ok()) << plan.status();
+    ASSERT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+    const v1::Trajectory& t = plan->trajectory();
+    for (int k = 0; k < t.sample_yaws_rad_size(); ++k) {
+      const Eigen::Vector3d p(t.sample_positions_m(3 * k), t.sample_positions_m(3 * k + 1), t.sample_positions_m(3 * k + 2));
+      const Eigen::Vector2d v(t.sample_velocities_mps(3 * k), t.sample_velocities_mps(3 * k + 1));
+      if (map->State(p) != VoxelState::kUnknown || v.norm() < 0.3) continue;
+      const double off = std::abs(NormalizeAngle(t.sample_yaws_rad(k) - std::atan2(v.y(), v.x())));
+      EXPECT_LT(off, M_PI / 2) << "sample " << k << " at " << p.transpose() << ": yaw " << t.sample_yaws_rad(k)
+                               << ", moving toward " << std::atan2(v.y(), v.x());
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 0) << "no trajectory crossed unseen space: the test tests nothing";
+}
+
 TEST_F(HierarchicalPlannerTest, ADroneInUnseenSpaceIsNotHeldThere) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
