@@ -157,9 +157,7 @@ class Mission {
 
     VoxelMapOptions map_options;
     map_options.resolution_m = o_.map_resolution_m;
-    const Bounds3d flight = FromProto(config_.flight_bounds());
-    map_options.bounds_m = Bounds3d(flight.min() - Eigen::Vector3d(o_.map_margin_m, o_.map_margin_m, 0.0),
-                                    flight.max() + Eigen::Vector3d::Constant(o_.map_margin_m));
+    map_options.bounds_m = MissionMapBounds(config_, o_.map_margin_m);
     auto map = VoxelMap::Create(map_options);
     if (!map.ok()) return map.status();
     map_ = std::make_unique<VoxelMap>(std::move(*map));
@@ -279,6 +277,17 @@ class Mission {
     return Advance(ref_end_s_ - now());
   }
 
+  // The trajectory becomes the reference from now on; returns its length.
+  double Follow(TrajectoryReference trajectory) {
+    auto shared = std::make_shared<TrajectoryReference>(std::move(trajectory));
+    ref_ = [shared](double t) { return shared->At(t); };
+    ref_kind_ = RefKind::kTrajectory;
+    ref_end_s_ = shared->end_time_s();
+    ref_goal_ = shared->final_position_m();
+    planned_length_m_ += shared->length_m();
+    return shared->length_m();
+  }
+
   // An offline plan (MissionOptions::plan): its trajectory from now on, no planning.
   absl::Status FlyPlan() {
     spm_state_ = SpmState::kOff;
@@ -286,13 +295,8 @@ class Mission {
     t.set_start_time_s(now());
     auto trajectory = TrajectoryReference::Create(t);
     if (!trajectory.ok()) return trajectory.status();
-    auto shared = std::make_shared<TrajectoryReference>(std::move(*trajectory));
-    ref_ = [shared](double time_s) { return shared->At(time_s); };
-    ref_kind_ = RefKind::kTrajectory;
-    ref_end_s_ = shared->end_time_s();
-    ref_goal_ = shared->final_position_m();
-    planned_length_m_ += shared->length_m();
-    Log(absl::StrFormat("flying the offline plan: %.1f m, %.0f s", shared->length_m(), t.duration_s()));
+    const double length_m = Follow(std::move(*trajectory));
+    Log(absl::StrFormat("flying the offline plan: %.1f m, %.0f s", length_m, t.duration_s()));
     return Sense();  // the first frame, on the ground
   }
 
@@ -792,12 +796,7 @@ class Mission {
         if (!trajectory.ok()) {
           Failed(cycle, absl::StrCat("unusable trajectory: ", trajectory.status().message()));
         } else {
-          auto shared = std::make_shared<TrajectoryReference>(std::move(*trajectory));
-          ref_ = [shared](double t) { return shared->At(t); };
-          ref_kind_ = RefKind::kTrajectory;
-          ref_end_s_ = shared->end_time_s();
-          ref_goal_ = shared->final_position_m();
-          planned_length_m_ += shared->length_m();
+          Follow(std::move(*trajectory));
           if (failed_in_row_ > 0) {
             Log(absl::StrCat("cycle ", cycle, ": a trajectory again after ", failed_in_row_, " failed cycle(s)"));
           }
@@ -1210,6 +1209,12 @@ absl::Status MissionOptions::Validate() const {
     return absl::InvalidArgumentError("config: needs target_bounds and flight_bounds (see MissionConfigForScene)");
   }
   return absl::OkStatus();
+}
+
+Bounds3d MissionMapBounds(const v1::MissionConfig& config, double margin_m) {
+  const Bounds3d flight = FromProto(config.flight_bounds());
+  return Bounds3d(flight.min() - Eigen::Vector3d(margin_m, margin_m, 0.0),
+                  flight.max() + Eigen::Vector3d::Constant(margin_m));
 }
 
 Pose4 MissionStartPose(const v1::MissionConfig& config, double azimuth_rad, double standoff_m) {

@@ -186,6 +186,9 @@ struct MissionOptions {
 v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m = 8.0,
                                         double margin_z_m = 4.0);
 
+// The mission map's extent: the flight bounds grown by `margin_m`, not below.
+Bounds3d MissionMapBounds(const v1::MissionConfig& config, double margin_m);
+
 // Where a mission starts by default: on the ground (0.3 m up), along
 // `azimuth_rad` from the target bounds' centre, `standoff_m` beyond where the
 // ray leaves their footprint, facing the centre.

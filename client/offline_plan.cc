@@ -33,9 +33,7 @@ absl::StatusOr<FullKnowledge> MapOfPoints(const std::vector<Eigen::Vector3f>& po
                                           const OfflineFlightOptions& options) {
   VoxelMapOptions map_options;
   map_options.resolution_m = options.map_resolution_m;
-  const Bounds3d flight = FromProto(config.flight_bounds());
-  map_options.bounds_m = Bounds3d(flight.min() - Eigen::Vector3d(options.map_margin_m, options.map_margin_m, 0.0),
-                                  flight.max() + Eigen::Vector3d::Constant(options.map_margin_m));
+  map_options.bounds_m = MissionMapBounds(config, options.map_margin_m);
   auto map = VoxelMap::Create(map_options);
   if (!map.ok()) return map.status();
   FullKnowledge k;
