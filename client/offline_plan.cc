@@ -71,6 +71,10 @@ v1::CoveragePlan Finish(const planner::OfflinePlan& plan, const planner::Offline
   return out;
 }
 
+StopCondition Budget(const OfflineFlightOptions& options) {
+  return options.time_budget_s > 0 ? StopCondition::WithTimeout(absl::Seconds(options.time_budget_s)) : StopCondition();
+}
+
 double Share(const std::vector<uint8_t>& flags) {
   if (flags.empty()) return 0.0;
   return static_cast<double>(std::count(flags.begin(), flags.end(), 1)) / flags.size();
@@ -86,6 +90,8 @@ absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, co
   if (!(options.surface_density_per_m2 > 0 && options.surface_density_per_m2 <= 100)) {
     return absl::InvalidArgumentError("surface_density_per_m2: must be in (0, 100]");
   }
+  if (!(options.time_budget_s >= 0)) return absl::InvalidArgumentError("time_budget_s: must be >= 0");
+  const StopCondition stop = Budget(options);
   auto world = sim::Renderer::Create(scene);
   if (!world.ok()) return world.status();
   // Occupancy: the whole mesh, densely enough that its voxels leave no gaps.
@@ -104,7 +110,7 @@ absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, co
   if (!surface.ok()) return surface.status();
   planner::OfflinePlanProblem problem = Problem(config, *known, options);
   problem.surface = std::move(*surface);
-  auto plan = planner::PlanOfflineCoverage(problem, options.planner);
+  auto plan = planner::PlanOfflineCoverage(problem, options.planner, stop);
   if (!plan.ok()) return plan.status();
   v1::CoveragePlan out = Finish(*plan, problem, config, absl::StrCat("mesh of ", scene.name));
   out.mutable_stats()->set_expected_covered_share(Share(plan->covered));
@@ -113,6 +119,7 @@ absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, co
 
 absl::StatusOr<v1::CoveragePlan> PlanReflight(const std::string& mission_dir, const v1::MissionConfig& config,
                                               const OfflineFlightOptions& options) {
+  const StopCondition stop = Budget(options);
   auto cloud = ReadPointCloud(mission_dir + "/map.ply");
   if (!cloud.ok()) return cloud.status();
   if (!cloud->has_normals()) {
@@ -131,7 +138,7 @@ absl::StatusOr<v1::CoveragePlan> PlanReflight(const std::string& mission_dir, co
   const std::vector<uint8_t> before = planner::CoveredByViews(problem, options.planner, views);
   problem.target.resize(before.size());
   for (size_t i = 0; i < before.size(); ++i) problem.target[i] = !before[i];
-  auto plan = planner::PlanOfflineCoverage(problem, options.planner);
+  auto plan = planner::PlanOfflineCoverage(problem, options.planner, stop);
   if (!plan.ok()) return plan.status();
   v1::CoveragePlan out = Finish(*plan, problem, config, absl::StrCat("re-flight of ", mission_dir));
   out.mutable_stats()->set_prior_covered_share(Share(before));

@@ -32,6 +32,9 @@ struct OfflineFlightOptions {
   double start_azimuth_rad = -M_PI / 2;
   double start_standoff_m = 5.0;
   planner::OfflinePlannerOptions planner;
+  // Wall-clock budget of the planning, seconds (0: none): past it the plan
+  // fails with DEADLINE_EXCEEDED (never a worse plan, so plans stay repeatable).
+  double time_budget_s = 0.0;
 };
 
 // The plan for `scene`'s building with full knowledge of its true mesh.

@@ -316,7 +316,7 @@ std::vector<uint8_t> CoveredByViews(const OfflinePlanProblem& problem, const Off
 }
 
 absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& problem,
-                                                const OfflinePlannerOptions& options) {
+                                                const OfflinePlannerOptions& options, const StopCondition& stop) {
   const auto t0 = Clock::now();
   if (absl::Status s = options.Validate(); !s.ok()) return s;
   if (problem.map == nullptr || problem.esdf == nullptr) return absl::InvalidArgumentError("map, esdf: required");
@@ -374,8 +374,9 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
   }
   std::vector<std::vector<Candidate>> per_seed(seeds.size());
   internal::ParallelFor(static_cast<int>(seeds.size()), options.threads, [&](int k) {
-    SeedCandidates(problem, options, visibility, segment_free, seeds[k], &per_seed[k]);
+    if (!stop.ShouldStop()) SeedCandidates(problem, options, visibility, segment_free, seeds[k], &per_seed[k]);
   });
+  if (absl::Status s = stop.Check("offline planning (candidate views)"); !s.ok()) return s;
   std::vector<Candidate> candidates;
   {
     absl::flat_hash_set<std::pair<int64_t, int>> taken;
@@ -393,6 +394,7 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
 
   // 2. What each pair covers.
   internal::ParallelFor(static_cast<int>(candidates.size()), options.threads, [&](int k) {
+    if (stop.ShouldStop()) return;
     Candidate& c = candidates[k];
     Pose4 a = c.mid, b = c.mid;
     a.position_m = c.a;
@@ -402,6 +404,7 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
       if (is_target(i)) c.covers.push_back(i);
     }
   });
+  if (absl::Status s = stop.Check("offline planning (visibility)"); !s.ok()) return s;
   std::vector<uint8_t> coverable(n, 0);
   for (const Candidate& c : candidates) {
     for (int i : c.covers) coverable[i] = 1;
@@ -475,7 +478,7 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
     }
     std::vector<Pose4> nodes;
     for (int k : core) nodes.push_back(candidates[k].mid);
-    auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options);
+    auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options, stop);
     if (!tour.ok()) return tour.status();
     std::vector<Eigen::Vector3d> seq = {takeoff.position_m};
     for (int idx : tour->order) seq.push_back(candidates[core[idx]].mid.position_m);
@@ -488,6 +491,7 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
     const double per_m = options.tail_share_per_m * plan.target_samples;
     const int tail_start = static_cast<int>(core.size());
     for (;;) {
+      if (absl::Status s = stop.Check("offline planning (tail)"); !s.ok()) return s;
       int best = -1, best_gain = 0;
       size_t best_at = 0;
       double best_ratio = 0.0;
@@ -532,7 +536,7 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
       subset.push_back(static_cast<int>(c));
       nodes.push_back(candidates[chosen[c]].mid);
     }
-    auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options);
+    auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options, stop);
     if (!tour.ok()) return tour.status();
     std::vector<Vertex> vs = {{problem.start.position_m, problem.start.yaw_rad},
                               {takeoff.position_m, problem.start.yaw_rad}};
@@ -544,7 +548,8 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
       const Eigen::Vector3d here = vs.back().p;
       const bool forward = (c.a - here).norm() <= (c.b - here).norm();
       const Eigen::Vector3d entry = forward ? c.a : c.b, exit = forward ? c.b : c.a;
-      PathResult leg = paths.FindPath(here, entry);
+      PathResult leg = paths.FindPath(here, entry, stop);
+      if (absl::Status s = stop.Check("offline planning (legs)"); !s.ok()) return s;
       if (!leg.found()) {
         ++out.unreachable_legs;
         log(absl::StrFormat("offline: no path from (%.1f, %.1f, %.1f) to the view at (%.1f, %.1f, %.1f): %s; view dropped",

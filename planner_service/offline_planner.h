@@ -52,6 +52,7 @@
 #include "core/camera.h"
 #include "core/esdf.h"
 #include "core/geometry.h"
+#include "core/stop_condition.h"
 #include "core/voxel_map.h"
 #include "planner_service/astar.h"
 #include "planner_service/global_tour.h"
@@ -169,9 +170,12 @@ OfflinePlanProblem ProblemFromConfig(const v1::MissionConfig& config);
 
 // Plans the coverage flight. INVALID_ARGUMENT for bad options or problem (no
 // map, no surface, normals missing, a start outside the bounds);
-// FAILED_PRECONDITION when no candidate view is admissible.
+// FAILED_PRECONDITION when no candidate view is admissible; DEADLINE_EXCEEDED
+// or CANCELLED when `stop` says so (polled between and inside the stages: a
+// plan is complete or not returned, so the answer never depends on load).
 absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& problem,
-                                                const OfflinePlannerOptions& options);
+                                                const OfflinePlannerOptions& options,
+                                                const StopCondition& stop = {});
 
 // Per surface sample, whether the capture poses `views` (images taken by a
 // first flight) cover it under the planner's coverage model: two views see

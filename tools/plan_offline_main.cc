@@ -51,6 +51,7 @@ ABSL_FLAG(double, coverage_tolerance, 0.005,
           "the greedy's tail is dropped while the flown coverage stays within this share of the full cover's");
 ABSL_FLAG(double, core_gain_share, 0.004, "views adding this share of the surface each are the core (0: no tail by cost)");
 ABSL_FLAG(double, tail_share_per_m, 0.0002, "a tail view must bring this share of the surface per metre of detour");
+ABSL_FLAG(double, time_budget_s, 600, "wall-clock budget of the planning, seconds (0: none); past it, an error");
 ABSL_FLAG(int, threads, 2, "worker threads (the plan is the same for any count)");
 ABSL_FLAG(bool, pictures, true, "write the tour pictures (needs the scene's mesh)");
 
@@ -87,6 +88,7 @@ int main(int argc, char** argv) {
   options.start_azimuth_rad = absl::GetFlag(FLAGS_start_azimuth_deg) * M_PI / 180.0;
   options.planner.seed_spacing_m = absl::GetFlag(FLAGS_seed_spacing_m);
   options.planner.threads = absl::GetFlag(FLAGS_threads);
+  options.time_budget_s = absl::GetFlag(FLAGS_time_budget_s);
   options.planner.min_triangulation_angle_rad = absl::GetFlag(FLAGS_min_triangulation_deg) * M_PI / 180.0;
   options.planner.max_incidence_angle_rad = absl::GetFlag(FLAGS_max_incidence_deg) * M_PI / 180.0;
   options.planner.coverage_tolerance = absl::GetFlag(FLAGS_coverage_tolerance);

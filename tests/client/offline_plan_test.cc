@@ -181,6 +181,12 @@ TEST(OfflinePlanTest, BadInputIsAClearError) {
   planned = PlanOfflineForScene(scene, tight, options);
   EXPECT_FALSE(planned.ok());
 
+  // A time budget too small to plan in: an error, not a worse plan.
+  OfflineFlightOptions hurried;
+  hurried.time_budget_s = 1e-6;
+  planned = PlanOfflineForScene(scene, BoxConfig(scene), hurried);
+  EXPECT_EQ(planned.status().code(), absl::StatusCode::kDeadlineExceeded) << planned.status();
+
   // Files: missing, and not a plan.
   EXPECT_EQ(ReadCoveragePlan("/nonexistent/plan.textproto").status().code(), absl::StatusCode::kNotFound);
   const std::string junk = ::testing::TempDir() + "/offline_plan_test_junk.textproto";
