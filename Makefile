@@ -27,7 +27,8 @@ build: configure
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
 	@if [ "$(TEST_FUZZ_SECONDS)" != 0 ]; then \
-	  bash scripts/fuzz.sh --if-available --seconds=$(TEST_FUZZ_SECONDS) --jobs=$(JOBS); fi
+	  bash scripts/fuzz.sh --if-available --fresh-corpus --seconds=$(TEST_FUZZ_SECONDS) \
+	    --jobs=$(JOBS) --summary=build-fuzz/fuzz_test_summary.md; fi
 
 # Installs clang and libFuzzer if missing, builds build-fuzz/ and runs every
 # fuzz target for FUZZ_SECONDS (summary in build-fuzz/fuzz_summary.md).

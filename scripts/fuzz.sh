@@ -7,11 +7,14 @@
 # "Fuzzing", describes the targets.
 #
 #   scripts/fuzz.sh [--seconds=60] [--targets=a,b,...] [--dir=build-fuzz] [--jobs=N]
-#                   [--build-only] [--if-available] [--summary=FILE]
+#                   [--build-only] [--if-available] [--fresh-corpus] [--summary=FILE]
 #
 #   FUZZ_SECONDS, FUZZ_TARGETS, FUZZ_JOBS   the same as the flags (flags win)
 #   --if-available   exit 0 with a note when clang or libFuzzer is missing
 #                    (what `make test` uses), instead of failing
+#   --fresh-corpus   start from the committed seeds only, in build-fuzz/corpus-fresh/
+#                    (what `make test` uses: libFuzzer first runs its whole working
+#                    corpus, which after long runs takes minutes for plan_request)
 #
 # Each target fuzzes a working corpus build-fuzz/corpus/<target>/ that starts
 # from the committed seeds (fuzz/corpus/<target>/) and the reproducers of
@@ -29,6 +32,7 @@ DIR=build-fuzz
 JOBS=${FUZZ_JOBS:-$(nproc)}
 BUILD_ONLY=0
 IF_AVAILABLE=0
+FRESH=0
 SUMMARY=""
 for a in "$@"; do
   case "$a" in
@@ -38,8 +42,9 @@ for a in "$@"; do
     --jobs=*) JOBS=${a#*=} ;;
     --build-only) BUILD_ONLY=1 ;;
     --if-available) IF_AVAILABLE=1 ;;
+    --fresh-corpus) FRESH=1 ;;
     --summary=*) SUMMARY=${a#*=} ;;
-    -h|--help) sed -n '2,24p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
     *) echo "fuzz.sh: unknown argument $a" >&2; exit 2 ;;
   esac
 done
@@ -112,6 +117,10 @@ mkdir -p "$(dirname "$SUMMARY")"
 failed=0
 for t in $TARGETS; do
   work="$DIR/corpus/$t"
+  if ((FRESH)); then
+    work="$DIR/corpus-fresh/$t"
+    rm -rf "$work"
+  fi
   art="$DIR/artifacts/$t"
   log="$DIR/logs/$t.log"
   mkdir -p "$work" "$art" "$(dirname "$log")"
