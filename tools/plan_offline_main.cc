@@ -128,10 +128,10 @@ int main(int argc, char** argv) {
     j << absl::StrFormat(
         "{\n  \"source\": \"%s\",\n  \"views\": %d,\n  \"path_length_m\": %.2f,\n  \"duration_s\": %.1f,\n"
         "  \"surface_samples\": %u,\n  \"target_samples\": %u,\n  \"coverable_samples\": %u,\n"
-        "  \"covered_samples\": %u,\n  \"candidates\": %u,\n  \"unreachable_legs\": %u,\n  \"planning_s\": %.2f,\n"
+        "  \"covered_samples\": %u,\n  \"flown_covered_samples\": %u,\n  \"candidates\": %u,\n  \"unreachable_legs\": %u,\n  \"planning_s\": %.2f,\n"
         "  \"prior_covered_share\": %.4f,\n  \"expected_covered_share\": %.4f\n}\n",
         plan->source(), plan->views_size(), st.path_length_m(), st.duration_s(), st.surface_samples(),
-        st.target_samples(), st.coverable_samples(), st.covered_samples(), st.candidates(), st.unreachable_legs(),
+        st.target_samples(), st.coverable_samples(), st.covered_samples(), st.flown_covered_samples(), st.candidates(), st.unreachable_legs(),
         st.planning_s(), st.prior_covered_share(), st.expected_covered_share());
     if (!j) return Fail(absl::UnavailableError("cannot write " + out + "/plan.json"));
   }
@@ -150,10 +150,10 @@ int main(int argc, char** argv) {
     }
   }
   std::cout << absl::StrFormat(
-                   "[plan-offline] %s: %d views, %.1f m, %.0f s, expected coverage %.1f %% of the planning samples "
-                   "(%u of %u to cover)%s; wrote %s/plan.textproto\n",
-                   plan->source(), plan->views_size(), st.path_length_m(), st.duration_s(),
-                   100.0 * st.expected_covered_share(), st.covered_samples(), st.target_samples(),
+                   "[plan-offline] %s: %d views, %.1f m, %.0f s; of the %u samples to cover, the views cover %u and the "
+                   "images along the flight %u (model)%s; wrote %s/plan.textproto\n",
+                   plan->source(), plan->views_size(), st.path_length_m(), st.duration_s(), st.target_samples(),
+                   st.covered_samples(), st.flown_covered_samples(),
                    reflight.empty() ? ""
                                     : absl::StrFormat(", first flight %.1f %%", 100.0 * st.prior_covered_share()),
                    out);
