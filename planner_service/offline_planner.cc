@@ -4,7 +4,6 @@
 #include <chrono>
 #include <memory>
 #include <cmath>
-#include <numeric>
 #include <optional>
 #include <queue>
 
@@ -584,7 +583,6 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
       }
       flown.push_back(v);
     }
-    for (const Vertex& v : flown) out.polyline_m.push_back(v.p);
     TimePolyline(flown, problem, options, &out);
     // The flown coverage model: the images the mission's capture policy takes along the trajectory.
     std::vector<Pose4> captures;

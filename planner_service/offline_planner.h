@@ -154,7 +154,6 @@ struct OfflinePlan {
   double sample_period_s = 0.1;
   std::vector<Eigen::Vector3d> positions_m, velocities_mps;
   std::vector<double> yaws_rad;
-  std::vector<Eigen::Vector3d> polyline_m;  // the flown polyline's vertices
   // Figures.
   int surface_samples = 0, target_samples = 0, coverable_samples = 0;
   int covered_samples = 0;        // target samples the chosen views' pairs cover
