@@ -423,6 +423,9 @@ absl::StatusOr<TriangleMesh> LoadPly(const std::string& path) {
     if (is_face && !have_vertices) {
       return absl::InvalidArgumentError(absl::StrCat(path, ": element face comes before element vertex"));
     }
+    // An element without properties holds no bytes, whatever its count: nothing
+    // to read (fuzz/mesh_ply: 1.8e13 such rows looped for minutes).
+    if (e.properties.empty()) continue;
     // A header may promise any count: reserve no more than the file can hold
     // (a vertex takes at least 3 bytes in either form).
     if (is_vertex) mesh.vertices_m.reserve(std::min<std::size_t>(e.count, text.size() / 3 + 1));
