@@ -94,4 +94,26 @@ absl::StatusOr<bool> RecordedMissionReader::Next(v1::RecordedPlanningCycle* cycl
   return true;
 }
 
+absl::StatusOr<RecordedMission> ReadRecordedMission(const std::string& path, std::size_t max_cycles) {
+  auto reader = RecordedMissionReader::Open(path);
+  if (!reader.ok()) return reader.status();
+  RecordedMission mission;
+  mission.header = (*reader)->header();
+  while (max_cycles == 0 || mission.cycles.size() < max_cycles) {
+    v1::RecordedPlanningCycle cycle;
+    auto more = (*reader)->Next(&cycle);
+    if (!more.ok()) {
+      mission.truncated = more.status();
+      break;
+    }
+    if (!*more) break;
+    mission.cycles.push_back(std::move(cycle));
+  }
+  if (mission.cycles.empty()) {
+    return absl::FailedPreconditionError(absl::StrCat(
+        path, " holds no planning cycles", mission.truncated.ok() ? "" : ": " + mission.truncated.ToString()));
+  }
+  return mission;
+}
+
 }  // namespace predrecon

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
@@ -65,5 +66,20 @@ class RecordedMissionReader {
   v1::RecordedMissionHeader header_;
   uint64_t records_ = 0;
 };
+
+// A whole recorded mission in memory: what predrecon-replan and
+// predrecon-loadtest replay.
+struct RecordedMission {
+  v1::RecordedMissionHeader header;
+  std::vector<v1::RecordedPlanningCycle> cycles;
+  // OK, or the DATA_LOSS of a truncated or corrupt record after `cycles`
+  // (those read before it are kept).
+  absl::Status truncated;
+};
+
+// Reads `path` whole, at most `max_cycles` cycles (0: all). Errors: those of
+// RecordedMissionReader::Open; FAILED_PRECONDITION when the file holds no
+// planning cycle (not even before a corrupt record).
+absl::StatusOr<RecordedMission> ReadRecordedMission(const std::string& path, std::size_t max_cycles = 0);
 
 }  // namespace predrecon

@@ -91,29 +91,16 @@ int Run() {
                  absl::GetFlag(FLAGS_params).c_str());
     return 2;
   }
-  auto reader = predrecon::RecordedMissionReader::Open(recording);
-  if (!reader.ok()) {
-    std::fprintf(stderr, "predrecon-replan: %s\n", reader.status().ToString().c_str());
+  auto mission = predrecon::ReadRecordedMission(recording, std::max(0, absl::GetFlag(FLAGS_max_cycles)));
+  if (!mission.ok()) {
+    std::fprintf(stderr, "predrecon-replan: %s\n", mission.status().ToString().c_str());
     return 1;
   }
-  std::vector<v1::RecordedPlanningCycle> cycles;
-  for (;;) {
-    v1::RecordedPlanningCycle cycle;
-    auto more = (*reader)->Next(&cycle);
-    if (!more.ok()) {
-      std::fprintf(stderr, "predrecon-replan: %s (replanning the %zu cycles before it)\n",
-                   more.status().ToString().c_str(), cycles.size());
-      break;
-    }
-    if (!*more) break;
-    cycles.push_back(std::move(cycle));
-    if (absl::GetFlag(FLAGS_max_cycles) > 0 && static_cast<int>(cycles.size()) >= absl::GetFlag(FLAGS_max_cycles))
-      break;
+  if (!mission->truncated.ok()) {
+    std::fprintf(stderr, "predrecon-replan: %s (replanning the %zu cycles before it)\n",
+                 mission->truncated.ToString().c_str(), mission->cycles.size());
   }
-  if (cycles.empty()) {
-    std::fprintf(stderr, "predrecon-replan: %s holds no planning cycles\n", recording.c_str());
-    return 1;
-  }
+  const std::vector<v1::RecordedPlanningCycle>& cycles = mission->cycles;
   predrecon::client::ServiceOptions service_options;
   service_options.planner_address = absl::GetFlag(FLAGS_planner);
   auto services = predrecon::client::MissionServices::Connect(service_options);
@@ -121,7 +108,7 @@ int Run() {
     std::fprintf(stderr, "predrecon-replan: %s\n", services.status().ToString().c_str());
     return 1;
   }
-  const v1::RecordedMissionHeader& header = (*reader)->header();
+  const v1::RecordedMissionHeader& header = mission->header;
   std::printf("replanning %zu cycles of %s (drone %s, scene %s, method %s) on the %s planner, %d in parallel, "
               "%d run%s each\n",
               cycles.size(), recording.c_str(), header.drone_id().c_str(), header.scene().c_str(),

@@ -106,5 +106,45 @@ TEST(RecordedMissionTest, EmptyFileHasNoHeader) {
   EXPECT_THAT(reader.status().message(), HasSubstr("no header"));
 }
 
+TEST(RecordedMissionTest, ReadRecordedMissionReadsAllOrAtMostMaxCycles) {
+  const std::string path = TempPath("whole.prmission");
+  {
+    auto writer = RecordedMissionWriter::Create(path, Header());
+    ASSERT_TRUE(writer.ok());
+    for (int i = 0; i < 4; ++i) ASSERT_TRUE((*writer)->Append(Cycle(i)).ok());
+  }
+  auto all = ReadRecordedMission(path);
+  ASSERT_TRUE(all.ok()) << all.status();
+  EXPECT_EQ(all->header.scene(), "palace");
+  ASSERT_EQ(all->cycles.size(), 4u);
+  EXPECT_EQ(all->cycles[3].plan_request().request_id(), "cycle-3");
+  EXPECT_TRUE(all->truncated.ok());
+  auto two = ReadRecordedMission(path, 2);
+  ASSERT_TRUE(two.ok());
+  EXPECT_EQ(two->cycles.size(), 2u);
+  EXPECT_EQ(ReadRecordedMission(TempPath("missing.prmission")).status().code(), absl::StatusCode::kNotFound);
+}
+
+TEST(RecordedMissionTest, ReadRecordedMissionKeepsCyclesBeforeATruncationAndRejectsNone) {
+  const std::string path = TempPath("whole_truncated.prmission");
+  {
+    auto writer = RecordedMissionWriter::Create(path, Header());
+    ASSERT_TRUE(writer.ok());
+    ASSERT_TRUE((*writer)->Append(Cycle(0)).ok());
+    ASSERT_TRUE((*writer)->Append(Cycle(1)).ok());
+  }
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 10);
+  auto got = ReadRecordedMission(path);
+  ASSERT_TRUE(got.ok()) << got.status();
+  EXPECT_EQ(got->cycles.size(), 1u);
+  EXPECT_EQ(got->truncated.code(), absl::StatusCode::kDataLoss);
+
+  const std::string empty = TempPath("header_only.prmission");
+  { ASSERT_TRUE(RecordedMissionWriter::Create(empty, Header()).ok()); }
+  auto none = ReadRecordedMission(empty);
+  EXPECT_EQ(none.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(none.status().message(), HasSubstr("no planning cycles"));
+}
+
 }  // namespace
 }  // namespace predrecon
