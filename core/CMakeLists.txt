@@ -24,6 +24,15 @@ target_link_libraries(predrecon_core_grpc INTERFACE predrecon_core gRPC::grpc++)
 add_library(predrecon_cli STATIC cli.cc)
 target_include_directories(predrecon_cli PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_cli PUBLIC absl::flags absl::flags_parse absl::flags_usage absl::strings)
+# --version: the project version and the commit at configure time (re-run
+# cmake to refresh it: a build-time stamp would relink every tool per commit).
+execute_process(COMMAND git rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+  OUTPUT_VARIABLE PREDRECON_GIT_REV OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE git_rc)
+if(NOT git_rc EQUAL 0 OR PREDRECON_GIT_REV STREQUAL "")
+  set(PREDRECON_GIT_REV unknown)
+endif()
+target_compile_definitions(predrecon_cli PRIVATE PREDRECON_VERSION="${PROJECT_VERSION}"
+  PREDRECON_GIT_REV="${PREDRECON_GIT_REV}")
 
 # Point-cloud files through PCL's I/O; a library of its own so that only what
 # writes or reads files links PCL.
