@@ -6,15 +6,23 @@
 #
 #   scripts/install_deps.sh            install what is missing
 #   scripts/install_deps.sh --check    list what is missing; exit 1 if anything is
-#   scripts/install_deps.sh --fuzz     also the optional fuzzing group (`make fuzz`)
-#                                      (combines with --check)
+#   scripts/install_deps.sh --with=GROUP[,GROUP...]
+#                                      also optional groups, installed only when asked:
+#                                      colmap  Debian's COLMAP 3.8 (CPU; the colmap_triangulation test)
+#                                      ros     ROS 1 from Debian (roscpp, messages, tf2, rosbag; issue 16)
+#                                      clang   clang and libFuzzer (`make fuzz`)
+#   scripts/install_deps.sh --fuzz     the same as --with=clang
+# --check and --with/--fuzz combine (--check --with=colmap lists what that
+# would install).
 set -euo pipefail
 
 PACKAGES=(
   # toolchain
   build-essential cmake pkg-config ccache ninja-build git
-  # RPC and API
+  # RPC and API (protobuf-compiler-grpc also ships grpc_python_plugin)
   libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev grpc-proto
+  # the Python client (python/, docs/python.md) and its test
+  python3-grpcio python3-protobuf
   # base libraries
   libabsl-dev libeigen3-dev zlib1g-dev
   # tests and benchmarks
@@ -30,12 +38,33 @@ PACKAGES=(
 # Not installed by default: `make test` runs a short fuzz pass only where they
 # are, so a fresh machine does not pay for the clang build.
 FUZZ_PACKAGES=(clang libclang-rt-dev)
+# Optional: COLMAP 3.8 (CPU only; about 8 MB to download and 31 MB installed
+# next to the default packages), for scripts/colmap_sparse.sh and the
+# colmap_triangulation test, which skips without it.
+COLMAP_PACKAGES=(colmap)
+# Optional: ROS 1 (Noetic-era packages from Debian) for the ROS bridge and
+# rosbag import of issue 16: roscore, roscpp, the standard messages, tf2, rosbag.
+ROS_PACKAGES=(ros-core-dev libtf2-ros-dev librosbag-dev)
+
+add_group() {
+  case "$1" in
+    colmap) PACKAGES+=("${COLMAP_PACKAGES[@]}") ;;
+    ros) PACKAGES+=("${ROS_PACKAGES[@]}") ;;
+    clang|fuzz) PACKAGES+=("${FUZZ_PACKAGES[@]}") ;;
+    *) echo "install_deps.sh: unknown group '$1' (groups: colmap, ros, clang)" >&2; exit 2 ;;
+  esac
+}
 
 check=0
 for a in "$@"; do
   case "$a" in
     --check) check=1 ;;
-    --fuzz) PACKAGES+=("${FUZZ_PACKAGES[@]}") ;;
+    --fuzz) add_group clang ;;
+    --with=*)
+      IFS=, read -r -a groups <<<"${a#--with=}"
+      ((${#groups[@]})) || { echo "install_deps.sh: --with= needs a group (colmap, ros, clang)" >&2; exit 2; }
+      for g in "${groups[@]}"; do add_group "$g"; done ;;
+    -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "install_deps.sh: unknown argument $a" >&2; exit 2 ;;
   esac
 done
