@@ -5,7 +5,8 @@ JOBS ?= $(shell nproc)
 # `make fuzz`: seconds per fuzz target (docs/reliability.md, "Fuzzing").
 FUZZ_SECONDS ?= 60
 # `make test` ends with this many seconds per fuzz target when clang and
-# libFuzzer are installed (0: skip); the first run builds build-fuzz/.
+# libFuzzer are installed (0: skip), from the committed seeds with a fixed
+# random seed; the first run builds build-fuzz/.
 TEST_FUZZ_SECONDS ?= 3
 
 .PHONY: all deps configure build test mission fuzz clean
@@ -27,7 +28,7 @@ build: configure
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)
 	@if [ "$(TEST_FUZZ_SECONDS)" != 0 ]; then \
-	  bash scripts/fuzz.sh --if-available --fresh-corpus --seconds=$(TEST_FUZZ_SECONDS) \
+	  bash scripts/fuzz.sh --if-available --fresh-corpus --seed=1 --seconds=$(TEST_FUZZ_SECONDS) \
 	    --jobs=$(JOBS) --summary=build-fuzz/fuzz_test_summary.md; fi
 
 # Installs clang and libFuzzer if missing, builds build-fuzz/ and runs every

@@ -8,6 +8,7 @@
 #
 #   scripts/fuzz.sh [--seconds=60] [--targets=a,b,...] [--dir=build-fuzz] [--jobs=N]
 #                   [--build-only] [--if-available] [--fresh-corpus] [--summary=FILE]
+#                   [--seed=N]
 #
 #   FUZZ_SECONDS, FUZZ_TARGETS, FUZZ_JOBS   the same as the flags (flags win)
 #   --if-available   exit 0 with a note when clang or libFuzzer is missing
@@ -15,6 +16,9 @@
 #   --fresh-corpus   start from the committed seeds only, in build-fuzz/corpus-fresh/
 #                    (what `make test` uses: libFuzzer first runs its whole working
 #                    corpus, which after long runs takes minutes for plan_request)
+#   --seed=N         libFuzzer's random seed (default 0: a new one per run). `make
+#                    test` fixes it: a fresh clone tries the same mutations in the
+#                    same order every time (as far as the time limit lets it get)
 #
 # Each target fuzzes a working corpus build-fuzz/corpus/<target>/ that starts
 # from the committed seeds (fuzz/corpus/<target>/) and the reproducers of
@@ -34,6 +38,7 @@ BUILD_ONLY=0
 IF_AVAILABLE=0
 FRESH=0
 SUMMARY=""
+SEED=0
 for a in "$@"; do
   case "$a" in
     --seconds=*) SECONDS_PER_TARGET=${a#*=} ;;
@@ -44,7 +49,8 @@ for a in "$@"; do
     --if-available) IF_AVAILABLE=1 ;;
     --fresh-corpus) FRESH=1 ;;
     --summary=*) SUMMARY=${a#*=} ;;
-    -h|--help) sed -n '2,27p' "$0"; exit 0 ;;
+    --seed=*) SEED=${a#*=} ;;
+    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
     *) echo "fuzz.sh: unknown argument $a" >&2; exit 2 ;;
   esac
 done
@@ -131,7 +137,7 @@ for t in $TARGETS; do
   start=$(date +%s)
   rc=0
   "$DIR/bin/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -max_len="${MAX_LEN[$t]}" -timeout="$TIMEOUT_S" \
-    -rss_limit_mb="$RSS_LIMIT_MB" -print_final_stats=1 -artifact_prefix="$art/" "$work" "${seeds[@]}" \
+    -rss_limit_mb="$RSS_LIMIT_MB" -seed="$SEED" -print_final_stats=1 -artifact_prefix="$art/" "$work" "${seeds[@]}" \
     >"$log" 2>&1 || rc=$?
   took=$(( $(date +%s) - start ))
   stat() { grep -m1 "stat::$1:" "$log" | awk '{print $2}'; }
