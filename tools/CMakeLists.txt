@@ -61,3 +61,6 @@ target_link_libraries(predrecon-bench-missions PRIVATE predrecon_recon predrecon
 # Offline coverage planning with full knowledge: re-flights and the benchmark's yardstick (issue 17, docs/offline.md).
 add_executable(predrecon-plan-offline plan_offline_main.cc)
 target_link_libraries(predrecon-plan-offline PRIVATE predrecon_client predrecon_cli absl::strings absl::str_format)
+
+# Load tests of a running server: N virtual drones replay recorded missions (issue 14, docs/loadtest.md).
+add_subdirectory(loadtest)

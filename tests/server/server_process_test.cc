@@ -1,12 +1,9 @@
 // predrecon-server as a process: start-up line, health and reflection to a
 // standard client, garbage input, SIGTERM -> exit 0, flag errors.
 #include <arpa/inet.h>
-#include <fcntl.h>
 #include <netinet/in.h>
-#include <poll.h>
 #include <signal.h>
 #include <sys/socket.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -18,6 +15,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "tests/support/child_process.h"
 #include "tests/support/grpc_probe.h"
 
 namespace predrecon {
@@ -27,73 +25,12 @@ using ::testing::Contains;
 using ::testing::HasSubstr;
 using Serving = grpc::health::v1::HealthCheckResponse;
 
-struct Child {
-  pid_t pid = -1;
-  int out = -1;  // stdout and stderr
-};
+using testing::Child;
+using testing::DrainOutput;
+using testing::ReadUntil;
+using testing::WaitExit;
 
-Child Spawn(const std::vector<std::string>& args) {
-  int pipefd[2];
-  EXPECT_EQ(pipe(pipefd), 0);
-  Child child;
-  child.pid = fork();
-  if (child.pid == 0) {
-    dup2(pipefd[1], 1);
-    dup2(pipefd[1], 2);
-    close(pipefd[0]);
-    std::vector<char*> argv;
-    std::string bin = PREDRECON_SERVER_BIN;
-    argv.push_back(bin.data());
-    std::vector<std::string> copy = args;
-    for (auto& a : copy) argv.push_back(a.data());
-    argv.push_back(nullptr);
-    execv(bin.c_str(), argv.data());
-    _exit(127);
-  }
-  close(pipefd[1]);
-  child.out = pipefd[0];
-  return child;
-}
-
-// Reads from the child until `pattern` matches the output so far or the time runs out.
-std::string ReadUntil(int fd, const std::regex& pattern, std::chrono::seconds timeout, std::smatch* match) {
-  static thread_local std::string text;
-  text.clear();
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  char buf[512];
-  while (std::chrono::steady_clock::now() < end) {
-    if (std::regex_search(text, *match, pattern)) return text;
-    pollfd p{fd, POLLIN, 0};
-    if (poll(&p, 1, 100) <= 0) continue;
-    const ssize_t n = read(fd, buf, sizeof(buf));
-    if (n <= 0) break;
-    text.append(buf, n);
-  }
-  std::regex_search(text, *match, pattern);
-  return text;
-}
-
-// Waits for the child to exit; returns its exit code, or -1 on a timeout or signal.
-int WaitExit(pid_t pid, std::chrono::seconds timeout) {
-  const auto end = std::chrono::steady_clock::now() + timeout;
-  while (std::chrono::steady_clock::now() < end) {
-    int status = 0;
-    if (waitpid(pid, &status, WNOHANG) == pid) return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  kill(pid, SIGKILL);
-  waitpid(pid, nullptr, 0);
-  return -1;
-}
-
-std::string DrainOutput(int fd) {
-  std::string text;
-  char buf[512];
-  ssize_t n;
-  fcntl(fd, F_SETFL, O_NONBLOCK);
-  while ((n = read(fd, buf, sizeof(buf))) > 0) text.append(buf, n);
-  return text;
-}
+Child Spawn(const std::vector<std::string>& args) { return testing::Spawn(PREDRECON_SERVER_BIN, args); }
 
 TEST(ServerProcessTest, ServesHealthAndReflectionAndExitsZeroOnSigterm) {
   Child child = Spawn({"--listen=127.0.0.1:0", "--services=spm,planner", "--grace_period_s=2"});

@@ -20,3 +20,14 @@ add_test(NAME eval_recon_orbit_smoke
           --threads=2 --dataset=${CMAKE_BINARY_DIR}/eval_recon_orbit --out=${CMAKE_BINARY_DIR}/eval_recon_orbit/recon)
 set_tests_properties(eval_recon_orbit_smoke PROPERTIES TIMEOUT 120
   PASS_REGULAR_EXPRESSION "precision [0-9.]+ %  recall [0-9.]+ %  F-score [0-9.]+ %")
+
+# predrecon-loadtest (issue 14): the workload and report, the runner against a
+# fake server, and the tool as a process against a real predrecon-server.
+predrecon_add_test(loadtest_test loadtest_test.cc predrecon_loadtest)
+predrecon_add_test(loadtest_runner_test loadtest_runner_test.cc predrecon_loadtest_runner predrecon_grpc)
+predrecon_add_test(loadtest_process_test loadtest_process_test.cc predrecon_loadtest)
+add_dependencies(loadtest_process_test predrecon-server predrecon-loadtest)
+target_compile_definitions(loadtest_process_test PRIVATE
+  PREDRECON_SERVER_BIN="$<TARGET_FILE:predrecon-server>"
+  PREDRECON_LOADTEST_BIN="$<TARGET_FILE:predrecon-loadtest>"
+  PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
