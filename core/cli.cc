@@ -26,7 +26,10 @@ std::string VersionString() { return absl::StrCat(PREDRECON_VERSION, " (git ", P
 std::vector<char*> ParseCommandLine(int argc, char** argv, const char* usage, const char* main_file) {
   absl::SetProgramUsageMessage(usage);
   absl::FlagsUsageConfig config;
-  const std::string suffix = main_file;
+  // Abseil records a flag's file without the leading '/' (its default
+  // normalize_filename), so an absolute __FILE__ would match nothing.
+  std::string suffix = main_file;
+  suffix.erase(0, suffix.find_first_not_of('/'));
   config.contains_help_flags = [suffix](absl::string_view file) { return absl::EndsWith(file, suffix); };
   config.contains_helpshort_flags = config.contains_help_flags;
   std::string program = argc > 0 ? argv[0] : "predrecon";

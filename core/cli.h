@@ -15,7 +15,8 @@
 namespace predrecon {
 
 // Sets the usage message, makes --help / --helpshort show the flags defined
-// in files whose path ends with `main_file` (e.g. "server/main.cc"), parses
+// in files whose path ends with `main_file` (e.g. "server/main.cc", or
+// __FILE__), parses
 // the command line (exiting 0 after --help or --version, 1 after a bad flag)
 // and returns the positional arguments, argv[0] first.
 std::vector<char*> ParseCommandLine(int argc, char** argv, const char* usage, const char* main_file);

@@ -189,7 +189,13 @@ int DrawPictures(const std::vector<Method>& methods) {
   std::filesystem::create_directories(dir);
   const std::vector<std::string> folders = absl::StrSplit(absl::GetFlag(FLAGS_picture_data), ',', absl::SkipEmpty());
   for (const std::string& data : folders) {
-    for (const auto& entry : std::filesystem::directory_iterator(data)) {
+    std::error_code ec;
+    std::filesystem::directory_iterator files(data, ec);
+    if (ec) {
+      std::fprintf(stderr, "predrecon-eval-spm: --picture_data folder %s: %s\n", data.c_str(), ec.message().c_str());
+      return 1;
+    }
+    for (const auto& entry : files) {
       if (entry.path().extension() != ".bin") continue;
       auto shard = spm::ReadShard(entry.path().string());
       if (!shard.ok()) {
@@ -290,7 +296,13 @@ int Run() {
   if (data.empty()) return 0;
 
   std::vector<std::string> shard_paths;
-  for (const auto& e : std::filesystem::directory_iterator(data))
+  std::error_code ec;
+  std::filesystem::directory_iterator shards(data, ec);
+  if (ec) {
+    std::fprintf(stderr, "predrecon-eval-spm: --data=%s: %s\n", data.c_str(), ec.message().c_str());
+    return 1;
+  }
+  for (const auto& e : shards)
     if (e.path().filename().string().rfind("shard_", 0) == 0 && e.path().extension() == ".bin")
       shard_paths.push_back(e.path().string());
   std::sort(shard_paths.begin(), shard_paths.end());
