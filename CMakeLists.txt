@@ -49,6 +49,31 @@ add_subdirectory(planner_service)
 add_subdirectory(server)
 add_subdirectory(client)
 add_subdirectory(tools)
+# The Python client generated from proto/ (build/python/, docs/python.md).
+add_subdirectory(python)
+
+# Every predrecon-* executable of the tree, in PREDRECON_EXECUTABLES: installed
+# into bin/ by `cmake --install build [--prefix P]` and checked for the
+# command-line conventions by the cli_conventions test.
+function(predrecon_collect_executables dir out)
+  set(found ${${out}})
+  get_property(targets DIRECTORY ${dir} PROPERTY BUILDSYSTEM_TARGETS)
+  foreach(t ${targets})
+    get_target_property(type ${t} TYPE)
+    if(type STREQUAL "EXECUTABLE" AND t MATCHES "^predrecon-")
+      list(APPEND found ${t})
+    endif()
+  endforeach()
+  get_property(subdirs DIRECTORY ${dir} PROPERTY SUBDIRECTORIES)
+  foreach(d ${subdirs})
+    predrecon_collect_executables(${d} found)
+  endforeach()
+  set(${out} ${found} PARENT_SCOPE)
+endfunction()
+set(PREDRECON_EXECUTABLES)
+predrecon_collect_executables(${PROJECT_SOURCE_DIR} PREDRECON_EXECUTABLES)
+install(TARGETS ${PREDRECON_EXECUTABLES} RUNTIME DESTINATION bin)
+
 if(BUILD_TESTING)
   add_subdirectory(tests)
 endif()

@@ -51,3 +51,44 @@ add_subdirectory(tools)
 # for a short, low-resolution box-house mission (scripts/mission.sh).
 set_tests_properties(mission_script_smoke PROPERTIES ENVIRONMENT "PREDRECON_MISSION_SMOKE=1" TIMEOUT 300
   PASS_REGULAR_EXPRESSION "\\[mission\\] outputs: ")
+
+# Issue 16, items 4-6: the Python client, the command-line conventions, COLMAP.
+# small_mission: a short box-house flight (images, COLMAP model, recording)
+# that plan_example and colmap_triangulation use.
+set(SMALL_MISSION_DIR ${CMAKE_BINARY_DIR}/tests/small_mission)
+add_test(NAME small_mission COMMAND predrecon-fly --scene=box_house --max_flight_time_s=20
+  --image_width=640 --image_height=360 --capture_period_s=1.0 --coverage_density=4 --pictures=false
+  --prediction_every=0 --progress_period_s=0 --out=${SMALL_MISSION_DIR})
+set_tests_properties(small_mission PROPERTIES FIXTURES_SETUP small_mission TIMEOUT 300
+  ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE" WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+
+# The Python client's example against predrecon-server (docs/python.md). Debian's
+# python3 first: python3-grpcio and python3-protobuf install for it, not for a
+# python3 earlier on PATH (pyenv, a virtualenv).
+find_program(PREDRECON_PYTHON3 python3 PATHS /usr/bin NO_DEFAULT_PATH)
+find_program(PREDRECON_PYTHON3 python3)
+add_test(NAME plan_example COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/plan_example_test.sh
+  $<TARGET_FILE:predrecon-server> ${PREDRECON_PYTHON3} ${CMAKE_BINARY_DIR}/python
+  ${SMALL_MISSION_DIR}/mission.prmission)
+set_tests_properties(plan_example PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77 TIMEOUT 120)
+# The Python recorded-mission reader on its own files and on predrecon-fly's.
+add_test(NAME python_recorded_mission COMMAND ${PREDRECON_PYTHON3}
+  ${CMAKE_CURRENT_SOURCE_DIR}/python/recorded_mission_test.py ${CMAKE_BINARY_DIR}/python
+  ${SMALL_MISSION_DIR}/mission.prmission)
+set_tests_properties(python_recorded_mission PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
+  TIMEOUT 60)
+
+# --help, --version and a bad flag on every predrecon-* executable (README.md).
+set(cli_files)
+foreach(t ${PREDRECON_EXECUTABLES})
+  list(APPEND cli_files $<TARGET_FILE:${t}>)
+endforeach()
+add_test(NAME cli_conventions COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_conventions_test.sh
+  ${PROJECT_VERSION} ${CMAKE_BINARY_DIR}/bin ${cli_files})
+set_tests_properties(cli_conventions PROPERTIES TIMEOUT 300)
+
+# COLMAP's point_triangulator on the small mission's model: every image registers.
+add_test(NAME colmap_triangulation COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/client/colmap_triangulation_test.sh
+  ${PROJECT_SOURCE_DIR} ${SMALL_MISSION_DIR} ${CMAKE_BINARY_DIR}/tests/small_mission_colmap 30)
+set_tests_properties(colmap_triangulation PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
+  TIMEOUT 300)
