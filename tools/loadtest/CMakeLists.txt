@@ -12,13 +12,13 @@ add_library(predrecon_loadtest_runner STATIC runner.cc)
 target_link_libraries(predrecon_loadtest_runner PUBLIC predrecon_loadtest PRIVATE predrecon_client gRPC::grpc++
   Threads::Threads)
 
-find_package(Git QUIET)
-set(PREDRECON_LOADTEST_GIT_REV unknown)
-if(GIT_FOUND)
-  execute_process(COMMAND ${GIT_EXECUTABLE} rev-parse --short HEAD WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
-    OUTPUT_VARIABLE PREDRECON_LOADTEST_GIT_REV OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET)
-endif()
+# The commit the binary is built from, for the report (git_rev.cmake).
+add_custom_target(predrecon_loadtest_git_rev
+  COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR} -DOUT=${CMAKE_CURRENT_BINARY_DIR}/git_rev.h
+          -P ${CMAKE_CURRENT_SOURCE_DIR}/git_rev.cmake
+  BYPRODUCTS ${CMAKE_CURRENT_BINARY_DIR}/git_rev.h VERBATIM)
 add_executable(predrecon-loadtest main.cc)
-target_compile_definitions(predrecon-loadtest PRIVATE PREDRECON_LOADTEST_GIT_REV="${PREDRECON_LOADTEST_GIT_REV}")
+add_dependencies(predrecon-loadtest predrecon_loadtest_git_rev)
+target_include_directories(predrecon-loadtest PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
 target_link_libraries(predrecon-loadtest PRIVATE predrecon_loadtest_runner predrecon_cli absl::strings
   absl::str_format)

@@ -15,6 +15,7 @@
 // report says which and why), 1 on an error before or after the run, 2 on
 // bad usage.
 #include <signal.h>
+#include <sys/resource.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -34,9 +35,7 @@
 #include "tools/loadtest/runner.h"
 #include "tools/loadtest/workload.h"
 
-#ifndef PREDRECON_LOADTEST_GIT_REV
-#define PREDRECON_LOADTEST_GIT_REV "unknown"
-#endif
+#include "git_rev.h"  // PREDRECON_LOADTEST_GIT_REV, written at build time (git_rev.cmake)
 
 ABSL_FLAG(std::string, target, "", "server address, HOST:PORT (or any gRPC target)");
 ABSL_FLAG(std::string, recordings, "",
@@ -193,7 +192,11 @@ int Run() {
     std::fprintf(stderr, "predrecon-loadtest: %s\n", result.status().ToString().c_str());
     return 1;
   }
-  const lt::Report report = lt::Summarize(run, *result, absl::GetFlag(FLAGS_bucket_s));
+  lt::Report report = lt::Summarize(run, *result, absl::GetFlag(FLAGS_bucket_s));
+  rusage usage_self{};
+  getrusage(RUSAGE_SELF, &usage_self);
+  report.client_cpu_s = usage_self.ru_utime.tv_sec + usage_self.ru_utime.tv_usec * 1e-6 + usage_self.ru_stime.tv_sec +
+                        usage_self.ru_stime.tv_usec * 1e-6;
   const std::string out = absl::GetFlag(FLAGS_out);
   if (absl::Status s = lt::WriteReport(out, report, *result); !s.ok()) {
     std::fprintf(stderr, "predrecon-loadtest: %s\n", s.ToString().c_str());

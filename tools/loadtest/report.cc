@@ -149,7 +149,7 @@ std::string ToJson(const Report& r) {
   j.BeginArray("recordings");
   for (const std::string& s : r.run.recordings) j.Value(s);
   j.EndArray().EndObject();
-  j.Add("wall_s", r.wall_s).Add("stopped", r.stopped);
+  j.Add("wall_s", r.wall_s).Add("stopped", r.stopped).Add("client_cpu_s", r.client_cpu_s);
   j.Add("latency_note", "ms of OK calls from the scheduled send time; failed calls are in codes");
   j.BeginObject("rpcs");
   for (const RpcSummary& s : r.rpcs) {
@@ -198,9 +198,11 @@ std::string ToMarkdown(const Report& r) {
   if (r.run.mode == "cadence" && r.run.speed != 1) absl::StrAppendFormat(&md, " at %.3gx speed", r.run.speed);
   if (r.run.duration_s > 0) absl::StrAppendFormat(&md, ", %.4g s", r.run.duration_s);
   if (r.run.count > 0) absl::StrAppendFormat(&md, ", at most %d requests", r.run.count);
-  absl::StrAppendFormat(&md, ", deadline %.6g ms%s. Recordings: %s. Started %s on %s (%s); %.2f s of wall time.\n\n",
+  absl::StrAppendFormat(&md,
+                        ", deadline %.6g ms%s. Recordings: %s. Started %s on %s (%s); %.2f s of wall time, %.2f s of "
+                        "CPU in the load generator.\n\n",
                         r.run.deadline_ms, r.stopped ? " (stopped early)" : "", absl::StrJoin(r.run.recordings, "; "),
-                        r.run.started_utc, r.run.host, r.run.version, r.wall_s);
+                        r.run.started_utc, r.run.host, r.run.version, r.wall_s, r.client_cpu_s);
   md +=
       "| RPC | calls | OK | errors | p50 ms | p90 ms | p99 ms | p99.9 ms | max ms | mean ms | OK/s | send lag p99 ms |\n"
       "|---|---|---|---|---|---|---|---|---|---|---|---|\n";

@@ -63,6 +63,9 @@ struct Report {
   RunDescription run;
   double wall_s = 0;
   bool stopped = false;
+  // CPU the load generator itself used (user + system, s), set by the
+  // caller: on a machine it shares with the server, this much was not the server's.
+  double client_cpu_s = 0;
   std::vector<RpcSummary> rpcs;         // one per RPC that was called, then "all"
   double bucket_s = 1;
   std::vector<TimelineBucket> timeline;
