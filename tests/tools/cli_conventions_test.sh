@@ -13,6 +13,11 @@ version=$1 bin_dir=$2
 shift 2
 declare -A seen
 tools=()
+missing=()
+for t in "$@"; do [[ -x "$t" && -f "$t" ]] || missing+=("$t"); done
+if ((${#missing[@]})); then
+  echo "FAIL: not built (or being relinked): ${missing[*]}"; exit 1
+fi
 for t in "$@" "$bin_dir"/predrecon-*; do
   [[ -x "$t" && -f "$t" ]] || continue
   name=$(basename "$t")
@@ -20,8 +25,8 @@ for t in "$@" "$bin_dir"/predrecon-*; do
   seen[$name]=1
   tools+=("$t")
 done
-if ((${#tools[@]} < $#)); then
-  echo "FAIL: expected $# executables, found ${#tools[@]} in $bin_dir"; exit 1
+if ((${#tools[@]} == 0)); then
+  echo "FAIL: no predrecon-* executable given or in $bin_dir"; exit 1
 fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
