@@ -24,6 +24,38 @@ absl::Status PathOptions::Validate() const {
   return absl::OkStatus();
 }
 
+bool BlindMoves::IsBlind(const Eigen::Vector3d& d) const {
+  const double run = d.head<2>().norm();
+  if (d.z() > 0) return d.z() > max_rise_tan * run;
+  if (d.z() < 0) return -d.z() > max_drop_tan * run;
+  return false;
+}
+
+namespace {
+constexpr double kBlindFovMargin_rad = 3.0 * M_PI / 180;  // this near the field of view's edge counts as blind
+constexpr double kBlindProbe_m = 0.6;                      // structure is probed this far beside the point
+}  // namespace
+
+BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, const VoxelMap* map, const Esdf* esdf) {
+  BlindMoves blind;
+  const double top = pitch_rad + 0.5 * vfov_rad - kBlindFovMargin_rad;
+  const double bottom = pitch_rad - 0.5 * vfov_rad + kBlindFovMargin_rad;
+  constexpr double kSteepest = 0.5 * M_PI - 1e-6;
+  blind.max_rise_tan = top > 0 ? std::tan(std::min(top, kSteepest)) : 0.0;
+  blind.max_drop_tan = bottom < 0 ? std::tan(std::min(-bottom, kSteepest)) : 0.0;
+  const double reach = esdf->max_distance_m() - 0.5 * map->resolution();
+  blind.near_structure = [map, esdf, reach](const Eigen::Vector3d& p) {
+    static const Eigen::Vector3d kProbes[] = {
+        {0, 0, 0}, {kBlindProbe_m, 0, 0}, {-kBlindProbe_m, 0, 0}, {0, kBlindProbe_m, 0}, {0, -kBlindProbe_m, 0}};
+    for (const Eigen::Vector3d& o : kProbes) {
+      const Eigen::Vector3i v = map->VoxelIndex(p + o);
+      if (map->InMap(v) && esdf->VoxelDistance(v) < reach) return true;
+    }
+    return false;
+  };
+  return blind;
+}
+
 const char* PathStatusName(PathStatus status) {
   switch (status) {
     case PathStatus::kStraight: return "straight";
@@ -49,6 +81,21 @@ bool PathFinder::Traversable(const Eigen::Vector3d& p_m) const {
   return options_.clearance_m <= 0 || esdf_->VoxelDistance(v) >= options_.clearance_m;
 }
 
+bool PathFinder::Traversable(const Eigen::Vector3d& p_m, const Eigen::Vector3d& direction_m) const {
+  if (!Traversable(p_m)) return false;
+  return !(options_.blind.enabled() && options_.blind.IsBlind(direction_m) && BlindUnknown(p_m));
+}
+
+bool PathFinder::BlindUnknown(const Eigen::Vector3d& p_m) const {
+  if (!options_.blind.enabled()) return false;
+  const Eigen::Vector3i v = map_->VoxelIndex(p_m);
+  if (!map_->InMap(v) || map_->State(v) != VoxelState::kUnknown) return false;
+  // Where the drone is now may not have been seen (as the known-free ball's
+  // exemption, with or without the ball): it must be able to move off.
+  if ((p_m - options_.known_free_center_m).norm() <= kKnownFreeExempt_m) return false;
+  return options_.blind.near_structure(p_m);
+}
+
 bool PathFinder::MustBeKnown(const Eigen::Vector3d& p_m) const {
   if (options_.known_free_radius_m <= 0) return false;
   const double d = (p_m - options_.known_free_center_m).norm();
@@ -58,13 +105,14 @@ bool PathFinder::MustBeKnown(const Eigen::Vector3d& p_m) const {
 bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const {
   const double len = (b_m - a_m).norm();
   const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * map_->resolution()))));
+  const bool blind = options_.blind.enabled() && options_.blind.IsBlind(b_m - a_m);
   // Traversable depends on the voxel only: each voxel the samples visit is checked once in a row.
   Eigen::Vector3i last(std::numeric_limits<int>::min(), 0, 0);
   for (int i = 0; i <= steps; ++i) {
     const Eigen::Vector3d p = a_m + (b_m - a_m) * (static_cast<double>(i) / steps);
     const Eigen::Vector3i v = map_->VoxelIndex(p);
     if (v == last) continue;
-    if (!Traversable(p)) return false;
+    if (!Traversable(p) || (blind && BlindUnknown(p))) return false;
     last = v;
   }
   return true;
@@ -150,7 +198,7 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     for (const Eigen::Vector3i& d : kNeighbours) {
       const Eigen::Vector3i nc = cell + d;
       const Eigen::Vector3d np = to_point(nc);
-      if (!Traversable(np)) continue;
+      if (!Traversable(np, d.cast<double>())) continue;
       // Diagonal moves must not cut a blocked corner: check the segment at
       // full resolution when the step is coarse.
       if (options_.grid_step_vox > 1 && !SegmentFree(p, np)) continue;

@@ -26,6 +26,36 @@
 
 namespace predrecon::planner {
 
+// Moves that do not see where they go. The depth camera has a fixed pitch
+// and is yawed along the heading where the path crosses unknown space, so a
+// move rising steeper than the top of its field of view (or falling steeper
+// than its bottom) flies into space the drone will never have seen when it
+// gets there: unknown space counted as free because "the drone will see it
+// first" (FUEL's rule) is not free for such a move. Where nothing has been
+// seen near it, a blind move may still cross unknown space (open sky away
+// from the building); next to the building, where an eave, a cone roof or a
+// balcony may hang over the drone unseen, it may not.
+struct BlindMoves {
+  // Rise over horizontal run: the camera sees ahead up to max_rise_tan above
+  // the horizontal and down to max_drop_tan below it (both >= 0); +inf: every
+  // move sees where it goes.
+  double max_rise_tan = std::numeric_limits<double>::infinity();
+  double max_drop_tan = std::numeric_limits<double>::infinity();
+  // Where unknown space is not free for a blind move (e.g. within a metre or
+  // two of known structure); empty: the rule is off.
+  std::function<bool(const Eigen::Vector3d&)> near_structure;
+  bool enabled() const { return static_cast<bool>(near_structure); }
+  // Whether a move along `d` is blind.
+  bool IsBlind(const Eigen::Vector3d& d) const;
+};
+
+// BlindMoves of a depth camera with this pitch and vertical field of view
+// (radians; 3 degrees inside each edge count as blind), with "near structure"
+// where a known obstacle lies within the ESDF's range of the point or of
+// points 0.6 m beside it (about 1.2-1.6 m horizontally, 1 m vertically).
+// Borrows the map and the ESDF.
+BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, const VoxelMap* map, const Esdf* esdf);
+
 struct PathOptions {
   double clearance_m = 0.5;     // minimum ESDF distance along the path
   bool unknown_is_free = false; // may the path cross unknown space?
@@ -38,6 +68,9 @@ struct PathOptions {
   // Optional: space no path may enter besides the map's obstacles (the
   // predicted building's internal space S_I).
   std::function<bool(const Eigen::Vector3d&)> forbidden;
+  // Steep moves into unknown space next to the building (BlindMoves); only
+  // with unknown_is_free.
+  BlindMoves blind;
   int grid_step_vox = 2;        // A* grid spacing in voxels (1 = full resolution)
   // Per query: a count of expanded cells, so the same query gives the same
   // answer on any machine and load; an optional wall-clock budget on top
@@ -72,10 +105,17 @@ class PathFinder {
   PathFinder(const VoxelMap* map, const Esdf* esdf, PathOptions options = {});
 
   bool Traversable(const Eigen::Vector3d& p_m) const;
+  // Traversable for a move along `direction_m` (any length): a blind move
+  // (BlindMoves) may not enter unknown space near structure.
+  bool Traversable(const Eigen::Vector3d& p_m, const Eigen::Vector3d& direction_m) const;
+  // Whether `p_m` is unknown space where a blind move may not go (never
+  // within kKnownFreeExempt_m of known_free_center_m, the drone).
+  bool BlindUnknown(const Eigen::Vector3d& p_m) const;
   // Inside the known-free ball (PathOptions::known_free_radius_m), where unknown space is not free.
   bool MustBeKnown(const Eigen::Vector3d& p_m) const;
   static constexpr double kKnownFreeExempt_m = 0.3;
-  // Whether every point of the segment (sampled at half a voxel) is traversable.
+  // Whether every point of the segment (sampled at half a voxel) is
+  // traversable for a move along it.
   bool SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const;
 
   PathResult FindPath(const Eigen::Vector3d& start_m, const Eigen::Vector3d& goal_m,

@@ -279,7 +279,7 @@ double RetimeFactor(const TrajectoryProblem& problem, const Splines& s) {
 constexpr const char* kUnseenNearStart = "unknown space near the drone (not yet seen)";
 
 const char* TraversalFailure(const VoxelMap& map, const Esdf& esdf, const TrajectoryProblem& problem,
-                             const Eigen::Vector3d& p, double* clearance) {
+                             const PathFinder& finder, const Eigen::Vector3d& p, bool blind, double* clearance) {
   const Eigen::Vector3i v = map.VoxelIndex(p);
   *clearance = -1.0;
   if (!map.InMap(v)) return "outside the map";
@@ -291,6 +291,9 @@ const char* TraversalFailure(const VoxelMap& map, const Esdf& esdf, const Trajec
     return kUnseenNearStart;
   }
   if (problem.forbidden && problem.forbidden(p)) return "inside the predicted building (S_I)";
+  if (blind && finder.BlindUnknown(p)) {
+    return "unknown space next to the building that a climb or descent this steep cannot see before it gets there";
+  }
   *clearance = esdf.VoxelDistance(v);
   return "too close to an obstacle";
 }
@@ -549,6 +552,7 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
   path_options.known_free_center_m = problem.waypoints.front().position_m;
   path_options.known_free_radius_m = problem.known_free_radius_m;
   path_options.forbidden = problem.forbidden;
+  path_options.blind = problem.blind;
   const PathFinder finder(problem.map, problem.esdf, path_options);
   const double v_tol = problem.limits.max_velocity_mps * (1 + options.limit_tolerance);
   const double a_tol = problem.limits.max_acceleration_mps2 * (1 + options.limit_tolerance);
@@ -588,9 +592,10 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
       const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * problem.map->resolution()))));
       Eigen::Vector3d bad = p;
       double frac = 1.0;
+      const Eigen::Vector3d direction = p - a_m;
       for (int j = 0; j <= steps; ++j) {
         const Eigen::Vector3d q = a_m + (p - a_m) * (static_cast<double>(j) / steps);
-        if (!finder.Traversable(q)) {
+        if (!finder.Traversable(q, direction)) {
           bad = q;
           frac = static_cast<double>(j) / steps;
           break;
@@ -601,7 +606,8 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
       summary.failure_time_s = t_prev + frac * (t - t_prev);
       summary.failure_position_m = bad;
       double clearance = -1;
-      const char* why = TraversalFailure(*problem.map, *problem.esdf, problem, bad, &clearance);
+      const char* why = TraversalFailure(*problem.map, *problem.esdf, problem, finder, bad,
+                                         problem.blind.enabled() && problem.blind.IsBlind(direction), &clearance);
       summary.unseen_near_start = why == kUnseenNearStart;
       summary.message = absl::StrFormat("not traversable at t = %.2f s (%.2f, %.2f, %.2f): %s", summary.failure_time_s,
                                         bad.x(), bad.y(), bad.z(), why);

@@ -51,6 +51,7 @@
 #include "core/geometry.h"
 #include "core/stop_condition.h"
 #include "core/voxel_map.h"
+#include "planner_service/astar.h"
 #include "planner_service/trajectory/bspline.h"
 
 namespace predrecon::planner {
@@ -83,6 +84,9 @@ struct TrajectoryProblem {
   // Optional: space the trajectory may not enter besides the map's
   // obstacles (the internal space S_I), as PathOptions::forbidden.
   std::function<bool(const Eigen::Vector3d&)> forbidden;
+  // Steep climbs and descents into unknown space next to the building, as
+  // PathOptions::blind (checked along the curve's own direction).
+  BlindMoves blind;
 
   // INVALID_ARGUMENT naming the first bad field.
   absl::Status Validate() const;

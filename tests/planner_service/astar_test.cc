@@ -1,5 +1,7 @@
 #include "planner_service/astar.h"
 
+#include <cmath>
+
 #include <gtest/gtest.h>
 
 namespace predrecon::planner {
@@ -99,6 +101,91 @@ TEST_F(PathFinderTest, BudgetAndStopConditionEndTheSearch) {
   const StopCondition expired(absl::Now() - absl::Seconds(1));
   EXPECT_EQ(PathFinder(map_.get(), esdf_.get(), o).FindPath({1.0, 1.0, 1.0}, {3.0, 1.0, 1.0}, expired).status,
             PathStatus::kOutOfBudget);
+}
+
+// A wall 3 m tall at x = 3 m, seen (occupied) with the space in front of it
+// known free up to z = 3 m; above, everything is unknown, as it is for a
+// camera pitched down that never looked up there. The depth camera: -17 deg
+// pitch, 46.8 deg vertical field of view (the mission's).
+class BlindMovesTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    VoxelMapOptions o;
+    o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(6, 6, 6));
+    map_ = std::make_unique<VoxelMap>(VoxelMap::Create(o).value());
+    std::vector<Eigen::Vector3i> occupied;
+    VoxelState before, after;
+    for (int z = 0; z < 30; ++z)
+      for (int y = 0; y < 60; ++y)
+        for (int x = 0; x < 60; ++x) {
+          const Eigen::Vector3i v(x, y, z);
+          const bool wall = x == 30;
+          if (x > 30) continue;  // behind the wall: never seen
+          for (int k = 0; k < 3; ++k) map_->Update(v, wall, &before, &after);
+          if (wall) occupied.push_back(v);
+        }
+    esdf_ = Esdf::Create(map_.get()).value();
+    esdf_->Update(occupied, {});
+  }
+  PathOptions Options(bool blind) const {
+    PathOptions o;
+    o.clearance_m = 0.3;
+    o.unknown_is_free = true;
+    if (blind) o.blind = BlindMovesOfCamera(-17.0 * M_PI / 180, 46.8 * M_PI / 180, map_.get(), esdf_.get());
+    return o;
+  }
+  std::unique_ptr<VoxelMap> map_;
+  std::unique_ptr<Esdf> esdf_;
+};
+
+TEST_F(BlindMovesTest, TheCameraSeesLevelAndDownwardMovesOnly) {
+  const BlindMoves blind = Options(true).blind;
+  ASSERT_TRUE(blind.enabled());
+  // The top of the view is 6.4 deg up, less the 3 deg margin; the bottom 40.4 deg down.
+  EXPECT_NEAR(std::atan(blind.max_rise_tan) * 180 / M_PI, 3.4, 1e-9);
+  EXPECT_NEAR(std::atan(blind.max_drop_tan) * 180 / M_PI, 37.4, 1e-9);
+  EXPECT_FALSE(blind.IsBlind({1, 0, 0}));
+  EXPECT_FALSE(blind.IsBlind({1, 0, 0.05}));
+  EXPECT_TRUE(blind.IsBlind({1, 0, 0.1}));
+  EXPECT_TRUE(blind.IsBlind({0, 0, 1}));
+  EXPECT_FALSE(blind.IsBlind({0, 1, -0.7}));
+  EXPECT_TRUE(blind.IsBlind({0, 0, -1}));
+  EXPECT_FALSE(blind.IsBlind({0, 0, 0}));
+}
+
+TEST_F(BlindMovesTest, NoBlindClimbIntoUnknownSpaceBesideTheWall) {
+  const Eigen::Vector3d start(2.3, 3.0, 2.5), top(2.3, 3.0, 5.0);
+  // Without the rule, unknown counts as free: straight up beside the wall.
+  const PathFinder plain(map_.get(), esdf_.get(), Options(false));
+  EXPECT_TRUE(plain.SegmentFree(start, top));
+  EXPECT_EQ(plain.FindPath(start, top).status, PathStatus::kStraight);
+  // With it, the climb may not enter the unknown space next to the wall
+  // (an eave could hang there unseen); level moves may.
+  const PathFinder finder(map_.get(), esdf_.get(), Options(true));
+  EXPECT_FALSE(finder.SegmentFree(start, top));
+  EXPECT_FALSE(finder.Traversable({2.3, 3.0, 3.5}, Eigen::Vector3d(0, 0, 1)));
+  EXPECT_TRUE(finder.Traversable({2.3, 3.0, 3.5}, Eigen::Vector3d(0, 1, 0)));
+  EXPECT_TRUE(finder.SegmentFree({2.3, 1.0, 3.5}, {2.3, 5.0, 3.5}));
+  // The path it finds climbs away from the wall: every unknown point of a
+  // steep leg below the reach of the wall's top (3 m + 1 m) is more than a
+  // metre from it, and every leg passes the check.
+  const PathResult r = finder.FindPath(start, top);
+  ASSERT_TRUE(r.found()) << PathStatusName(r.status);
+  EXPECT_EQ(r.status, PathStatus::kFound);
+  EXPECT_GT(r.length_m, 2.5 + 0.5);  // out from the wall and back
+  for (std::size_t i = 1; i < r.waypoints_m.size(); ++i) {
+    const Eigen::Vector3d a = r.waypoints_m[i - 1], b = r.waypoints_m[i];
+    EXPECT_TRUE(finder.SegmentFree(a, b));
+    if (!finder.options().blind.IsBlind(b - a)) continue;
+    for (int k = 0; k <= 50; ++k) {
+      const Eigen::Vector3d q = a + (b - a) * (k / 50.0);
+      if (q.z() < 3.5 && map_->State(map_->VoxelIndex(q)) == VoxelState::kUnknown) {
+        EXPECT_LT(q.x(), 3.0 - 1.0) << q.transpose();
+      }
+    }
+  }
+  // Far from the wall the sky is open: straight up.
+  EXPECT_EQ(finder.FindPath({0.8, 3.0, 2.5}, {0.8, 3.0, 5.0}).status, PathStatus::kStraight);
 }
 
 TEST(PathOptionsTest, Validate) {
