@@ -80,14 +80,18 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
 
 // Look where you fly: where a leg of the local path crosses unknown space
 // (which a trajectory may cross beyond the known-free ball) and runs mostly
-// horizontally, the drone faces along the leg from kLookAhead_m before it
+// horizontally or at least kLookMinRun_m across, the drone faces along the leg from kLookAhead_m before it
 // enters the unknown until just past it, so the depth camera maps what the
 // drone flies into before it gets there; the view's own yaw comes after. The
 // legs' positions are kept (waypoints are only added on them). On palace,
 // drones flew sideways or backwards into walls they had never seen (the
 // camera faced the next view); the safety monitor only stops for what the
-// map has seen.
+// map has seen. Steep legs count too when they cross a metre or more: on
+// palace a 54-degree climb, 3.5 m across, flew sideways into a round tower
+// the camera never faced (the climb itself is guarded by BlindMoves, astar.h,
+// only next to structure the map has seen).
 constexpr double kLookAhead_m = 1.5;
+constexpr double kLookMinRun_m = 1.0;
 std::vector<Pose4> LookWhereYouFly(const std::vector<Pose4>& path, const VoxelMap& map) {
   if (path.size() < 2) return path;
   std::vector<Pose4> out = {path.front()};
@@ -97,7 +101,7 @@ std::vector<Pose4> LookWhereYouFly(const std::vector<Pose4>& path, const VoxelMa
     const double length = d.norm();
     const double horizontal = d.head<2>().norm();
     double first = -1.0, last = -1.0;
-    if (length > 0.3 && horizontal >= 0.7 * length) {
+    if (length > 0.3 && (horizontal >= 0.7 * length || horizontal >= kLookMinRun_m)) {
       for (double s = 0.0; s <= length; s += step) {
         const Eigen::Vector3i v = map.VoxelIndex(a + d * (s / length));
         if (!map.InMap(v) || map.State(v) == VoxelState::kUnknown) {
@@ -539,6 +543,8 @@ class HierarchicalPlanner final : public Planner {
     if (!internal.empty() && !internal.Contains(in.pose.position_m)) {
       path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
     }
+    path_options.blind =
+        BlindMovesOfCamera(config.depth_camera().pitch_rad(), config.depth_camera().vfov_rad(), map, esdf);
     if (p.has_astar_time_budget_ms()) path_options.time_budget_ms = p.astar_time_budget_ms();
     const PathFinder paths(map, esdf, path_options);
     GlobalTourOptions tour_options;
@@ -639,6 +645,7 @@ class HierarchicalPlanner final : public Planner {
     problem.unknown_is_free = true;
     problem.known_free_radius_m = known_free_radius_m;
     problem.forbidden = path_options.forbidden;
+    problem.blind = path_options.blind;
 
     absl::StatusOr<TrajectoryResult> trajectory = absl::UnknownError("no target tried");
     std::vector<Pose4> local;
