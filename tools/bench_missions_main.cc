@@ -483,6 +483,57 @@ int main(int argc, char** argv) {
                     ": ", m->what, m->fly_flags.empty() ? "" : absl::StrCat(" — `", absl::StrJoin(m->fly_flags, " "), "`"),
                     "\n");
   }
+  // Many buildings (e.g. 20 procedural ones): one row each, ours beside every
+  // other compared method, and how often ours meets the flight goals.
+  if (scenes.size() >= 3 && std::count_if(methods.begin(), methods.end(), [](const Method* m) { return m->name == "ours"; })) {
+    std::vector<const Method*> others;
+    for (const Method* m : methods) {
+      if (m->name != "ours" && !m->ablation) others.push_back(m);
+    }
+    absl::StrAppend(&doc, "\n## Every building at a glance\n\nMeans over the runs; *end*: runs that ended COMPLETE "
+                          "(the planner said nothing is left that can be seen or reached) of all runs.\n\n"
+                          "| building | ours path (m) | ours coverage (%) | ours end | ours collisions |");
+    for (const Method* m : others) {
+      absl::StrAppend(&doc, " ", m->name, " path (m) | ", m->name, " coverage (%) | ours / ", m->name, " path |");
+    }
+    absl::StrAppend(&doc, "\n|---|---|---|---|---|");
+    for (std::size_t k = 0; k < others.size(); ++k) absl::StrAppend(&doc, "---|---|---|");
+    absl::StrAppend(&doc, "\n");
+    int flown = 0, covered = 0, complete = 0, collisions = 0;
+    std::map<std::string, int> better, compared;
+    for (const std::string& scene : scenes) {
+      const Aggregate& o = table[{scene, "ours"}];
+      if (o.runs == 0) continue;
+      ++flown;
+      covered += o.coverage.Mean() >= 95.0 ? 1 : 0;
+      complete += o.completed == o.runs ? 1 : 0;
+      collisions += static_cast<int>(o.collisions.Sum());
+      absl::StrAppend(&doc, absl::StrFormat("| %s | %.1f | %.1f | %d / %d | %.0f |", scene, o.path.Mean(),
+                                            o.coverage.Mean(), o.completed, o.runs, o.collisions.Sum()));
+      for (const Method* m : others) {
+        const Aggregate& a = table[{scene, m->name}];
+        if (a.runs == 0) {
+          absl::StrAppend(&doc, " – | – | – |");
+          continue;
+        }
+        ++compared[m->name];
+        // Shorter at equal or higher coverage (0.5 points of slack: the coverage's own resolution).
+        const bool wins = o.path.Mean() < a.path.Mean() && o.coverage.Mean() >= a.coverage.Mean() - 0.5;
+        better[m->name] += wins ? 1 : 0;
+        absl::StrAppend(&doc, absl::StrFormat(" %.1f | %.1f | %.2f×%s |", a.path.Mean(), a.coverage.Mean(),
+                                              o.path.Mean() / a.path.Mean(), wins ? " ✓" : ""));
+      }
+      absl::StrAppend(&doc, "\n");
+    }
+    absl::StrAppend(&doc, absl::StrFormat("\nOurs on %d buildings: coverage ≥ 95 %% on %d (goal: 18 of 20), every run "
+                                          "COMPLETE on %d, %d collisions (goal: 0).",
+                                          flown, covered, complete, collisions));
+    for (const Method* m : others) {
+      absl::StrAppend(&doc, absl::StrFormat(" Shorter than %s at equal or higher coverage (✓) on %d of %d.", m->name,
+                                            better[m->name], compared[m->name]));
+    }
+    absl::StrAppend(&doc, "\n");
+  }
   for (const std::string& scene : scenes) {
     absl::StrAppend(&doc, "\n## ", scene, "\n\n",
                     "| method | prior model | path (m) | path / offline_optimal | time (s) | coverage (%) | recall (%) | "
