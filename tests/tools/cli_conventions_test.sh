@@ -30,6 +30,10 @@ if ((${#tools[@]} == 0)); then
 fi
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
+# Run from the scratch folder: a tool that wrongly went on past its flags
+# (predrecon-bench-missions, say, would rewrite docs/ in the working
+# folder) writes there, not into a checkout.
+cd "$work" || exit 1
 fail=0
 for t in "${tools[@]}"; do
   name=$(basename "$t")
