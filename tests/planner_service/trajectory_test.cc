@@ -364,6 +364,29 @@ TEST(OptimizeTrajectoryTest, UnknownSpaceNearTheDroneIsNotFree) {
   EXPECT_TRUE(r.ok()) << Describe(r);
 }
 
+// A steep climb beside a wall whose top the camera (pitched down) never saw:
+// blind (BlindMoves), so the unknown space next to the wall is not free for
+// it; the same climb 2 m out in the open is.
+TEST(OptimizeTrajectoryTest, ABlindClimbBesideAWallIsRejected) {
+  // A wall at x = 3 m; everything above z = 2 m is unknown.
+  const World world({6, 6, 5}, [](const Eigen::Vector3i& v) { return v.x() == 30 && v.z() < 20; },
+                    [](const Eigen::Vector3i& v) { return v.z() >= 20 || v.x() > 30; });
+  const BlindMoves blind = BlindMovesOfCamera(-17.0 * M_PI / 180, 46.8 * M_PI / 180, world.map.get(), world.esdf.get());
+  TrajectoryProblem beside = world.Problem({At(2.3, 3, 1.5), At(2.3, 3, 4.0)});
+  beside.unknown_is_free = true;
+  EXPECT_TRUE(OptimizeTrajectory(beside, TestOptions()).value().ok());  // without the rule
+  beside.blind = blind;
+  const TrajectoryResult r = OptimizeTrajectory(beside, TestOptions()).value();
+  EXPECT_EQ(r.summary.status, TrajectoryStatus::kCollision) << Describe(r);
+  EXPECT_THAT(r.summary.message, ::testing::HasSubstr("cannot see before it gets there"));
+  EXPECT_GT(r.summary.failure_position_m.z(), 2.0);
+  TrajectoryProblem open = world.Problem({At(0.6, 3, 1.5), At(0.6, 3, 4.0)});
+  open.unknown_is_free = true;
+  open.blind = blind;
+  const TrajectoryResult o = OptimizeTrajectory(open, TestOptions()).value();
+  EXPECT_TRUE(o.ok()) << Describe(o);
+}
+
 // The predicted building's internal space S_I is no place to fly, even where
 // the map does not know it yet.
 TEST(OptimizeTrajectoryTest, TheInternalSpaceIsForbidden) {
