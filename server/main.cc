@@ -33,6 +33,9 @@ ABSL_FLAG(double, keepalive_timeout_s, 10, "seconds to wait for a keepalive ping
 ABSL_FLAG(double, grace_period_s, 10, "on SIGINT/SIGTERM, seconds to let calls in flight finish");
 ABSL_FLAG(int, max_threads, 0, "largest number of threads serving calls (0: gRPC's default)");
 ABSL_FLAG(int, max_points, 1 << 20, "largest point cloud accepted in a request, points");
+ABSL_FLAG(std::string, metrics_listen, "",
+          "HOST:PORT for Prometheus metrics over HTTP (GET /metrics: per-RPC counts by code, latency histograms, "
+          "calls in flight); port 0 picks a free port; empty: off");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain for TLS (with --tls_key); plaintext if empty");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key for TLS (with --tls_cert)");
 ABSL_FLAG(std::string, spm_weights, "",
@@ -85,6 +88,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   options.request_limits.max_points = static_cast<std::size_t>(max_points);
+  options.metrics_listen = absl::GetFlag(FLAGS_metrics_listen);
   options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
   options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
   const double grace_s = absl::GetFlag(FLAGS_grace_period_s);
@@ -159,6 +163,11 @@ int main(int argc, char** argv) {
   }
   std::cout << "predrecon-server listening on " << (*server)->address()
             << " services=" << absl::StrJoin((*server)->service_names(), ",") << std::endl;
+  if ((*server)->metrics_port() != 0) {
+    const std::string metrics = absl::GetFlag(FLAGS_metrics_listen);
+    std::cout << "predrecon-server metrics on http://" << metrics.substr(0, metrics.rfind(':')) << ":"
+              << (*server)->metrics_port() << "/metrics" << std::endl;
+  }
 
   int signal_number = 0;
   sigwait(&stop_signals, &signal_number);

@@ -12,6 +12,9 @@
 #include "planner_service/hierarchical_planner.h"
 #include "planner_service/planner_grpc_service.h"
 #include "server/health_service.h"
+#include "server/metrics.h"
+#include "server/metrics_http.h"
+#include "server/metrics_interceptor.h"
 #include "spm_service/spm_grpc_service.h"
 
 namespace predrecon {
@@ -82,6 +85,7 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
     creds = grpc::SslServerCredentials(ssl);
   }
 
+  self->metrics_ = std::make_unique<RpcMetrics>();
   grpc::EnableDefaultHealthCheckService(false);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
@@ -123,9 +127,19 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
     builder.RegisterService(self->planner_service_.get());
   }
 
+  std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
+  interceptors.push_back(MakeMetricsInterceptorFactory(self->metrics_.get()));
+  builder.experimental().SetInterceptorCreators(std::move(interceptors));
+
   self->server_ = builder.BuildAndStart();
   if (!self->server_ || self->port_ == 0) {
     return absl::UnavailableError(absl::StrCat("listen: cannot bind ", options.listen));
+  }
+  if (!options.metrics_listen.empty()) {
+    RpcMetrics* metrics = self->metrics_.get();
+    auto http = MetricsHttpServer::Start(options.metrics_listen, [metrics] { return metrics->RenderPrometheusText(); });
+    if (!http.ok()) return http.status();
+    self->metrics_http_ = std::move(*http);
   }
   for (const std::string& name : self->service_names()) self->health_->SetServing(name, true);
   self->health_->SetServing("", true);
@@ -138,6 +152,8 @@ std::string PredreconServer::address() const {
   const std::string host = options_.listen.substr(0, options_.listen.rfind(':'));
   return absl::StrCat(host, ":", port_);
 }
+
+int PredreconServer::metrics_port() const { return metrics_http_ ? metrics_http_->port() : 0; }
 
 std::vector<std::string> PredreconServer::service_names() const {
   std::vector<std::string> names;
@@ -160,6 +176,7 @@ void PredreconServer::Shutdown(absl::Duration grace) {
   health_->Shutdown();
   server_->Shutdown(std::chrono::system_clock::now() + absl::ToChronoMilliseconds(grace));
   server_->Wait();
+  if (metrics_http_) metrics_http_->Stop();  // after the drain, so scrapes see it
 }
 
 void PredreconServer::Wait() {

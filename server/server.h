@@ -2,7 +2,8 @@
 // both, standard health checking (grpc.health.v1, one status per service),
 // server reflection, message-size limits, keepalive, optional TLS and a
 // graceful shutdown (health NOT_SERVING first, stop accepting, drain
-// in-flight calls within a grace period, cancel the rest).
+// in-flight calls within a grace period, cancel the rest), and per-RPC
+// metrics in Prometheus text format on a port of their own (metrics.h).
 //
 // Thread-safety: Start, port, address and InProcessChannel may be called from
 // any thread; call Shutdown once (the destructor calls it if needed).
@@ -56,6 +57,10 @@ struct ServerOptions {
   // Let other processes bind the same port (SO_REUSEPORT). Off: a second
   // server on a busy port is an error, not a silent load split.
   bool allow_reuseport = false;
+  // HOST:PORT of the Prometheus metrics endpoint (GET /metrics, server/
+  // metrics.h); port 0 picks a free one (metrics_port); empty: no endpoint
+  // (the metrics are still counted, for RpcMetrics users in-process).
+  std::string metrics_listen;
   RequestLimits request_limits;
 
   absl::Status Validate() const;
@@ -74,6 +79,8 @@ struct ServerBackends {
 };
 
 class HealthService;
+class MetricsHttpServer;
+class RpcMetrics;
 
 class PredreconServer {
  public:
@@ -89,6 +96,10 @@ class PredreconServer {
   // The bound address, e.g. "127.0.0.1:43117".
   std::string address() const;
   std::vector<std::string> service_names() const;
+  // The metrics endpoint's port; 0 without one.
+  int metrics_port() const;
+  // Every call's counts and times (the endpoint renders these).
+  const RpcMetrics& metrics() const { return *metrics_; }
   // A channel to this server that skips the network (the embedded client).
   std::shared_ptr<grpc::Channel> InProcessChannel() const;
 
@@ -109,7 +120,10 @@ class PredreconServer {
   std::unique_ptr<spm::SurfacePredictionService> spm_service_;
   std::unique_ptr<planner::PlannerService> planner_service_;
   std::unique_ptr<HealthService> health_;
+  // Declared before server_: the interceptors borrow it until the server is gone.
+  std::unique_ptr<RpcMetrics> metrics_;
   std::unique_ptr<grpc::Server> server_;
+  std::unique_ptr<MetricsHttpServer> metrics_http_;
   bool shut_down_ = false;
 };
 

@@ -1,5 +1,5 @@
 # Tests mirror the source tree: tests/<component>/<module>_test.cc.
-add_library(predrecon_test_support STATIC support/requests.cc support/child_process.cc)
+add_library(predrecon_test_support STATIC support/requests.cc support/child_process.cc support/http.cc)
 target_link_libraries(predrecon_test_support PUBLIC predrecon_core)
 
 # predrecon_add_test(<name> <source> <libraries...>)
@@ -24,6 +24,8 @@ target_compile_definitions(mission_config_test PRIVATE
   PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 
 predrecon_add_test(server_test server/server_test.cc predrecon_server_lib predrecon_grpc_std)
+# The Prometheus metrics endpoint (issue 14, item 6).
+predrecon_add_test(metrics_test server/metrics_test.cc predrecon_server_lib predrecon_grpc)
 predrecon_add_test(server_process_test server/server_process_test.cc predrecon_grpc_std predrecon_grpc)
 add_dependencies(server_process_test predrecon-server)
 target_compile_definitions(server_process_test PRIVATE

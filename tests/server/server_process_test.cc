@@ -17,6 +17,7 @@
 
 #include "tests/support/child_process.h"
 #include "tests/support/grpc_probe.h"
+#include "tests/support/http.h"
 
 namespace predrecon {
 namespace {
@@ -61,6 +62,24 @@ TEST(ServerProcessTest, ServesHealthAndReflectionAndExitsZeroOnSigterm) {
   ASSERT_EQ(kill(child.pid, SIGTERM), 0);
   EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(15)), 0);
   EXPECT_THAT(DrainOutput(child.out), HasSubstr("stopped"));
+  close(child.out);
+}
+
+TEST(ServerProcessTest, MetricsListenServesPrometheusText) {
+  Child child = Spawn({"--listen=127.0.0.1:0", "--services=planner", "--metrics_listen=127.0.0.1:0"});
+  std::smatch m;
+  const std::string out =
+      ReadUntil(child.out, std::regex("listening on (127\\.0\\.0\\.1:\\d+)[^\\n]*\\n[^\\n]*metrics on http://127\\.0\\.0\\.1:(\\d+)/metrics"),
+                std::chrono::seconds(20), &m);
+  ASSERT_FALSE(m.empty()) << out;
+  auto channel = grpc::CreateChannel(m[1].str(), grpc::InsecureChannelCredentials());
+  EXPECT_EQ(testing::HealthStatus(channel, "predrecon.v1.Planner"), Serving::SERVING);
+  const std::string metrics = testing::HttpGet(std::stoi(m[2].str()), "/metrics");
+  EXPECT_THAT(metrics, HasSubstr("200 OK"));
+  EXPECT_THAT(metrics, HasSubstr("grpc_server_handled_total{grpc_service=\"grpc.health.v1.Health\",grpc_method=\"Check\","
+                                 "grpc_code=\"OK\"} 1\n"));
+  kill(child.pid, SIGTERM);
+  EXPECT_EQ(WaitExit(child.pid, std::chrono::seconds(15)), 0);
   close(child.out);
 }
 

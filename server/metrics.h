@@ -1,0 +1,55 @@
+// Server metrics in Prometheus text format (issue 14, item 6): per RPC the
+// calls started, the calls handled by status code, a histogram of handling
+// time and the calls in flight, under the names go-grpc-prometheus uses so
+// existing dashboards apply:
+//
+//   grpc_server_started_total{grpc_service,grpc_method}             counter
+//   grpc_server_handled_total{grpc_service,grpc_method,grpc_code}   counter
+//   grpc_server_handling_seconds{grpc_service,grpc_method}          histogram
+//   grpc_server_in_flight{grpc_service,grpc_method}                 gauge
+//
+// RpcMetrics is the registry (no gRPC here); MakeMetricsInterceptorFactory
+// (metrics_interceptor.h) feeds it from every call, and MetricsHttpServer
+// (metrics_http.h) serves RenderPrometheusText on its own port.
+//
+// Thread-safety: every method may be called from any thread.
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <memory>
+#include <string>
+
+#include "absl/synchronization/mutex.h"
+
+namespace predrecon {
+
+class RpcMetrics {
+ public:
+  // Upper bounds of the handling-time buckets, seconds (+Inf is implied).
+  static constexpr std::array<double, 14> kBucketsS = {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1,
+                                                       0.25,  0.5,    1.0,   2.5,  5.0,   10.0, 30.0};
+
+  // `method` is the gRPC path, "/predrecon.v1.Planner/Plan".
+  void Started(const std::string& method);
+  // `code`: the grpc::StatusCode the call ended with; `seconds` from its start.
+  void Handled(const std::string& method, int code, double seconds);
+
+  // The text exposition format, version 0.0.4.
+  std::string RenderPrometheusText() const;
+
+ private:
+  struct Rpc {
+    int64_t started = 0;
+    int64_t in_flight = 0;
+    std::map<int, int64_t> handled;  // by code
+    std::array<int64_t, kBucketsS.size()> buckets{};  // not cumulative
+    int64_t count = 0;
+    double sum_s = 0;
+  };
+  mutable absl::Mutex mu_;
+  std::map<std::string, Rpc> rpcs_ ABSL_GUARDED_BY(mu_);
+};
+
+}  // namespace predrecon

@@ -1,0 +1,60 @@
+#include "server/metrics_interceptor.h"
+
+#include <chrono>
+#include <string>
+
+#include <grpcpp/support/interceptor.h>
+
+namespace predrecon {
+namespace {
+
+class MetricsInterceptor final : public grpc::experimental::Interceptor {
+ public:
+  MetricsInterceptor(RpcMetrics* metrics, std::string method)
+      : metrics_(metrics), method_(std::move(method)), start_(std::chrono::steady_clock::now()) {
+    metrics_->Started(method_);
+  }
+  ~MetricsInterceptor() override {
+    if (!handled_) Handle(static_cast<int>(grpc::StatusCode::CANCELLED));
+  }
+
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    if (methods->QueryInterceptionHookPoint(grpc::experimental::InterceptionHookPoints::PRE_SEND_STATUS) &&
+        !handled_) {
+      Handle(static_cast<int>(methods->GetSendStatus().error_code()));
+    }
+    methods->Proceed();
+  }
+
+ private:
+  void Handle(int code) {
+    handled_ = true;
+    metrics_->Handled(method_, code,
+                      std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count());
+  }
+
+  RpcMetrics* metrics_;
+  std::string method_;
+  std::chrono::steady_clock::time_point start_;
+  bool handled_ = false;
+};
+
+class MetricsInterceptorFactory final : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  explicit MetricsInterceptorFactory(RpcMetrics* metrics) : metrics_(metrics) {}
+  grpc::experimental::Interceptor* CreateServerInterceptor(grpc::experimental::ServerRpcInfo* info) override {
+    return new MetricsInterceptor(metrics_, info->method() != nullptr ? info->method() : "unknown");
+  }
+
+ private:
+  RpcMetrics* metrics_;
+};
+
+}  // namespace
+
+std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> MakeMetricsInterceptorFactory(
+    RpcMetrics* metrics) {
+  return std::make_unique<MetricsInterceptorFactory>(metrics);
+}
+
+}  // namespace predrecon
