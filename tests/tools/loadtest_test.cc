@@ -105,6 +105,22 @@ TEST(LoadtestWorkloadTest, LoadsCallsInTimeOrderWithoutIds) {
   EXPECT_EQ(LoadRecording(TempPath("none.prmission"), WorkloadOptions()).status().code(), absl::StatusCode::kNotFound);
 }
 
+TEST(LoadtestWorkloadTest, PredictPeriodRepeatsEachCyclesPredictionUntilTheNextCycle) {
+  WorkloadOptions o;
+  o.predict_period_s = 0.5;
+  auto r = LoadRecording(WriteRecording("predict_period.prmission", 3), o);
+  ASSERT_TRUE(r.ok()) << r.status();
+  // Plan 0; Predict 2, Plan 2, Predict 2.5, 3, 3.5; Predict 4, Plan 4 (the last cycle has no next one).
+  std::vector<std::pair<Rpc, double>> got;
+  for (const RecordedCall& c : r->calls) got.push_back({c.rpc, c.time_s});
+  const std::vector<std::pair<Rpc, double>> want = {
+      {Rpc::kPlan, 0},      {Rpc::kPredict, 2},   {Rpc::kPlan, 2},    {Rpc::kPredict, 2.5},
+      {Rpc::kPredict, 3},   {Rpc::kPredict, 3.5}, {Rpc::kPredict, 4}, {Rpc::kPlan, 4}};
+  EXPECT_EQ(got, want);
+  EXPECT_EQ(r->calls[3].body, r->calls[1].body);
+  EXPECT_DOUBLE_EQ(r->mean_interval_s, 2.0);
+}
+
 std::vector<Send> Drain(Schedule& s) {
   std::vector<Send> out;
   while (auto send = s.Next()) out.push_back(*send);

@@ -54,6 +54,9 @@ ABSL_FLAG(double, duration_s, 0, "send for this long, seconds (0: no time bound;
 ABSL_FLAG(int64_t, count, 0, "send at most this many requests in all (0: no count bound)");
 ABSL_FLAG(double, deadline_ms, 30000, "deadline of each call, milliseconds from its send");
 ABSL_FLAG(std::string, rpcs, "plan,predict", "which recorded requests to send: plan, predict or both");
+ABSL_FLAG(double, predict_period_s, 0,
+          "also resend each cycle's PredictRequest every this many seconds of mission time until the next cycle, as "
+          "the flight client predicts (predrecon-fly --predict_period_s, 2 s); 0: one Predict per recorded cycle");
 ABSL_FLAG(int, max_cycles, 0, "use at most this many cycles of each recording (0: all)");
 ABSL_FLAG(std::string, out, "out/loadtest", "report folder (report.json, report.md, latency.png, calls.csv)");
 ABSL_FLAG(double, progress_period_s, 1.0, "seconds between progress lines on stderr (0: none)");
@@ -125,12 +128,15 @@ int Run() {
     }
   }
   workload.max_cycles = static_cast<std::size_t>(std::max(0, absl::GetFlag(FLAGS_max_cycles)));
+  workload.predict_period_s = absl::GetFlag(FLAGS_predict_period_s);
   const std::vector<std::string> paths =
       absl::StrSplit(absl::GetFlag(FLAGS_recordings), ',', absl::SkipEmpty());
   absl::Status usage = schedule_options.Validate();
   if (usage.ok()) usage = run_options.Validate();
   if (usage.ok() && paths.empty()) usage = absl::InvalidArgumentError("recordings: give at least one");
   if (usage.ok() && !workload.plan && !workload.predict) usage = absl::InvalidArgumentError("rpcs: empty");
+  if (usage.ok() && !(workload.predict_period_s >= 0))
+    usage = absl::InvalidArgumentError("predict_period_s: must not be negative");
   if (absl::GetFlag(FLAGS_max_message_mb) < 1 || absl::GetFlag(FLAGS_max_message_mb) > 2047)
     usage = absl::InvalidArgumentError("max_message_mb: 1 to 2047");
   if (!usage.ok()) {

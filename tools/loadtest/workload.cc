@@ -39,13 +39,20 @@ absl::StatusOr<Recording> LoadRecording(const std::string& path, const WorkloadO
   r.scene = mission->header.scene();
   r.cycles = static_cast<int64_t>(mission->cycles.size());
   const double t0 = mission->cycles.front().time_s();
-  for (v1::RecordedPlanningCycle& cycle : mission->cycles) {
+  for (std::size_t c = 0; c < mission->cycles.size(); ++c) {
+    v1::RecordedPlanningCycle& cycle = mission->cycles[c];
     const double t = std::max(0.0, cycle.time_s() - t0);
     if (options.predict && cycle.has_predict_request()) {
       v1::PredictRequest* q = cycle.mutable_predict_request();
       q->clear_drone_id();
       q->clear_request_id();
       r.calls.push_back({Rpc::kPredict, t, q->SerializeAsString()});
+      if (options.predict_period_s > 0 && c + 1 < mission->cycles.size()) {
+        const double next = mission->cycles[c + 1].time_s() - t0;
+        // Up to 10000 repeats per cycle: a guard against a period far below the cycle interval.
+        for (int k = 1; k <= 10000 && t + k * options.predict_period_s < next - 1e-9; ++k)
+          r.calls.push_back({Rpc::kPredict, t + k * options.predict_period_s, r.calls.back().body});
+      }
     }
     if (options.plan && cycle.has_plan_request()) {
       v1::PlanRequest* q = cycle.mutable_plan_request();

@@ -52,6 +52,11 @@ struct WorkloadOptions {
   bool plan = true;
   bool predict = true;          // cycles flown in exploration carry no PredictRequest
   std::size_t max_cycles = 0;   // 0: all
+  // > 0: between a cycle and the next, its PredictRequest again every this
+  // many seconds of mission time, as the flight client predicts (every 2 s by
+  // default) while a recording keeps only the last prediction before each
+  // Plan. 0: one Predict per recorded cycle.
+  double predict_period_s = 0;
 };
 
 // Reads a recorded mission (predrecon-fly writes OUT/mission.prmission) with
