@@ -24,8 +24,9 @@
 //   offline_optimal the yardstick: predrecon-plan-offline with full knowledge of the true mesh (same start), flown
 //                   with --plan; the tables give every method's path as a multiple of it
 //
-// Exit status: 0 when every run flew (failures are listed in the doc), 1 on
-// an error, 2 on bad usage.
+// Exit status: 0 when every run flew; 1 on an error or when a run failed
+// (the doc and the plot are still written, the failures listed in them and on
+// stderr); 2 on bad usage.
 #include <unistd.h>
 
 #include <algorithm>
@@ -385,7 +386,10 @@ int main(int argc, char** argv) {
         if (!note.empty()) {
           std::lock_guard<std::mutex> lock(failures_mutex);
           failures[runs[i].dir] = note;
-          Say(absl::StrCat("FAILED ", runs[i].dir, ": ", note));
+          {
+            std::lock_guard<std::mutex> log_lock(g_log_mutex);
+            std::cerr << "[bench] FAILED " << runs[i].dir << ": " << note << std::endl;
+          }
         }
         const int d = ++done;
         const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -628,6 +632,10 @@ int main(int argc, char** argv) {
     file << doc;
     if (!file) return Fail("cannot write " + path);
     Say("wrote " + path);
+  }
+  if (!failures.empty()) {
+    std::cerr << "[bench] " << failures.size() << " of " << runs.size() << " runs failed (listed in the doc)" << std::endl;
+    return 1;
   }
   return 0;
 }
