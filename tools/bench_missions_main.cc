@@ -274,7 +274,7 @@ std::string Range(const Stats& s, double scale = 1.0, const char* f = "%.1f") {
 }
 
 struct Aggregate {
-  Stats path, time, coverage, recall, precision, f, collisions, wall;
+  Stats path, time, coverage, recall, precision, f, collisions, wall, after_last_gain;
   int runs = 0, completed = 0, scored = 0;
   // Per run: coverage against mission time and path (coverage_timeline.csv).
   std::vector<std::vector<std::array<double, 3>>> timelines;
@@ -310,6 +310,19 @@ std::vector<std::array<double, 3>> ReadTimeline(const std::string& path) {
     rows.push_back({std::atof(f[0].c_str()), std::atof(f[1].c_str()), std::atof(f[2].c_str())});
   }
   return rows;
+}
+
+// Flight time after the last coverage gain: from the first timeline row
+// within 0.2 points of the final coverage to the end of the flight (issue 12:
+// at most 30 s). NAN without a timeline.
+constexpr double kLastGainSlack = 0.002;
+double FlightAfterLastGain(const std::vector<std::array<double, 3>>& rows) {
+  if (rows.empty()) return NAN;
+  const double final_coverage = rows.back()[2];
+  for (const auto& r : rows) {
+    if (r[2] >= final_coverage - kLastGainSlack) return rows.back()[0] - r[0];
+  }
+  return 0.0;
 }
 
 // "no progress for 180 s: ..." -> "no progress for 180 s".
@@ -406,7 +419,8 @@ int main(int argc, char** argv) {
   std::vector<predrecon::recon::PlotPanel> panels;
   std::string per_run =
       "| scene | method | seed | start azimuth (deg) | path (m) | time (s) | coverage (%) | recall (%) | precision (%) | "
-      "F-score (%) | images | collisions | stop | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+      "F-score (%) | images | collisions | stop | after last gain (s) | wall (s) |\n"
+      "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   std::string machine;
   for (const std::string& scene : scenes) {
     predrecon::recon::PlotPanel panel;
@@ -437,8 +451,11 @@ int main(int argc, char** argv) {
                                     static_cast<int>(NumberAt(r, "machine.hardware_threads", 0)),
                                     StringAt(r, "machine.loadavg_start", "?"));
         }
+        const std::vector<std::array<double, 3>> timeline = ReadTimeline(run.dir + "/coverage_timeline.csv");
+        const double after_gain = FlightAfterLastGain(timeline);
+        a.after_last_gain.Add(after_gain);
         absl::StrAppend(&per_run,
-                        absl::StrFormat("| %s | %s | %d | %.0f | %.1f | %.1f | %.1f | %s | %s | %s | %d | %d | %s | %.0f |\n",
+                        absl::StrFormat("| %s | %s | %d | %.0f | %.1f | %.1f | %.1f | %s | %s | %s | %d | %d | %s | %s | %.0f |\n",
                                         scene, m->name, run.seed, NumberAt(r, "start_azimuth_deg", NAN),
                                         NumberAt(r, "path_length_m", NAN), NumberAt(r, "flight_time_s", NAN),
                                         100 * NumberAt(r, "coverage", NAN), Fmt(100 * NumberAt(r, "reconstruction.recall", NAN)),
@@ -446,12 +463,12 @@ int main(int argc, char** argv) {
                                         static_cast<int>(NumberAt(r, "images", 0)),
                                         static_cast<int>(NumberAt(r, "collisions", 0)),
                                         NumberAt(r, "completed", 0) > 0 ? "complete" : ShortReason(StringAt(r, "stop_reason", "?")),
-                                        NumberAt(r, "wall_time_s", NAN)));
+                                        Fmt(after_gain, "%.0f"), NumberAt(r, "wall_time_s", NAN)));
         predrecon::recon::PlotSeries series;
         series.label = m->name;
         series.rgb = m->rgb;
         series.dashed = m->ablation;
-        a.timelines.push_back(ReadTimeline(run.dir + "/coverage_timeline.csv"));
+        a.timelines.push_back(timeline);
         for (const auto& row : a.timelines.back()) {
           series.x.push_back(row[0]);
           series.y.push_back(100 * row[2]);
@@ -496,14 +513,15 @@ int main(int argc, char** argv) {
     }
     absl::StrAppend(&doc, "\n## Every building at a glance\n\nMeans over the runs; *end*: runs that ended COMPLETE "
                           "(the planner said nothing is left that can be seen or reached) of all runs.\n\n"
-                          "| building | ours path (m) | ours coverage (%) | ours end | ours collisions |");
+                          "| building | ours path (m) | ours coverage (%) | ours end | ours after last gain (s) | ours "
+                          "collisions |");
     for (const Method* m : others) {
       absl::StrAppend(&doc, " ", m->name, " path (m) | ", m->name, " coverage (%) | ours / ", m->name, " path |");
     }
-    absl::StrAppend(&doc, "\n|---|---|---|---|---|");
+    absl::StrAppend(&doc, "\n|---|---|---|---|---|---|");
     for (std::size_t k = 0; k < others.size(); ++k) absl::StrAppend(&doc, "---|---|---|");
     absl::StrAppend(&doc, "\n");
-    int flown = 0, covered = 0, complete = 0, collisions = 0;
+    int flown = 0, covered = 0, complete = 0, collisions = 0, prompt = 0;
     std::map<std::string, int> better, compared;
     for (const std::string& scene : scenes) {
       const Aggregate& o = table[{scene, "ours"}];
@@ -512,8 +530,11 @@ int main(int argc, char** argv) {
       covered += o.coverage.Mean() >= 95.0 ? 1 : 0;
       complete += o.completed == o.runs ? 1 : 0;
       collisions += static_cast<int>(o.collisions.Sum());
-      absl::StrAppend(&doc, absl::StrFormat("| %s | %.1f | %.1f | %d / %d | %.0f |", scene, o.path.Mean(),
-                                            o.coverage.Mean(), o.completed, o.runs, o.collisions.Sum()));
+      const double worst_tail = o.after_last_gain.Max();
+      prompt += worst_tail <= 30.0 ? 1 : 0;  // false for NAN (no timeline)
+      absl::StrAppend(&doc, absl::StrFormat("| %s | %.1f | %.1f | %d / %d | %s | %.0f |", scene, o.path.Mean(),
+                                            o.coverage.Mean(), o.completed, o.runs, Fmt(worst_tail, "%.0f"),
+                                            o.collisions.Sum()));
       for (const Method* m : others) {
         const Aggregate& a = table[{scene, m->name}];
         if (a.runs == 0) {
@@ -530,8 +551,9 @@ int main(int argc, char** argv) {
       absl::StrAppend(&doc, "\n");
     }
     absl::StrAppend(&doc, absl::StrFormat("\nOurs on %d buildings: coverage ≥ 95 %% on %d (goal: 18 of 20), every run "
-                                          "COMPLETE on %d, %d collisions (goal: 0).",
-                                          flown, covered, complete, collisions));
+                                          "COMPLETE on %d, ended within 30 s of the last coverage gain (0.2 points) on "
+                                          "%d, %d collisions (goal: 0).",
+                                          flown, covered, complete, prompt, collisions));
     for (const Method* m : others) {
       absl::StrAppend(&doc, absl::StrFormat(" Shorter than %s at equal or higher coverage (✓) on %d of %d.", m->name,
                                             better[m->name], compared[m->name]));
