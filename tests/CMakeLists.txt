@@ -26,6 +26,10 @@ target_compile_definitions(mission_config_test PRIVATE
 predrecon_add_test(server_test server/server_test.cc predrecon_server_lib predrecon_grpc_std)
 # The Prometheus metrics endpoint (issue 14, item 6).
 predrecon_add_test(metrics_test server/metrics_test.cc predrecon_server_lib predrecon_grpc)
+# A real Prometheus (Debian's prometheus package) scrapes it; skipped without one.
+add_test(NAME prometheus_scrape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/server/prometheus_scrape_test.sh
+  $<TARGET_FILE:predrecon-server> $<TARGET_FILE:predrecon-probe>)
+set_tests_properties(prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
 predrecon_add_test(server_process_test server/server_process_test.cc predrecon_grpc_std predrecon_grpc)
 add_dependencies(server_process_test predrecon-server)
 target_compile_definitions(server_process_test PRIVATE
