@@ -38,7 +38,59 @@ std::string CodeName(int code) {
   return absl::StatusCodeToString(static_cast<absl::StatusCode>(code));  // gRPC's codes are absl's
 }
 
+struct Family {
+  const char* name;
+  const char* help;
+  std::vector<double> bounds;
+};
+
+const std::vector<Family>& Families() {
+  static const std::vector<Family> families = {
+      {"predrecon_planner_stage_seconds", "Planner compute per stage (PlannerTimings), seconds.",
+       {0.001, 0.0025, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 0.5, 1.0, 2.5, 5.0}},
+      {"predrecon_spm_batch_size", "Predict calls in the batch a Predict ran in.", {1, 2, 3, 4, 6, 8, 12, 16, 32}},
+      {"predrecon_spm_queue_seconds", "A Predict's wait for its batch to form, seconds.",
+       {0.0005, 0.001, 0.002, 0.005, 0.01, 0.025, 0.05, 0.1, 0.25, 1.0}},
+  };
+  return families;
+}
+
+const Family* FindFamily(const std::string& name) {
+  for (const Family& f : Families())
+    if (name == f.name) return &f;
+  return nullptr;
+}
+
 }  // namespace
+
+void RpcMetrics::Observe(const std::string& family, const std::string& labels, double value) {
+  const Family* f = FindFamily(family);
+  if (f == nullptr) return;
+  Histogram& h = histograms_[family][labels];
+  if (h.buckets.empty()) h.buckets.assign(f->bounds.size(), 0);
+  ++h.count;
+  h.sum += value;
+  const auto it = std::lower_bound(f->bounds.begin(), f->bounds.end(), value);
+  if (it != f->bounds.end()) ++h.buckets[it - f->bounds.begin()];
+}
+
+void RpcMetrics::ObservePlan(const v1::PlanResponse& response) {
+  const v1::PlannerTimings& t = response.timings();
+  const std::pair<const char*, double> stages[] = {
+      {"decode", t.decode_ms()},         {"uncovered", t.uncovered_ms()}, {"ghpr", t.ghpr_ms()},
+      {"clustering", t.clustering_ms()}, {"viewpoints", t.viewpoints_ms()}, {"cost_matrix", t.cost_matrix_ms()},
+      {"atsp", t.atsp_ms()},             {"local", t.local_ms()},         {"trajectory", t.trajectory_ms()},
+      {"total", t.total_ms()}};
+  absl::MutexLock lock(&mu_);
+  for (const auto& [stage, ms] : stages)
+    Observe("predrecon_planner_stage_seconds", absl::StrCat("stage=\"", stage, "\""), ms / 1000.0);
+}
+
+void RpcMetrics::ObservePredict(const v1::PredictResponse& response) {
+  absl::MutexLock lock(&mu_);
+  Observe("predrecon_spm_batch_size", "", response.timings().batch_size());
+  Observe("predrecon_spm_queue_seconds", "", response.timings().queue_ms() / 1000.0);
+}
 
 void RpcMetrics::Started(const std::string& method) {
   absl::MutexLock lock(&mu_);
@@ -91,7 +143,26 @@ std::string RpcMetrics::RenderPrometheusText() const {
                     "\n");
     absl::StrAppend(&seconds, "grpc_server_handling_seconds_count{", labels, "} ", r.count, "\n");
   }
-  return absl::StrCat(started, handled, in_flight, seconds);
+  std::string out = absl::StrCat(started, handled, in_flight, seconds);
+  for (const Family& f : Families()) {
+    auto it = histograms_.find(f.name);
+    if (it == histograms_.end()) continue;
+    absl::StrAppend(&out, "# HELP ", f.name, " ", f.help, "\n# TYPE ", f.name, " histogram\n");
+    for (const auto& [labels, h] : it->second) {
+      const std::string sep = labels.empty() ? "" : ",";
+      int64_t cumulative = 0;
+      for (std::size_t b = 0; b < f.bounds.size(); ++b) {
+        cumulative += h.buckets[b];
+        absl::StrAppend(&out, f.name, "_bucket{", labels, sep, "le=\"", absl::StrFormat("%g", f.bounds[b]), "\"} ",
+                        cumulative, "\n");
+      }
+      absl::StrAppend(&out, f.name, "_bucket{", labels, sep, "le=\"+Inf\"} ", h.count, "\n");
+      const std::string braces = labels.empty() ? "" : absl::StrCat("{", labels, "}");
+      absl::StrAppend(&out, f.name, "_sum", braces, " ", absl::StrFormat("%.9g", h.sum), "\n");
+      absl::StrAppend(&out, f.name, "_count", braces, " ", h.count, "\n");
+    }
+  }
+  return out;
 }
 
 }  // namespace predrecon

@@ -8,6 +8,12 @@
 //   grpc_server_handling_seconds{grpc_service,grpc_method}          histogram
 //   grpc_server_in_flight{grpc_service,grpc_method}                 gauge
 //
+// and from the responses the services send (their timings):
+//
+//   predrecon_planner_stage_seconds{stage}    histogram  PlannerTimings per stage, "total" included
+//   predrecon_spm_batch_size                  histogram  requests in the batch a Predict ran in
+//   predrecon_spm_queue_seconds               histogram  a Predict's wait for its batch
+//
 // RpcMetrics is the registry (no gRPC here); MakeMetricsInterceptorFactory
 // (metrics_interceptor.h) feeds it from every call, and MetricsHttpServer
 // (metrics_http.h) serves RenderPrometheusText on its own port.
@@ -20,8 +26,11 @@
 #include <map>
 #include <memory>
 #include <string>
+#include <vector>
 
 #include "absl/synchronization/mutex.h"
+#include "predrecon/v1/planner.pb.h"
+#include "predrecon/v1/spm.pb.h"
 
 namespace predrecon {
 
@@ -36,10 +45,21 @@ class RpcMetrics {
   // `code`: the grpc::StatusCode the call ended with; `seconds` from its start.
   void Handled(const std::string& method, int code, double seconds);
 
+  // From a response about to be sent (OK calls only).
+  void ObservePlan(const v1::PlanResponse& response);
+  void ObservePredict(const v1::PredictResponse& response);
+
   // The text exposition format, version 0.0.4.
   std::string RenderPrometheusText() const;
 
  private:
+  struct Histogram {
+    std::vector<int64_t> buckets;  // per bound, not cumulative
+    int64_t count = 0;
+    double sum = 0;
+  };
+  void Observe(const std::string& family, const std::string& labels, double value) ABSL_EXCLUSIVE_LOCKS_REQUIRED(mu_);
+
   struct Rpc {
     int64_t started = 0;
     int64_t in_flight = 0;
@@ -50,6 +70,9 @@ class RpcMetrics {
   };
   mutable absl::Mutex mu_;
   std::map<std::string, Rpc> rpcs_ ABSL_GUARDED_BY(mu_);
+  // family -> labels ("" or 'stage="atsp"') -> histogram.
+  std::map<std::string, std::map<std::string, Histogram>> histograms_ ABSL_GUARDED_BY(mu_);
+
 };
 
 }  // namespace predrecon

@@ -57,6 +57,37 @@ TEST(RpcMetricsTest, CountsByCodeHistogramAndInFlight) {
   }
 }
 
+TEST(RpcMetricsTest, StageTimesAndSpmBatchesFromResponses) {
+  RpcMetrics m;
+  v1::PlanResponse hit, miss;
+  hit.mutable_timings()->set_atsp_ms(10.0);
+  hit.mutable_timings()->set_total_ms(80.0);
+  miss.mutable_timings()->set_decode_ms(3.0);
+  miss.mutable_timings()->set_total_ms(300.0);
+  m.ObservePlan(hit);
+  m.ObservePlan(miss);
+  v1::PredictResponse predict;
+  predict.mutable_timings()->set_batch_size(3);
+  predict.mutable_timings()->set_queue_ms(1.5);
+  m.ObservePredict(predict);
+  const std::string text = m.RenderPrometheusText();
+  EXPECT_THAT(text, HasSubstr("# TYPE predrecon_planner_stage_seconds histogram\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_planner_stage_seconds_bucket{stage=\"total\",le=\"0.1\"} 1\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_planner_stage_seconds_bucket{stage=\"total\",le=\"0.5\"} 2\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_planner_stage_seconds_sum{stage=\"total\"} 0.38\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_planner_stage_seconds_count{stage=\"atsp\"} 2\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_spm_batch_size_bucket{le=\"2\"} 0\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_spm_batch_size_bucket{le=\"3\"} 1\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_spm_batch_size_count 1\n"));
+  EXPECT_THAT(text, HasSubstr("predrecon_spm_queue_seconds_bucket{le=\"0.002\"} 1\n"));
+  const std::regex sample("^[a-z_]+(\\{[^}]*\\})? [0-9.e+-]+$");
+  std::istringstream lines(text);
+  for (std::string line; std::getline(lines, line);) {
+    if (line.empty() || line[0] == '#') continue;
+    EXPECT_TRUE(std::regex_match(line, sample)) << line;
+  }
+}
+
 using testing::HttpGet;
 
 // Holds each Plan until released.
@@ -120,6 +151,8 @@ TEST(ServerMetricsTest, CountsRealCallsAndServesThemOverHttp) {
   EXPECT_THAT(answer, HasSubstr("grpc_server_handled_total{" + plan_labels + ",grpc_code=\"OK\"} 1\n"));
   EXPECT_THAT(answer, HasSubstr("grpc_server_handled_total{" + plan_labels + ",grpc_code=\"INVALID_ARGUMENT\"} 1\n"));
   EXPECT_THAT(answer, HasSubstr("grpc_server_handling_seconds_count{" + plan_labels + "} 2\n"));
+  // The OK Plan's response timings (the INVALID_ARGUMENT one sent no response).
+  EXPECT_THAT(answer, HasSubstr("predrecon_planner_stage_seconds_count{stage=\"total\"} 1\n"));
   EXPECT_THAT(answer, HasSubstr("grpc_service=\"predrecon.v1.SurfacePrediction\",grpc_method=\"Predict\","
                                 "grpc_code=\"UNIMPLEMENTED\"} 1\n"));
   EXPECT_THAT(HttpGet(port, "/"), HasSubstr("HTTP/1.1 404"));
