@@ -11,6 +11,7 @@
 #                                      colmap  Debian's COLMAP 3.8 (CPU; the colmap_triangulation test)
 #                                      ros     ROS 1 from Debian (roscpp, messages, tf2, rosbag; issue 16)
 #                                      clang   clang and libFuzzer (`make fuzz`)
+#                                      prometheus  Prometheus 2.42 (the prometheus_scrape test)
 #   scripts/install_deps.sh --fuzz     the same as --with=clang
 # --check and --with/--fuzz combine (--check --with=colmap lists what that
 # would install).
@@ -45,13 +46,17 @@ COLMAP_PACKAGES=(colmap)
 # Optional: ROS 1 (Noetic-era packages from Debian) for the ROS bridge and
 # rosbag import of issue 16: roscore, roscpp, the standard messages, tf2, rosbag.
 ROS_PACKAGES=(ros-core-dev libtf2-ros-dev librosbag-dev)
+# Optional: Prometheus (19 MB to download, 96 MB installed) for the
+# prometheus_scrape test of --metrics_listen (docs/ops.md), which skips without it.
+PROMETHEUS_PACKAGES=(prometheus)
 
 add_group() {
   case "$1" in
     colmap) PACKAGES+=("${COLMAP_PACKAGES[@]}") ;;
     ros) PACKAGES+=("${ROS_PACKAGES[@]}") ;;
     clang|fuzz) PACKAGES+=("${FUZZ_PACKAGES[@]}") ;;
-    *) echo "install_deps.sh: unknown group '$1' (groups: colmap, ros, clang)" >&2; exit 2 ;;
+    prometheus) PACKAGES+=("${PROMETHEUS_PACKAGES[@]}") ;;
+    *) echo "install_deps.sh: unknown group '$1' (groups: colmap, ros, clang, prometheus)" >&2; exit 2 ;;
   esac
 }
 
@@ -62,7 +67,7 @@ for a in "$@"; do
     --fuzz) add_group clang ;;
     --with=*)
       IFS=, read -r -a groups <<<"${a#--with=}"
-      ((${#groups[@]})) || { echo "install_deps.sh: --with= needs a group (colmap, ros, clang)" >&2; exit 2; }
+      ((${#groups[@]})) || { echo "install_deps.sh: --with= needs a group (colmap, ros, clang, prometheus)" >&2; exit 2; }
       for g in "${groups[@]}"; do add_group "$g"; done ;;
     -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "install_deps.sh: unknown argument $a" >&2; exit 2 ;;
