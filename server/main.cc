@@ -36,6 +36,19 @@ ABSL_FLAG(int, max_points, 1 << 20, "largest point cloud accepted in a request, 
 ABSL_FLAG(std::string, metrics_listen, "",
           "HOST:PORT for Prometheus metrics over HTTP (GET /metrics: per-RPC counts by code, latency histograms, "
           "calls in flight); port 0 picks a free port; empty: off");
+ABSL_FLAG(int, max_inflight_plan, 2,
+          "admission control: Plan calls running at once (0: no admission control for Plan); past it calls queue");
+ABSL_FLAG(int, max_inflight_predict, 8,
+          "admission control: Predict calls running at once (0: none for Predict); the SPM batches up to "
+          "--spm_max_batch of them");
+ABSL_FLAG(int, max_queue_per_service, 16,
+          "admission control: calls of one service waiting for a slot; a call past it gets RESOURCE_EXHAUSTED");
+ABSL_FLAG(int, max_calls_per_drone, 2,
+          "admission control: calls of one service one drone_id may have running and queued (and at most one queued)");
+ABSL_FLAG(double, max_queue_wait_ms, 1000,
+          "admission control: longest wait in the queue before RESOURCE_EXHAUSTED (the call's deadline may end it first)");
+ABSL_FLAG(double, retry_pushback_ms, 250,
+          "admission control: retry hint of a refused call (grpc-retry-pushback-ms trailer and the message)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain for TLS (with --tls_key); plaintext if empty");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key for TLS (with --tls_cert)");
 ABSL_FLAG(std::string, spm_weights, "",
@@ -89,6 +102,38 @@ int main(int argc, char** argv) {
   }
   options.request_limits.max_points = static_cast<std::size_t>(max_points);
   options.metrics_listen = absl::GetFlag(FLAGS_metrics_listen);
+  {
+    predrecon::AdmissionLimits admission;
+    admission.max_queue = absl::GetFlag(FLAGS_max_queue_per_service);
+    admission.max_per_drone = absl::GetFlag(FLAGS_max_calls_per_drone);
+    admission.max_queue_wait = absl::Milliseconds(absl::GetFlag(FLAGS_max_queue_wait_ms));
+    admission.retry_after = absl::Milliseconds(absl::GetFlag(FLAGS_retry_pushback_ms));
+    options.plan_admission = admission;
+    options.plan_admission.max_inflight = absl::GetFlag(FLAGS_max_inflight_plan);
+    options.predict_admission = admission;
+    options.predict_admission.max_inflight = absl::GetFlag(FLAGS_max_inflight_predict);
+    // Validate's messages start with the field; name the flag instead.
+    const std::pair<const char*, const char*> shared_flags[] = {{"max_queue_wait", "max_queue_wait_ms"},
+                                                                {"max_queue", "max_queue_per_service"},
+                                                                {"max_per_drone", "max_calls_per_drone"},
+                                                                {"retry_after", "retry_pushback_ms"}};
+    const std::pair<const char*, const predrecon::AdmissionLimits*> checks[] = {
+        {"max_inflight_plan", &options.plan_admission}, {"max_inflight_predict", &options.predict_admission}};
+    for (const auto& [inflight_flag, limits] : checks) {
+      if (absl::Status s = limits->Validate(); !s.ok()) {
+        std::string message(s.message());
+        std::string flag = inflight_flag;
+        for (const auto& [field, name] : shared_flags) {
+          if (message.rfind(std::string(field) + ":", 0) == 0) {
+            flag = name;
+            break;
+          }
+        }
+        std::cerr << "predrecon-server: " << flag << message.substr(message.find(':')) << "\n";
+        return 2;
+      }
+    }
+  }
   options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
   options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
   const double grace_s = absl::GetFlag(FLAGS_grace_period_s);

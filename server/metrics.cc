@@ -110,6 +110,18 @@ void RpcMetrics::Handled(const std::string& method, int code, double seconds) {
   if (it != kBucketsS.end()) ++r.buckets[it - kBucketsS.begin()];
 }
 
+void RpcMetrics::SetAdmissionState(const std::string& service, int64_t running, int64_t queued) {
+  absl::MutexLock lock(&mu_);
+  Admission& a = admission_[service];
+  a.running = running;
+  a.queued = queued;
+}
+
+void RpcMetrics::AdmissionRefused(const std::string& service, AdmissionRefusal refusal) {
+  absl::MutexLock lock(&mu_);
+  ++admission_[service].refused[static_cast<std::size_t>(refusal)];
+}
+
 std::string RpcMetrics::RenderPrometheusText() const {
   absl::MutexLock lock(&mu_);
   std::string started =
@@ -161,6 +173,28 @@ std::string RpcMetrics::RenderPrometheusText() const {
       absl::StrAppend(&out, f.name, "_sum", braces, " ", absl::StrFormat("%.9g", h.sum), "\n");
       absl::StrAppend(&out, f.name, "_count", braces, " ", h.count, "\n");
     }
+  }
+  if (!admission_.empty()) {
+    std::string depth =
+        "# HELP predrecon_admission_queue_depth Calls waiting for an admission slot.\n"
+        "# TYPE predrecon_admission_queue_depth gauge\n";
+    std::string running =
+        "# HELP predrecon_admission_running Calls admitted and running.\n"
+        "# TYPE predrecon_admission_running gauge\n";
+    std::string refused =
+        "# HELP predrecon_admission_rejected_total Calls refused by admission control (RESOURCE_EXHAUSTED), by "
+        "reason.\n# TYPE predrecon_admission_rejected_total counter\n";
+    for (const auto& [service, a] : admission_) {
+      const std::string label = absl::StrCat("service=\"", Escape(service), "\"");
+      absl::StrAppend(&depth, "predrecon_admission_queue_depth{", label, "} ", a.queued, "\n");
+      absl::StrAppend(&running, "predrecon_admission_running{", label, "} ", a.running, "\n");
+      for (AdmissionRefusal r :
+           {AdmissionRefusal::kQueueFull, AdmissionRefusal::kDroneLimit, AdmissionRefusal::kQueueTimeout}) {
+        absl::StrAppend(&refused, "predrecon_admission_rejected_total{", label, ",reason=\"",
+                        AdmissionRefusalName(r), "\"} ", a.refused[static_cast<std::size_t>(r)], "\n");
+      }
+    }
+    absl::StrAppend(&out, depth, running, refused);
   }
   return out;
 }

@@ -14,6 +14,12 @@
 //   predrecon_spm_batch_size                  histogram  requests in the batch a Predict ran in
 //   predrecon_spm_queue_seconds               histogram  a Predict's wait for its batch
 //
+// and from admission control (admission.h), per service with it on:
+//
+//   predrecon_admission_queue_depth{service}          gauge    calls waiting for a slot
+//   predrecon_admission_running{service}              gauge    calls admitted and running
+//   predrecon_admission_rejected_total{service,reason} counter calls refused (queue_full, drone_limit, queue_timeout)
+//
 // RpcMetrics is the registry (no gRPC here); MakeMetricsInterceptorFactory
 // (metrics_interceptor.h) feeds it from every call, and MetricsHttpServer
 // (metrics_http.h) serves RenderPrometheusText on its own port.
@@ -31,6 +37,7 @@
 #include "absl/synchronization/mutex.h"
 #include "predrecon/v1/planner.pb.h"
 #include "predrecon/v1/spm.pb.h"
+#include "server/admission.h"
 
 namespace predrecon {
 
@@ -48,6 +55,11 @@ class RpcMetrics {
   // From a response about to be sent (OK calls only).
   void ObservePlan(const v1::PlanResponse& response);
   void ObservePredict(const v1::PredictResponse& response);
+
+  // Admission control of `service` ("predrecon.v1.Planner"): its current
+  // state, and a refused call (AdmissionObserver's two events).
+  void SetAdmissionState(const std::string& service, int64_t running, int64_t queued);
+  void AdmissionRefused(const std::string& service, AdmissionRefusal refusal);
 
   // The text exposition format, version 0.0.4.
   std::string RenderPrometheusText() const;
@@ -72,6 +84,12 @@ class RpcMetrics {
   std::map<std::string, Rpc> rpcs_ ABSL_GUARDED_BY(mu_);
   // family -> labels ("" or 'stage="atsp"') -> histogram.
   std::map<std::string, std::map<std::string, Histogram>> histograms_ ABSL_GUARDED_BY(mu_);
+  struct Admission {
+    int64_t running = 0;
+    int64_t queued = 0;
+    std::array<int64_t, 3> refused{};  // by AdmissionRefusal
+  };
+  std::map<std::string, Admission> admission_ ABSL_GUARDED_BY(mu_);
 
 };
 

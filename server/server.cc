@@ -11,6 +11,7 @@
 #include "absl/strings/strip.h"
 #include "planner_service/hierarchical_planner.h"
 #include "planner_service/planner_grpc_service.h"
+#include "server/admission_service.h"
 #include "server/health_service.h"
 #include "server/metrics.h"
 #include "server/metrics_http.h"
@@ -30,6 +31,19 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) 
 
 int ToMs(absl::Duration d) { return static_cast<int>(absl::ToInt64Milliseconds(d)); }
 
+// A controller for `service` that reports to `metrics`; null when off.
+std::unique_ptr<AdmissionController> MakeAdmission(const char* service, const char* method,
+                                                   const AdmissionLimits& limits, RpcMetrics* metrics) {
+  if (!limits.enabled()) return nullptr;
+  AdmissionObserver observer;
+  const std::string name = service;
+  observer.on_change = [metrics, name](int64_t running, int64_t queued) {
+    metrics->SetAdmissionState(name, running, queued);
+  };
+  observer.on_refused = [metrics, name](AdmissionRefusal r) { metrics->AdmissionRefused(name, r); };
+  return std::make_unique<AdmissionController>(absl::StrCat(service, "/", method), limits, std::move(observer));
+}
+
 }  // namespace
 
 absl::Status ServerOptions::Validate() const {
@@ -44,6 +58,12 @@ absl::Status ServerOptions::Validate() const {
   if (max_threads < 0) return absl::InvalidArgumentError("max_threads: must be >= 0");
   if (tls_cert_file.empty() != tls_key_file.empty()) {
     return absl::InvalidArgumentError("tls_cert_file, tls_key_file: give both or neither");
+  }
+  if (absl::Status s = plan_admission.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("plan_admission.", s.message()));
+  }
+  if (absl::Status s = predict_admission.Validate(); !s.ok()) {
+    return absl::InvalidArgumentError(absl::StrCat("predict_admission.", s.message()));
   }
   return absl::OkStatus();
 }
@@ -115,7 +135,15 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
       predictor = self->fallback_predictor_.get();
     }
     self->spm_service_ = std::make_unique<spm::SurfacePredictionService>(predictor, options.request_limits);
-    builder.RegisterService(self->spm_service_.get());
+    self->predict_admission_ = MakeAdmission(kSurfacePredictionServiceName, "Predict", options.predict_admission,
+                                             self->metrics_.get());
+    if (self->predict_admission_) {
+      self->admitted_spm_ = std::make_unique<AdmittedSurfacePredictionService>(self->spm_service_.get(),
+                                                                               self->predict_admission_.get());
+      builder.RegisterService(self->admitted_spm_.get());
+    } else {
+      builder.RegisterService(self->spm_service_.get());
+    }
   }
   if (options.enable_planner) {
     planner::Planner* planner = backends.planner;
@@ -124,7 +152,15 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
       planner = self->fallback_planner_.get();
     }
     self->planner_service_ = std::make_unique<planner::PlannerService>(planner, options.request_limits);
-    builder.RegisterService(self->planner_service_.get());
+    self->plan_admission_ =
+        MakeAdmission(kPlannerServiceName, "Plan", options.plan_admission, self->metrics_.get());
+    if (self->plan_admission_) {
+      self->admitted_planner_ =
+          std::make_unique<AdmittedPlannerService>(self->planner_service_.get(), self->plan_admission_.get());
+      builder.RegisterService(self->admitted_planner_.get());
+    } else {
+      builder.RegisterService(self->planner_service_.get());
+    }
   }
 
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;

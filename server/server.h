@@ -2,8 +2,9 @@
 // both, standard health checking (grpc.health.v1, one status per service),
 // server reflection, message-size limits, keepalive, optional TLS and a
 // graceful shutdown (health NOT_SERVING first, stop accepting, drain
-// in-flight calls within a grace period, cancel the rest), and per-RPC
-// metrics in Prometheus text format on a port of their own (metrics.h).
+// in-flight calls within a grace period, cancel the rest), per-RPC
+// metrics in Prometheus text format on a port of their own (metrics.h), and
+// admission control of Plan and Predict when asked for (admission.h).
 //
 // Thread-safety: Start, port, address and InProcessChannel may be called from
 // any thread; call Shutdown once (the destructor calls it if needed).
@@ -16,6 +17,7 @@
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
 #include "core/validation.h"
+#include "server/admission.h"
 
 namespace grpc {
 class Channel;
@@ -62,6 +64,11 @@ struct ServerOptions {
   // (the metrics are still counted, for RpcMetrics users in-process).
   std::string metrics_listen;
   RequestLimits request_limits;
+  // Admission control of Planner.Plan and SurfacePrediction.Predict
+  // (admission.h): off here (max_inflight 0) unless set; predrecon-server's
+  // flags turn it on (--max_inflight_plan, --max_inflight_predict, ...).
+  AdmissionLimits plan_admission;
+  AdmissionLimits predict_admission;
 
   absl::Status Validate() const;
 };
@@ -78,6 +85,8 @@ struct ServerBackends {
   planner::Planner* planner = nullptr;
 };
 
+class AdmittedPlannerService;
+class AdmittedSurfacePredictionService;
 class HealthService;
 class MetricsHttpServer;
 class RpcMetrics;
@@ -122,6 +131,11 @@ class PredreconServer {
   std::unique_ptr<HealthService> health_;
   // Declared before server_: the interceptors borrow it until the server is gone.
   std::unique_ptr<RpcMetrics> metrics_;
+  // Declared before server_ too: the registered services use them.
+  std::unique_ptr<AdmissionController> plan_admission_;
+  std::unique_ptr<AdmissionController> predict_admission_;
+  std::unique_ptr<AdmittedPlannerService> admitted_planner_;
+  std::unique_ptr<AdmittedSurfacePredictionService> admitted_spm_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<MetricsHttpServer> metrics_http_;
   bool shut_down_ = false;

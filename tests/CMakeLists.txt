@@ -30,6 +30,9 @@ predrecon_add_test(metrics_test server/metrics_test.cc predrecon_server_lib pred
 add_test(NAME prometheus_scrape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/server/prometheus_scrape_test.sh
   $<TARGET_FILE:predrecon-server> $<TARGET_FILE:predrecon-probe>)
 set_tests_properties(prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+# Admission control (issue 14, item 2): the controller, and a server overloaded with Plan calls.
+predrecon_add_test(admission_test server/admission_test.cc predrecon_server_lib)
+predrecon_add_test(admission_server_test server/admission_server_test.cc predrecon_server_lib predrecon_grpc_std)
 predrecon_add_test(server_process_test server/server_process_test.cc predrecon_grpc_std predrecon_grpc)
 add_dependencies(server_process_test predrecon-server)
 target_compile_definitions(server_process_test PRIVATE
