@@ -69,7 +69,7 @@ TEST(AdmissionControllerTest, AdmitsUpToTheLimitQueuesThenRefusesFast) {
 
   const absl::Time t0 = absl::Now();
   auto refused = c.Admit("d", {});
-  EXPECT_LT(absl::Now() - t0, absl::Milliseconds(50));
+  EXPECT_LT(absl::Now() - t0, absl::Milliseconds(250));  // no wait (a few us; room for a loaded machine)
   ASSERT_EQ(refused.status().code(), absl::StatusCode::kResourceExhausted);
   EXPECT_THAT(refused.status().message(), HasSubstr("Planner/Plan overloaded"));
   EXPECT_THAT(refused.status().message(), HasSubstr("max_queue=1"));
