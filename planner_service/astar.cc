@@ -36,7 +36,8 @@ constexpr double kBlindFovMargin_rad = 3.0 * M_PI / 180;  // this near the field
 constexpr double kBlindProbe_m = 0.6;                      // structure is probed this far beside the point
 }  // namespace
 
-BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, const VoxelMap* map, const Esdf* esdf) {
+BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, double ground_m, const VoxelMap* map,
+                              const Esdf* esdf) {
   BlindMoves blind;
   const double top = pitch_rad + 0.5 * vfov_rad - kBlindFovMargin_rad;
   const double bottom = pitch_rad - 0.5 * vfov_rad + kBlindFovMargin_rad;
@@ -44,14 +45,20 @@ BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, const VoxelMap*
   blind.max_rise_tan = top > 0 ? std::tan(std::min(top, kSteepest)) : 0.0;
   blind.max_drop_tan = bottom < 0 ? std::tan(std::min(-bottom, kSteepest)) : 0.0;
   const double reach = esdf->max_distance_m() - 0.5 * map->resolution();
-  blind.near_structure = [map, esdf, reach](const Eigen::Vector3d& p) {
+  // Down the column in steps a little under the ESDF's reach, so the probes'
+  // balls overlap; the lowest stays a metre clear of the ground.
+  const double step = std::max(0.2, 0.9 * reach);
+  const double lowest = ground_m + 1.0 + reach;
+  blind.near_structure = [map, esdf, reach, step, lowest](const Eigen::Vector3d& p) {
     static const Eigen::Vector3d kProbes[] = {
         {0, 0, 0}, {kBlindProbe_m, 0, 0}, {-kBlindProbe_m, 0, 0}, {0, kBlindProbe_m, 0}, {0, -kBlindProbe_m, 0}};
-    for (const Eigen::Vector3d& o : kProbes) {
-      const Eigen::Vector3i v = map->VoxelIndex(p + o);
-      if (map->InMap(v) && esdf->VoxelDistance(v) < reach) return true;
+    for (double z = p.z();; z -= step) {
+      for (const Eigen::Vector3d& o : kProbes) {
+        const Eigen::Vector3i v = map->VoxelIndex(Eigen::Vector3d(p.x() + o.x(), p.y() + o.y(), z));
+        if (map->InMap(v) && esdf->VoxelDistance(v) < reach) return true;
+      }
+      if (z - step < lowest) return false;
     }
-    return false;
   };
   return blind;
 }
@@ -103,9 +110,14 @@ bool PathFinder::MustBeKnown(const Eigen::Vector3d& p_m) const {
 }
 
 bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const {
+  return SegmentFree(a_m, b_m, b_m - a_m);
+}
+
+bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m,
+                             const Eigen::Vector3d& direction_m) const {
   const double len = (b_m - a_m).norm();
   const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * map_->resolution()))));
-  const bool blind = options_.blind.enabled() && options_.blind.IsBlind(b_m - a_m);
+  const bool blind = options_.blind.enabled() && options_.blind.IsBlind(direction_m);
   // Traversable depends on the voxel only: each voxel the samples visit is checked once in a row.
   Eigen::Vector3i last(std::numeric_limits<int>::min(), 0, 0);
   for (int i = 0; i <= steps; ++i) {

@@ -51,10 +51,13 @@ struct BlindMoves {
 
 // BlindMoves of a depth camera with this pitch and vertical field of view
 // (radians; 3 degrees inside each edge count as blind), with "near structure"
-// where a known obstacle lies within the ESDF's range of the point or of
-// points 0.6 m beside it (about 1.2-1.6 m horizontally, 1 m vertically).
-// Borrows the map and the ESDF.
-BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, const VoxelMap* map, const Esdf* esdf);
+// where a known obstacle lies within the ESDF's range (1 m) of the point, of
+// points 0.6 m beside it, or of the same points further down the column to
+// 1 m above the ground at `ground_m`: about 1.2-1.6 m horizontally, from 1 m
+// above the point down. A wall seen up to 4 m goes on unseen above it: a
+// blind climb beside it hit it at 8 m. Borrows the map and the ESDF.
+BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, double ground_m, const VoxelMap* map,
+                              const Esdf* esdf);
 
 struct PathOptions {
   double clearance_m = 0.5;     // minimum ESDF distance along the path
@@ -117,6 +120,10 @@ class PathFinder {
   // Whether every point of the segment (sampled at half a voxel) is
   // traversable for a move along it.
   bool SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m) const;
+  // The same for a piece of a longer move along `direction_m`, which decides
+  // whether it is blind (a trajectory's short steps at low speed point
+  // anywhere; the move they are part of does not).
+  bool SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m, const Eigen::Vector3d& direction_m) const;
 
   PathResult FindPath(const Eigen::Vector3d& start_m, const Eigen::Vector3d& goal_m,
                       const StopCondition& stop = {}) const;

@@ -544,7 +544,8 @@ class HierarchicalPlanner final : public Planner {
       path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
     }
     path_options.blind =
-        BlindMovesOfCamera(config.depth_camera().pitch_rad(), config.depth_camera().vfov_rad(), map, esdf);
+        BlindMovesOfCamera(config.depth_camera().pitch_rad(), config.depth_camera().vfov_rad(),
+                           config.ground_height_m(), map, esdf);
     if (p.has_astar_time_budget_ms()) path_options.time_budget_ms = p.astar_time_budget_ms();
     const PathFinder paths(map, esdf, path_options);
     GlobalTourOptions tour_options;

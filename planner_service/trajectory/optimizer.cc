@@ -564,6 +564,12 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
   double infeasible_time = -1;
   Eigen::Vector3d infeasible_position = Eigen::Vector3d::Zero();
   Eigen::Vector3d prev = traj.Position(0.0);
+  // Whether a step is blind (BlindMoves) is judged over the last
+  // kBlindBaseline_m of the curve, not the step itself: near a hover the
+  // steps are millimetres long and point anywhere.
+  constexpr double kBlindBaseline_m = 0.5;
+  std::vector<Eigen::Vector3d> recent = {prev};
+  std::size_t anchor = 0;
   for (int i = 0; i < count; ++i) {
     const double t = std::min(i * options.validation_period_s, duration);
     const Eigen::Vector3d p = traj.Position(t);
@@ -584,7 +590,10 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
           t, p.x(), p.y(), p.z(), v, problem.limits.max_velocity_mps, a, problem.limits.max_acceleration_mps2, w,
           problem.limits.max_yaw_rate_radps);
     }
-    const bool free = i == 0 ? finder.Traversable(p) : finder.SegmentFree(prev, p);
+    if (i > 0) recent.push_back(p);
+    while (anchor + 1 < recent.size() && (p - recent[anchor + 1]).norm() >= kBlindBaseline_m) ++anchor;
+    const Eigen::Vector3d direction = p - recent[anchor];
+    const bool free = i == 0 ? finder.Traversable(p) : finder.SegmentFree(prev, p, direction);
     if (!collision && !free) {
       // The first point that fails, as SegmentFree samples it.
       const Eigen::Vector3d a_m = i == 0 ? p : prev;
@@ -592,7 +601,6 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
       const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * problem.map->resolution()))));
       Eigen::Vector3d bad = p;
       double frac = 1.0;
-      const Eigen::Vector3d direction = p - a_m;
       for (int j = 0; j <= steps; ++j) {
         const Eigen::Vector3d q = a_m + (p - a_m) * (static_cast<double>(j) / steps);
         if (!finder.Traversable(q, direction)) {

@@ -131,7 +131,7 @@ class BlindMovesTest : public ::testing::Test {
     PathOptions o;
     o.clearance_m = 0.3;
     o.unknown_is_free = true;
-    if (blind) o.blind = BlindMovesOfCamera(-17.0 * M_PI / 180, 46.8 * M_PI / 180, map_.get(), esdf_.get());
+    if (blind) o.blind = BlindMovesOfCamera(-17.0 * M_PI / 180, 46.8 * M_PI / 180, /*ground_m=*/0.0, map_.get(), esdf_.get());
     return o;
   }
   std::unique_ptr<VoxelMap> map_;
@@ -166,9 +166,12 @@ TEST_F(BlindMovesTest, NoBlindClimbIntoUnknownSpaceBesideTheWall) {
   EXPECT_FALSE(finder.Traversable({2.3, 3.0, 3.5}, Eigen::Vector3d(0, 0, 1)));
   EXPECT_TRUE(finder.Traversable({2.3, 3.0, 3.5}, Eigen::Vector3d(0, 1, 0)));
   EXPECT_TRUE(finder.SegmentFree({2.3, 1.0, 3.5}, {2.3, 5.0, 3.5}));
+  // A wall seen up to 3 m may go on unseen above it: no blind climb beside
+  // it higher up either, but in the open 1.7 m out there is.
+  EXPECT_FALSE(finder.Traversable({2.3, 3.0, 5.5}, Eigen::Vector3d(0, 0, 1)));
+  EXPECT_TRUE(finder.Traversable({1.3, 3.0, 5.5}, Eigen::Vector3d(0, 0, 1)));
   // The path it finds climbs away from the wall: every unknown point of a
-  // steep leg below the reach of the wall's top (3 m + 1 m) is more than a
-  // metre from it, and every leg passes the check.
+  // steep leg is more than a metre from it, and every leg passes the check.
   const PathResult r = finder.FindPath(start, top);
   ASSERT_TRUE(r.found()) << PathStatusName(r.status);
   EXPECT_EQ(r.status, PathStatus::kFound);
@@ -179,7 +182,7 @@ TEST_F(BlindMovesTest, NoBlindClimbIntoUnknownSpaceBesideTheWall) {
     if (!finder.options().blind.IsBlind(b - a)) continue;
     for (int k = 0; k <= 50; ++k) {
       const Eigen::Vector3d q = a + (b - a) * (k / 50.0);
-      if (q.z() < 3.5 && map_->State(map_->VoxelIndex(q)) == VoxelState::kUnknown) {
+      if (map_->State(map_->VoxelIndex(q)) == VoxelState::kUnknown) {
         EXPECT_LT(q.x(), 3.0 - 1.0) << q.transpose();
       }
     }

@@ -371,7 +371,8 @@ TEST(OptimizeTrajectoryTest, ABlindClimbBesideAWallIsRejected) {
   // A wall at x = 3 m; everything above z = 2 m is unknown.
   const World world({6, 6, 5}, [](const Eigen::Vector3i& v) { return v.x() == 30 && v.z() < 20; },
                     [](const Eigen::Vector3i& v) { return v.z() >= 20 || v.x() > 30; });
-  const BlindMoves blind = BlindMovesOfCamera(-17.0 * M_PI / 180, 46.8 * M_PI / 180, world.map.get(), world.esdf.get());
+  const BlindMoves blind = BlindMovesOfCamera(-17.0 * M_PI / 180, 46.8 * M_PI / 180, /*ground_m=*/0.0,
+                                              world.map.get(), world.esdf.get());
   TrajectoryProblem beside = world.Problem({At(2.3, 3, 1.5), At(2.3, 3, 4.0)});
   beside.unknown_is_free = true;
   EXPECT_TRUE(OptimizeTrajectory(beside, TestOptions()).value().ok());  // without the rule
