@@ -57,7 +57,7 @@ BlindMoves BlindMovesOfCamera(double pitch_rad, double vfov_rad, double ground_m
         const Eigen::Vector3i v = map->VoxelIndex(Eigen::Vector3d(p.x() + o.x(), p.y() + o.y(), z));
         if (map->InMap(v) && esdf->VoxelDistance(v) < reach) return true;
       }
-      if (z - step < lowest) return false;
+      if (!(z - step >= lowest)) return false;  // (a NaN ends it too)
     }
   };
   return blind;
