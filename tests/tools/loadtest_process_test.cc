@@ -54,8 +54,13 @@ class LoadtestProcessTest : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     recording_ = new std::string(TinyRecording());
+    // Admission control off: these tests check what the load generator sends
+    // and counts, and on a loaded machine the server's defaults refuse a
+    // drone's third outstanding Predict (RESOURCE_EXHAUSTED; fresh-clone CI
+    // saw 2 of 16). Admission has its own tests (tests/server/admission_*).
     server_ = testing::Spawn(PREDRECON_SERVER_BIN,
                              {"--listen=127.0.0.1:0", "--services=spm,planner", "--grace_period_s=1",
+                              "--max_inflight_plan=0", "--max_inflight_predict=0",
                               std::string("--spm_weights=") + PREDRECON_SOURCE_DIR + "/models/spm.weights"});
     std::smatch m;
     const std::string out = testing::ReadUntil(server_.out, std::regex("listening on 127\\.0\\.0\\.1:(\\d+)"),
