@@ -80,16 +80,16 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
 
 // Look where you fly: where a leg of the local path crosses unknown space
 // (which a trajectory may cross beyond the known-free ball) and runs mostly
-// horizontally or at least kLookMinRun_m across, the drone faces along the leg from kLookAhead_m before it
-// enters the unknown until just past it, so the depth camera maps what the
-// drone flies into before it gets there; the view's own yaw comes after. The
-// legs' positions are kept (waypoints are only added on them). On palace,
-// drones flew sideways or backwards into walls they had never seen (the
-// camera faced the next view); the safety monitor only stops for what the
-// map has seen. Steep legs count too when they cross a metre or more: on
-// palace a 54-degree climb, 3.5 m across, flew sideways into a round tower
-// the camera never faced (the climb itself is guarded by BlindMoves, astar.h,
-// only next to structure the map has seen).
+// horizontally or at least kLookMinRun_m across, the drone faces along the
+// leg from kLookAhead_m before it enters the unknown until just past it, so
+// the depth camera maps what the drone flies into before it gets there; the
+// view's own yaw comes after. The legs' positions are kept (waypoints are
+// only added on them). On palace, drones flew sideways or backwards into
+// walls they had never seen (the camera faced the next view); the safety
+// monitor only stops for what the map has seen. Steep legs count too when
+// they cross a metre or more: on palace a 54-degree climb, 3.5 m across, flew
+// sideways into a round tower the camera never faced (the climb itself is
+// guarded by BlindMoves, astar.h, only next to structure the map has seen).
 constexpr double kLookAhead_m = 1.5;
 constexpr double kLookMinRun_m = 1.0;
 std::vector<Pose4> LookWhereYouFly(const std::vector<Pose4>& path, const VoxelMap& map) {
