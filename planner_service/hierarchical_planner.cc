@@ -6,8 +6,10 @@
 #include <cmath>
 #include <limits>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/camera.h"
 #include "core/esdf.h"
@@ -36,11 +38,33 @@ double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::durati
 
 // Frontier voxels (free, next to unknown) as "surface" to explore, with the
 // normal pointing into the unknown; one per 4^3-voxel cell, so the frontier
-// of a whole frustum stays a few thousand points.
-std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m) {
+// of a whole frustum stays a few thousand points. With `structure`, only the
+// frontier within `reach_m` of what the map has seen occupied, at least
+// `min_above_ground_m` up: where the building may go on unseen (below a roof
+// edge, round a corner), not the open sky.
+std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const Esdf* structure = nullptr,
+                                     double reach_m = 0.0, double min_above_ground_m = 0.3) {
   std::vector<UncoveredPoint> out;
   absl::flat_hash_set<int64_t> taken;
+  // The highest occupied voxel of every column (above the ground): unknown
+  // under it is inside the building, behind a roof the rays missed a voxel of.
+  absl::flat_hash_map<int64_t, int> roof;
+  const auto column = [&map](const Eigen::Vector3i& v) { return int64_t{v.x()} * map.dims_vox().y() + v.y(); };
+  if (structure != nullptr) {
+    for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
+      if (map.VoxelCenter(v).z() < ground_m + 0.5) continue;
+      auto [it, fresh] = roof.try_emplace(column(v), v.z());
+      if (!fresh) it->second = std::max(it->second, v.z());
+    }
+  }
+  const int min_z = map.VoxelIndex(Eigen::Vector3d(0, 0, ground_m + min_above_ground_m)).z();
   for (const Eigen::Vector3i& v : map.VoxelsInState(VoxelState::kFree)) {
+    if (v.z() < min_z) continue;
+    // (The ESDF answers its max_distance_m for anything farther.)
+    if (structure != nullptr) {
+      const double clearance = structure->VoxelDistance(v);
+      if (!(clearance < reach_m && clearance < structure->max_distance_m())) continue;
+    }
     Eigen::Vector3f into_unknown = Eigen::Vector3f::Zero();
     for (int a = 0; a < 3; ++a)
       for (int s : {-1, 1}) {
@@ -49,10 +73,26 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m) {
       }
     if (into_unknown.squaredNorm() == 0) continue;
     const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
-    if (p.z() < ground_m + 0.3) continue;
+    if (p.z() < ground_m + min_above_ground_m) continue;
     const Eigen::Vector3i cell = v.array() / 4;
-    if (!taken.insert(map.LinearIndex(cell)).second) continue;
-    out.push_back({p, into_unknown.normalized(), false});
+    if (taken.contains(map.LinearIndex(cell))) continue;
+    if (structure != nullptr) {
+      // The unknown must go on for a metre, outside the building: a hole the
+      // rays missed between seen voxels, or the inside under a roof, is no
+      // unseen part of its outside.
+      const Eigen::Vector3f d = into_unknown.normalized();
+      const int steps = std::max(1, static_cast<int>(std::lround(1.0 / map.resolution())));
+      int unknown = 0;
+      for (int k = 1; k <= steps; ++k) {
+        const Eigen::Vector3i u = (v.cast<float>() + d * static_cast<float>(k)).array().round().cast<int>();
+        if (map.InMap(u) && map.State(u) != VoxelState::kUnknown) continue;
+        const auto top = roof.find(column(u));
+        unknown += top == roof.end() || top->second < u.z();
+      }
+      if (5 * unknown < 4 * steps) continue;
+    }
+    taken.insert(map.LinearIndex(cell));
+    out.push_back({p, into_unknown.normalized(), false, true});
   }
   return out;
 }
@@ -137,10 +177,42 @@ constexpr double kSameTarget_m = 1.0;                  // a cluster this near th
 constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
 constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
 constexpr uint32_t kPlansBeforeGivingUp = 5;           // plans in a row with the same target, still uncovered
+constexpr uint32_t kAttemptsBeforeGivingUp = 8;        // plans with the same target in all, still uncovered
+constexpr int kAttemptsKept = 32;                      // recent targets whose plans are counted
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
 constexpr double kCommittedMatch_m = 1.5;              // a committed tour target matches a cluster this near
 constexpr double kTourHysteresis = 0.15;               // a new tour replaces the committed one when this much cheaper
 constexpr double kKnownFreeRadius_m = 1.0;             // paths this near the drone stay in known free space
+// The coverage fallback (Plan): frontier next to the mapped building.
+constexpr double kStructureReach_m = 1.0;              // frontier this near occupied voxels ...
+constexpr double kStructureAboveGround_m = 1.2;        // ... and this high (the ground is occupied too)
+constexpr int kFrontierClusterPoints = 15;             // frontier cells (0.4 m) a cluster needs to be asked for
+constexpr uint32_t kFrontierViewsBeforeGivingUp = 1;   // one view reached: what it shows is mapped or never will be
+constexpr uint32_t kFrontierViewsWithoutGain = 3;      // its views reached in a row that add under 1 % to the surface
+constexpr double kFrontierTimeWithoutGain_s = 50.0;    // or its flight (mission time) that does
+
+// One more plan with the target at `centroid` (the same target as a recent
+// one within kSameTarget_m); returns its plans so far.
+uint32_t CountAttempt(const Eigen::Vector3d& centroid, v1::MissionState* state) {
+  auto* attempts = state->mutable_attempts();
+  for (v1::TargetAttempts& a : *attempts) {
+    if ((FromProto(a.centroid_m()) - centroid).norm() <= kSameTarget_m) {
+      a.set_plans(a.plans() + 1);
+      return a.plans();
+    }
+  }
+  if (attempts->size() >= kAttemptsKept) attempts->DeleteSubrange(0, 1);
+  v1::TargetAttempts* a = attempts->Add();
+  ToProto(centroid, a->mutable_centroid_m());
+  a->set_plans(1);
+  return 1;
+}
+
+// The drone is at `view` and looks its way.
+bool Reached(const v1::Pose& view, const Pose4& pose) {
+  const Pose4 v = FromProto(view);
+  return (v.position_m - pose.position_m).norm() < kReachedDistance_m && YawDistance(v.yaw_rad, pose.yaw_rad) < kReachedYaw_rad;
+}
 
 // Uncovered points inside a region given up on are not asked for again;
 // returns how many were left out.
@@ -150,17 +222,18 @@ int64_t DropGivenUp(const v1::MissionState& state, std::vector<UncoveredPoint>* 
     Eigen::Vector3f centroid;
     float radius2;
     bool predicted_only;
+    bool frontier_only;
   };
   std::vector<Region> regions;
   for (const v1::GivenUpRegion& r : state.given_up()) {
     regions.push_back({FromProto(r.centroid_m()).cast<float>(), static_cast<float>(r.radius_m() * r.radius_m()),
-                       r.predicted_only()});
+                       r.predicted_only(), r.frontier_only()});
   }
   const std::size_t before = points->size();
   points->erase(std::remove_if(points->begin(), points->end(),
                                [&regions](const UncoveredPoint& p) {
                                  for (const Region& r : regions)
-                                   if ((p.predicted || !r.predicted_only) &&
+                                   if ((p.predicted || !r.predicted_only) && (p.frontier || !r.frontier_only) &&
                                        (p.position_m - r.centroid).squaredNorm() <= r.radius2) {
                                      return true;
                                    }
@@ -175,12 +248,16 @@ int64_t DropGivenUp(const v1::MissionState& state, std::vector<UncoveredPoint>* 
 // a wall must not take the wall's observed surface with it).
 void GiveUp(const SurfaceClusterInfo& cluster, const std::vector<UncoveredPoint>& points, v1::GiveUpReason reason,
             double time_s, v1::MissionState* state) {
-  int predicted = 0;
-  for (uint32_t i : cluster.members) predicted += points[i].predicted;
+  int predicted = 0, frontier = 0;
+  for (uint32_t i : cluster.members) {
+    predicted += points[i].predicted;
+    frontier += points[i].frontier;
+  }
   v1::GivenUpRegion* r = state->add_given_up();
   ToProto(cluster.centroid_m.cast<double>(), r->mutable_centroid_m());
   r->set_radius_m(std::clamp(static_cast<double>(cluster.radius_m) + 0.1, 0.3, 100.0));
   r->set_predicted_only(2 * predicted > static_cast<int>(cluster.members.size()));
+  r->set_frontier_only(2 * frontier > static_cast<int>(cluster.members.size()));
   r->set_reason(reason);
   r->set_points(static_cast<uint32_t>(cluster.members.size()));
   r->set_time_s(time_s);
@@ -203,7 +280,7 @@ std::string GivenUpSummary(const v1::MissionState& state) {
   }
   if (counts[v1::GIVE_UP_REASON_NO_PROGRESS]) {
     parts.push_back(absl::StrCat(counts[v1::GIVE_UP_REASON_NO_PROGRESS], " without progress in ",
-                                 kPlansBeforeGivingUp, " plans"));
+                                 kPlansBeforeGivingUp, " plans in a row or ", kAttemptsBeforeGivingUp, " in all"));
   }
   return absl::StrCat(state.given_up_size(), " region(s) given up: ", absl::StrJoin(parts, ", "));
 }
@@ -323,11 +400,36 @@ class HierarchicalPlanner final : public Planner {
         if (cache != nullptr) cache->Put(drone, std::move(state));
       }
     } give_back{use_cache ? cache_.get() : nullptr, in.drone_id, state};
-    return PlanWith(in, stop, state.get());
+    absl::StatusOr<v1::PlanResponse> plan = PlanWith(in, in.state, /*frontier_pass=*/false, stop, state.get());
+    // Coverage mode with nothing left of M_P and the map's surface: before
+    // COMPLETE, the frontier next to the mapped building. A prediction that
+    // missed a wall (the back of a U, the side below a roof edge) would
+    // otherwise end the mission with the wall unseen. The mission state goes
+    // in as it came, with what the first pass gave up.
+    const bool fallback = in.params.has_enable_frontier_fallback() ? in.params.enable_frontier_fallback() : true;
+    if (!plan.ok() || plan->status() != v1::PLAN_STATUS_COMPLETE || !fallback || Explores(in)) return plan;
+    v1::MissionState prev = in.state;
+    *prev.mutable_given_up() = plan->state().given_up();
+    absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, stop, state.get());
+    if (!frontier.ok()) return frontier.status();
+    if (frontier->status() == v1::PLAN_STATUS_COMPLETE) {
+      frontier->set_message(absl::StrCat(plan->message(), "; ", frontier->message()));
+    }
+    return frontier;
   }
 
  private:
-  absl::StatusOr<v1::PlanResponse> PlanWith(const PlanInput& in, const StopCondition& stop, DroneMapState* state) {
+  static bool Explores(const PlanInput& in) {
+    return in.mode == v1::PLAN_MODE_EXPLORATION ||
+           (in.mode == v1::PLAN_MODE_UNSPECIFIED && in.predicted_surface.empty());
+  }
+
+  // One plan. `prev` is the mission state to go on from (the request's, or
+  // the first pass's). The frontier pass asks only for the frontier next to
+  // the mapped building (kStructureReach_m), each cluster until one view of it
+  // is reached.
+  absl::StatusOr<v1::PlanResponse> PlanWith(const PlanInput& in, const v1::MissionState& prev, bool frontier_pass,
+                                            const StopCondition& stop, DroneMapState* state) {
     v1::PlanResponse response;
     auto* timings = response.mutable_timings();
     const v1::PlannerParams& p = in.params;
@@ -347,8 +449,7 @@ class HierarchicalPlanner final : public Planner {
     t = Clock::now();
     int64_t outside_map = 0;
     const PointCloud3f predicted = WithinMap(in.predicted_surface, *map, &outside_map);
-    const bool explore = in.mode == v1::PLAN_MODE_EXPLORATION ||
-                         (in.mode == v1::PLAN_MODE_UNSPECIFIED && in.predicted_surface.empty());
+    const bool explore = Explores(in);
     UncoveredOptions uncovered_options;
     uncovered_options.ground_height_m = config.ground_height_m();
     // Surfaces the capture camera sees only at grazing angles (> 60 deg off
@@ -360,9 +461,10 @@ class HierarchicalPlanner final : public Planner {
     if (explore) {
       std::vector<UncoveredPoint> frontier = Frontier(*map, config.ground_height_m());
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
+    } else if (frontier_pass) {
+      uncovered.points = Frontier(*map, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
     }
     // The mission so far: regions given up on are not asked for again.
-    const v1::MissionState& prev = in.state;
     v1::MissionState& next = *response.mutable_state();
     next = prev;
     next.set_cycle(prev.cycle() + 1);
@@ -375,6 +477,32 @@ class HierarchicalPlanner final : public Planner {
     summary->set_total_points(uncovered.points.size());
     summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
+    if (frontier_pass) {
+      // The frontier is asked for while its views show more of the building:
+      // the map's surface must grow by 1 % within kFrontierViewsWithoutGain
+      // frontier views reached and kFrontierTimeWithoutGain_s of flight. (The
+      // surface count changes a little with every depth frame; the building
+      // does not.)
+      const auto surface = static_cast<uint32_t>(uncovered.observed_surface_voxels);
+      const bool view_reached = prev.has_target() && prev.target_is_frontier() && Reached(prev.target_view(), in.pose);
+      if (surface >= 1.01 * prev.frontier_surface_voxels()) {
+        next.set_frontier_surface_voxels(surface);
+        next.set_frontier_views_without_gain(0);
+        next.set_frontier_gain_time_s(in.time_s);
+      } else {
+        next.set_frontier_views_without_gain(prev.frontier_views_without_gain() + (view_reached ? 1 : 0));
+      }
+      const double since_gain_s = in.time_s - next.frontier_gain_time_s();
+      if (next.frontier_views_without_gain() >= kFrontierViewsWithoutGain || since_gain_s >= kFrontierTimeWithoutGain_s) {
+        next.set_has_target(false);
+        response.set_status(v1::PLAN_STATUS_COMPLETE);
+        response.set_complete(true);
+        response.set_message(absl::StrFormat(
+            "the frontier next to the building showed under 1 %% more surface in %d views reached and %.0f s",
+            next.frontier_views_without_gain(), since_gain_s));
+        return response;
+      }
+    }
     // The internal space S_I of M_P (GHPR from views around it; internal_space.h).
     // M_P already holds the observed points SPM was given.
     t = Clock::now();
@@ -404,10 +532,10 @@ class HierarchicalPlanner final : public Planner {
     ClusteringOptions cluster_options;
     if (p.has_cluster_size_m()) cluster_options.max_extent_m = p.cluster_size_m();
     if (p.has_cluster_normal_angle_rad()) cluster_options.normal_angle_rad = p.cluster_normal_angle_rad();
-    if (explore) {
+    if (explore || frontier_pass) {
       // Frontier points are sparse (one per 0.4 m cell): neighbours lie further apart.
       cluster_options.neighbour_radius_m = 0.8;
-      cluster_options.min_points = 4;
+      cluster_options.min_points = frontier_pass ? kFrontierClusterPoints : 4;
       cluster_options.max_clusters = 60;
     }
     if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
@@ -419,7 +547,9 @@ class HierarchicalPlanner final : public Planner {
       next.set_has_target(false);
       response.set_status(v1::PLAN_STATUS_COMPLETE);
       response.set_complete(true);
-      response.set_message(absl::StrCat(explore ? "nothing left to explore" : "no uncovered surface left",
+      response.set_message(absl::StrCat(explore         ? "nothing left to explore"
+                                        : frontier_pass ? "no frontier left next to the building"
+                                                        : "no uncovered surface left",
                                         given_up_note));
       return response;
     }
@@ -428,12 +558,9 @@ class HierarchicalPlanner final : public Planner {
     int same_target = -1;
     if (prev.has_target()) {
       same_target = NearestCluster(clusters, FromProto(prev.target_centroid_m()), kSameTarget_m);
-      const Pose4 view = FromProto(prev.target_view());
-      const bool reached = (view.position_m - in.pose.position_m).norm() < kReachedDistance_m &&
-                           YawDistance(view.yaw_rad, in.pose.yaw_rad) < kReachedYaw_rad;
-      if (same_target >= 0 && reached) {
+      if (same_target >= 0 && Reached(prev.target_view(), in.pose)) {
         next.set_target_views_reached(prev.target_views_reached() + 1);
-        if (next.target_views_reached() >= kViewsBeforeGivingUp) {
+        if (next.target_views_reached() >= (frontier_pass ? kFrontierViewsBeforeGivingUp : kViewsBeforeGivingUp)) {
           GiveUp(clusters[same_target], uncovered.points, v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
           excluded[same_target] = 1;
         }
@@ -460,10 +587,18 @@ class HierarchicalPlanner final : public Planner {
     const PinholeCamera camera = PinholeCamera::FromProto(config.capture_camera());
     std::function<bool(const Eigen::Vector3d&)> inside, occluder;
     if (!internal.empty()) {
-      // No viewpoint in S_I or within the safety margin of it.
-      inside = [&internal](const Eigen::Vector3d& q) { return internal.WithinClearance(q); };
-      // Sight lines stop at S_I (its shell is the surface M_P shows).
-      occluder = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
+      // No viewpoint in S_I or within the safety margin of it, except where
+      // the map has seen free space: there the prediction is wrong (a
+      // courtyard it filled, a wall it bulged), as for M_P's points
+      // (uncovered.cc).
+      inside = [&internal, map](const Eigen::Vector3d& q) {
+        return internal.WithinClearance(q) && map->State(q) != VoxelState::kFree;
+      };
+      // Sight lines stop at S_I (its shell is the surface M_P shows), not in
+      // space seen free.
+      occluder = [&internal, map](const Eigen::Vector3d& q) {
+        return internal.Contains(q) && map->State(q) != VoxelState::kFree;
+      };
       // The surface is a cell or two thick on the grid: a sight line may end inside it.
       vp.occlusion_tolerance_m = std::max(vp.occlusion_tolerance_m, 2.5 * internal.cell_m());
     }
@@ -518,7 +653,9 @@ class HierarchicalPlanner final : public Planner {
       if (next.no_viewpoint_m_size() == 0) {  // every cluster given up just now
         response.set_status(v1::PLAN_STATUS_COMPLETE);
         response.set_complete(true);
-        response.set_message(absl::StrCat("nothing left that can be covered; ", GivenUpSummary(next)));
+        response.set_message(absl::StrCat(frontier_pass ? "no frontier next to the building left that a view can reach; "
+                                                        : "nothing left that can be covered; ",
+                                          GivenUpSummary(next)));
         return response;
       }
       response.set_status(v1::PLAN_STATUS_NO_PATH);
@@ -541,7 +678,9 @@ class HierarchicalPlanner final : public Planner {
     // (Unless the drone is inside S_I: then the prediction is wrong there,
     // the drone is in free space, and S_I would hold it in place.)
     if (!internal.empty() && !internal.Contains(in.pose.position_m)) {
-      path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
+      path_options.forbidden = [&internal, map](const Eigen::Vector3d& q) {
+        return internal.Contains(q) && map->State(q) != VoxelState::kFree;
+      };
     }
     path_options.blind =
         BlindMovesOfCamera(config.depth_camera().pitch_rad(), config.depth_camera().vfov_rad(),
@@ -716,6 +855,7 @@ class HierarchicalPlanner final : public Planner {
       const bool same = viewpoint_cluster[nbv] == same_target;
       const bool usable = Usable(trajectory->summary);
       next.set_has_target(true);
+      next.set_target_is_frontier(frontier_pass);
       ToProto(target.centroid_m.cast<double>(), next.mutable_target_centroid_m());
       *next.mutable_target_view() = ToProto(target_view);
       if (!same) next.set_target_views_reached(0);
@@ -725,8 +865,10 @@ class HierarchicalPlanner final : public Planner {
       // hold the drone for ever. After three, every target this plan tried
       // is given up.
       next.set_target_failures(usable ? 0 : prev.target_failures() + 1);
+      const uint32_t attempts = CountAttempt(target.centroid_m.cast<double>(), &next);
       const bool unreachable = !usable && next.target_failures() >= kFailuresBeforeGivingUp;
-      const bool no_progress = usable && next.target_plans() >= kPlansBeforeGivingUp;
+      const bool no_progress =
+          usable && (next.target_plans() >= kPlansBeforeGivingUp || attempts >= kAttemptsBeforeGivingUp);
       if (unreachable) {
         for (int k = 0; k < tried; ++k) {
           GiveUp(clusters[viewpoint_cluster[tour->order[k]]], uncovered.points, v1::GIVE_UP_REASON_UNREACHABLE,
@@ -766,7 +908,10 @@ class HierarchicalPlanner final : public Planner {
         out->add_sample_yaws_rad(samples.yaws_rad[k]);
       }
     }
-    const std::string what = absl::StrCat(explore ? "exploring: " : "", uncovered.points.size(),
+    const std::string what = absl::StrCat(explore         ? "exploring: "
+                                          : frontier_pass ? "surface covered, the frontier next to the building: "
+                                                          : "",
+                                          uncovered.points.size(),
                                           " uncovered points in ", clusters.size(), " clusters (", uncovered.hidden_points,
                                           " predicted points hidden behind the map's surface and ",
                                           uncovered.unviewable_points, " facing the ground left out",

@@ -48,6 +48,7 @@ struct UncoveredPoint {
   Eigen::Vector3f position_m;
   Eigen::Vector3f normal;  // outward, unit (zero when it could not be estimated)
   bool predicted = false;  // from the prediction (true) or an observed voxel seen too few times
+  bool frontier = false;   // a frontier voxel (free, next to unknown), not surface
 };
 
 struct UncoveredSurface {

@@ -79,14 +79,24 @@ ABSL_FLAG(int, recon_threads, 2, "threads of each reconstruction");
 ABSL_FLAG(bool, report_only, false, "fly and score nothing: tables and plot from the runs in --out");
 ABSL_FLAG(std::string, doc, "docs/mission_benchmark.md", "the Markdown table to write (empty: none)");
 ABSL_FLAG(std::string, note, "", "a sentence for the doc's header (e.g. which commit flew the runs)");
-ABSL_FLAG(std::string, plot, "docs/images/mission_benchmark/coverage_vs_time.png",
-          "the coverage-against-time plot to write (empty: none)");
+ABSL_FLAG(std::string, plot, "auto",
+          "the coverage-against-time plot to write (auto: images/<doc's name>/coverage_vs_time.png beside --doc; "
+          "empty: none)");
 
 namespace {
 
 namespace fs = std::filesystem;
 using predrecon::recon::NumberAt;
 using predrecon::recon::StringAt;
+
+// --plot's file: "auto" puts it beside the doc (docs/x.md: docs/images/x/),
+// so a benchmark written elsewhere never overwrites the committed picture.
+std::string PlotPath(const std::string& flag, const std::string& doc) {
+  if (flag != "auto") return flag;
+  if (doc.empty()) return "";
+  const fs::path d(doc);
+  return (d.parent_path() / "images" / d.stem() / "coverage_vs_time.png").string();
+}
 
 struct Method {
   std::string name;
@@ -626,10 +636,11 @@ int main(int argc, char** argv) {
       absl::StrAppend(&doc, "\n");
     }
   }
-  if (!absl::GetFlag(FLAGS_plot).empty()) {
+  const std::string plot_path = PlotPath(absl::GetFlag(FLAGS_plot), absl::GetFlag(FLAGS_doc));
+  if (!plot_path.empty()) {
     absl::StrAppend(&doc, "\n## Coverage against flight time\n\nSolid: the compared methods; dashed: the ablations; one "
                           "line per run.\n\n![coverage against flight time](",
-                    fs::relative(absl::GetFlag(FLAGS_plot), fs::path(absl::GetFlag(FLAGS_doc)).parent_path()).string(),
+                    fs::relative(plot_path, fs::path(absl::GetFlag(FLAGS_doc)).parent_path()).string(),
                     ")\n");
   }
   absl::StrAppend(&doc, "\n## Every run\n\n", per_run);
@@ -638,7 +649,7 @@ int main(int argc, char** argv) {
     for (const auto& [dir, note] : failures) absl::StrAppend(&doc, "- ", dir, ": ", note, "\n");
   }
 
-  if (const std::string plot = absl::GetFlag(FLAGS_plot); !plot.empty()) {
+  if (const std::string& plot = plot_path; !plot.empty()) {
     std::error_code ec;
     fs::create_directories(fs::path(plot).parent_path(), ec);
     predrecon::recon::PlotOptions options;

@@ -283,7 +283,9 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
   MissionOptions o = FastOptions(scene, out, &log);
   o.depth_period_s = 0.4;
   o.max_flight_time_s = 300;
-  o.max_stall_s = 60;
+  // The stall rule is only a budget: the planner ends the mission. Its
+  // frontier fallback may fly 50 s without a gain before it does.
+  o.max_stall_s = 120;
   const PointCloud3f truth = TrueSurface(scene, 8192);
   ASSERT_FALSE(truth.empty());
   OraclePredictor predictor(truth);
@@ -300,7 +302,7 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
   // The mission ends by itself: the planner says complete (what it could not
   // cover it gives up on, with reasons), without a collision.
   EXPECT_TRUE(result->completed) << result->stop_reason;
-  EXPECT_GE(result->coverage, 0.85);  // 0.893 measured (commit 77f3625; the figure is the same on every run)
+  EXPECT_GE(result->coverage, 0.95);  // 0.990 measured (the frontier fallback; 0.893 before it; the same on every run)
   EXPECT_EQ(result->collisions, 0);
   EXPECT_EQ(result->mode, "coverage");
   EXPECT_TRUE(Contains(log, "coverage"));  // progress lines

@@ -11,6 +11,7 @@
 
 #include "core/depth_integrator.h"
 #include "core/mission_config.h"
+#include "core/proto_convert.h"
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
 #include "sim/renderer.h"
@@ -251,6 +252,103 @@ TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePla
   ASSERT_TRUE(after.ok());
   EXPECT_THAT(after->message(), ::testing::HasSubstr("given up"));
   EXPECT_LT(after->uncovered().total_points(), before);
+}
+
+// Coverage mode with nothing left to cover (no prediction; the mapped wall
+// seen from four poses): before COMPLETE the planner asks for the frontier
+// next to the mapped wall (round its corners, above its top), not the open
+// space the camera did not reach.
+TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  input_.predicted_surface = PointCloud3f();
+  input_.params.set_enable_frontier_fallback(false);
+  auto without = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(without.ok()) << without.status();
+  EXPECT_EQ(without->status(), v1::PLAN_STATUS_COMPLETE) << without->message();
+  input_.params.clear_enable_frontier_fallback();
+  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  EXPECT_THAT(plan->message(), ::testing::HasSubstr("the frontier next to the building"));
+  EXPECT_TRUE(plan->state().target_is_frontier());
+  ASSERT_GT(plan->clusters_size(), 0);
+  for (const auto& c : plan->clusters()) {  // next to the house (|x| <= 3.15, |y| <= 2.6, z <= 4.9), not far off
+    EXPECT_LT(std::abs(c.centroid_m().x()), 3.15 + 1.5) << c.ShortDebugString();
+    EXPECT_LT(std::abs(c.centroid_m().y()), 2.6 + 1.5) << c.ShortDebugString();
+    EXPECT_LT(c.centroid_m().z(), 4.9 + 1.5) << c.ShortDebugString();
+  }
+  EXPECT_GT(plan->trajectory().duration_s(), 0);
+}
+
+// The frontier is asked for while its views show more of the building:
+// three frontier views reached, or 50 s of flight, without 1 % more mapped
+// surface end the mission; a view that showed more does not.
+TEST_F(HierarchicalPlannerTest, TheFrontierIsGivenUpWhenItsViewsShowNothingNew) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  input_.predicted_surface = PointCloud3f();
+  v1::MissionState state;
+  state.set_has_target(true);
+  state.set_target_is_frontier(true);
+  *state.mutable_target_view() = ToProto(input_.pose);  // the drone is at its last frontier view
+  state.set_frontier_views_without_gain(2);
+  state.set_frontier_surface_voxels(1000000);  // far more surface than the map holds: no gain
+  input_.state = state;
+  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_COMPLETE) << plan->message();
+  EXPECT_THAT(plan->message(), ::testing::HasSubstr("showed under 1 % more surface in 3 views"));
+  // The same, but the map now holds more surface than at the last gain.
+  state.set_frontier_surface_voxels(10);
+  input_.state = state;
+  plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  EXPECT_EQ(plan->state().frontier_views_without_gain(), 0u);
+  EXPECT_GT(plan->state().frontier_surface_voxels(), 10u);
+  // No view reached, but 50 s of flight without a gain.
+  state.set_has_target(false);
+  state.set_frontier_views_without_gain(0);
+  state.set_frontier_surface_voxels(1000000);
+  state.set_frontier_gain_time_s(40.0);
+  input_.state = state;
+  input_.time_s = 89.0;
+  plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  input_.time_s = 90.0;
+  plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_COMPLETE) << plan->message();
+  EXPECT_THAT(plan->message(), ::testing::HasSubstr("in 0 views reached and 50 s"));
+}
+
+// Targets that take turns are given up like one held too long: a target
+// that has been the target of 7 plans, not in a row, is given up by its 8th.
+TEST_F(HierarchicalPlannerTest, ATargetIsGivenUpAfterEightPlansInAll) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  auto first = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
+  ASSERT_EQ(first->state().attempts_size(), 1);
+  EXPECT_EQ(first->state().attempts(0).plans(), 1u);
+  EXPECT_EQ(first->state().given_up_size(), 0);
+  v1::MissionState state;  // no target in a row, but 7 plans of this one before
+  v1::TargetAttempts* a = state.add_attempts();
+  *a->mutable_centroid_m() = first->state().target_centroid_m();
+  a->set_plans(7);
+  input_.state = state;
+  auto eighth = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(eighth.ok()) << eighth.status();
+  ASSERT_EQ(eighth->state().given_up_size(), 1) << eighth->message();
+  EXPECT_EQ(eighth->state().given_up(0).reason(), v1::GIVE_UP_REASON_NO_PROGRESS);
+  EXPECT_EQ(eighth->state().attempts(0).plans(), 8u);
+  EXPECT_FALSE(eighth->state().has_target());
 }
 
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
