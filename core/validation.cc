@@ -294,6 +294,14 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
   }
   RETURN_IF_ERROR(ValidatePositions(state.no_viewpoint_m(), kMaxGivenUpRegions, Sub(field, "no_viewpoint_m")));
   RETURN_IF_ERROR(ValidatePositions(state.tour_m(), kMaxGivenUpRegions, Sub(field, "tour_m")));
+  if (state.attempts_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "attempts"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
+  }
+  for (int i = 0; i < state.attempts_size(); ++i) {
+    RETURN_IF_ERROR(
+        ValidatePosition(state.attempts(i).centroid_m(), absl::StrCat(Sub(field, "attempts"), "[", i, "].centroid_m")));
+  }
+  RETURN_IF_ERROR(ValidateFinite(state.frontier_gain_time_s(), Sub(field, "frontier_gain_time_s")));
   return absl::OkStatus();
 }
 

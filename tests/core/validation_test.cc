@@ -133,6 +133,23 @@ TEST(ValidationTest, CoordinatesBeyondTheWorldLimitAreNamed) {
   ExpectInvalid(ValidatePlanRequest(p), "params.view_radius_max_m");
 }
 
+// The mission state comes back from a client: its targets' plan counts and
+// the frontier fallback's clock are checked like any other input.
+TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
+  auto p = ValidPlanRequest();
+  p.mutable_state()->add_attempts()->mutable_centroid_m()->set_x(3.0);
+  p.mutable_state()->set_frontier_gain_time_s(12.0);
+  EXPECT_TRUE(ValidatePlanRequest(p).ok());
+  p.mutable_state()->add_attempts()->mutable_centroid_m()->set_z(-5e4);
+  ExpectInvalid(ValidatePlanRequest(p), "state.attempts[1].centroid_m.z");
+  p = ValidPlanRequest();
+  for (int i = 0; i < 100000; ++i) p.mutable_state()->add_attempts();
+  ExpectInvalid(ValidatePlanRequest(p), "state.attempts");
+  p = ValidPlanRequest();
+  p.mutable_state()->set_frontier_gain_time_s(std::nan(""));
+  ExpectInvalid(ValidatePlanRequest(p), "state.frontier_gain_time_s");
+}
+
 TEST(ValidationTest, NormalsMustBeUnitAndOnePerPoint) {
   auto r = ValidPlanRequest();
   SetFloat(r.mutable_predicted_surface()->mutable_normals_f32le(), 2, 3.0f);
