@@ -587,18 +587,14 @@ class HierarchicalPlanner final : public Planner {
     const PinholeCamera camera = PinholeCamera::FromProto(config.capture_camera());
     std::function<bool(const Eigen::Vector3d&)> inside, occluder;
     if (!internal.empty()) {
-      // No viewpoint in S_I or within the safety margin of it, except where
-      // the map has seen free space: there the prediction is wrong (a
-      // courtyard it filled, a wall it bulged), as for M_P's points
-      // (uncovered.cc).
-      inside = [&internal, map](const Eigen::Vector3d& q) {
-        return internal.WithinClearance(q) && map->State(q) != VoxelState::kFree;
-      };
-      // Sight lines stop at S_I (its shell is the surface M_P shows), not in
-      // space seen free.
-      occluder = [&internal, map](const Eigen::Vector3d& q) {
-        return internal.Contains(q) && map->State(q) != VoxelState::kFree;
-      };
+      // No viewpoint in S_I or within the safety margin of it. (Not even
+      // where the map has seen free space: S_I is the prediction's blurred
+      // shell, 15-30 % of it seen free on village_house, and views and sight
+      // lines let in there aimed at predicted points inside the real walls:
+      // that mission fell from 89.6 % COMPLETE to 54 % on the stall rule.)
+      inside = [&internal](const Eigen::Vector3d& q) { return internal.WithinClearance(q); };
+      // Sight lines stop at S_I (its shell is the surface M_P shows).
+      occluder = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
       // The surface is a cell or two thick on the grid: a sight line may end inside it.
       vp.occlusion_tolerance_m = std::max(vp.occlusion_tolerance_m, 2.5 * internal.cell_m());
     }
@@ -678,9 +674,7 @@ class HierarchicalPlanner final : public Planner {
     // (Unless the drone is inside S_I: then the prediction is wrong there,
     // the drone is in free space, and S_I would hold it in place.)
     if (!internal.empty() && !internal.Contains(in.pose.position_m)) {
-      path_options.forbidden = [&internal, map](const Eigen::Vector3d& q) {
-        return internal.Contains(q) && map->State(q) != VoxelState::kFree;
-      };
+      path_options.forbidden = [&internal](const Eigen::Vector3d& q) { return internal.Contains(q); };
     }
     path_options.blind =
         BlindMovesOfCamera(config.depth_camera().pitch_rad(), config.depth_camera().vfov_rad(),
