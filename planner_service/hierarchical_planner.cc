@@ -400,7 +400,15 @@ class HierarchicalPlanner final : public Planner {
         if (cache != nullptr) cache->Put(drone, std::move(state));
       }
     } give_back{use_cache ? cache_.get() : nullptr, in.drone_id, state};
-    absl::StatusOr<v1::PlanResponse> plan = PlanWith(in, in.state, /*frontier_pass=*/false, stop, state.get());
+    // The map and its distance field: built, or brought up to date (once:
+    // both passes below plan on them).
+    const auto t = Clock::now();
+    EsdfOptions esdf_options;
+    esdf_options.max_distance_m = std::max(1.0, in.config.safety_margin_m() + 0.5);
+    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options); !s.ok()) return s;
+    const double decode_ms = in.decode_ms + Ms(t, Clock::now());
+    if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
+    absl::StatusOr<v1::PlanResponse> plan = PlanWith(in, in.state, /*frontier_pass=*/false, decode_ms, stop, *state);
     // Coverage mode with nothing left of M_P and the map's surface: before
     // COMPLETE, the frontier next to the mapped building. A prediction that
     // missed a wall (the back of a U, the side below a roof edge) would
@@ -410,7 +418,7 @@ class HierarchicalPlanner final : public Planner {
     if (!plan.ok() || plan->status() != v1::PLAN_STATUS_COMPLETE || !fallback || Explores(in)) return plan;
     v1::MissionState prev = in.state;
     *prev.mutable_given_up() = plan->state().given_up();
-    absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, stop, state.get());
+    absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, decode_ms, stop, *state);
     if (!frontier.ok()) return frontier.status();
     if (frontier->status() == v1::PLAN_STATUS_COMPLETE) {
       frontier->set_message(absl::StrCat(plan->message(), "; ", frontier->message()));
@@ -424,29 +432,23 @@ class HierarchicalPlanner final : public Planner {
            (in.mode == v1::PLAN_MODE_UNSPECIFIED && in.predicted_surface.empty());
   }
 
-  // One plan. `prev` is the mission state to go on from (the request's, or
-  // the first pass's). The frontier pass asks only for the frontier next to
+  // One plan on the map and ESDF of `state` (synced by Plan). `prev` is the
+  // mission state to go on from (the request's, or the first pass's);
+  // `decode_ms` what the sync took. The frontier pass asks only for the frontier next to
   // the mapped building (kStructureReach_m), each cluster until one view of it
   // is reached.
   absl::StatusOr<v1::PlanResponse> PlanWith(const PlanInput& in, const v1::MissionState& prev, bool frontier_pass,
-                                            const StopCondition& stop, DroneMapState* state) {
+                                            double decode_ms, const StopCondition& stop, DroneMapState& state) {
     v1::PlanResponse response;
     auto* timings = response.mutable_timings();
     const v1::PlannerParams& p = in.params;
     const v1::MissionConfig& config = in.config;
-
-    // The map and its distance field: built, or brought up to date.
-    auto t = Clock::now();
-    EsdfOptions esdf_options;
-    esdf_options.max_distance_m = std::max(1.0, config.safety_margin_m() + 0.5);
-    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options); !s.ok()) return s;
-    const VoxelMap* map = &state->map();
-    const Esdf* esdf = &state->esdf();
-    timings->set_decode_ms(in.decode_ms + Ms(t, Clock::now()));
-    if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
+    const VoxelMap* map = &state.map();
+    const Esdf* esdf = &state.esdf();
+    timings->set_decode_ms(decode_ms);
 
     // What is left to cover: M_P within the map, and the map's own surface.
-    t = Clock::now();
+    auto t = Clock::now();
     int64_t outside_map = 0;
     const PointCloud3f predicted = WithinMap(in.predicted_surface, *map, &outside_map);
     const bool explore = Explores(in);
@@ -513,12 +515,12 @@ class HierarchicalPlanner final : public Planner {
     if (use_internal && !explore && !predicted.empty()) {
       InternalSpaceOptions internal_options;
       internal_options.clearance_m = config.safety_margin_m();
-      internal_space = state->FindInternalSpace(predicted.points_m, internal_options);
+      internal_space = state.FindInternalSpace(predicted.points_m, internal_options);
       if (internal_space == nullptr) {
         auto built = InternalSpace::Build(predicted.points_m, internal_options);
         if (built.ok()) {
-          state->SetInternalSpace(predicted.points_m, internal_options, *std::move(built));
-          internal_space = state->FindInternalSpace(predicted.points_m, internal_options);
+          state.SetInternalSpace(predicted.points_m, internal_options, *std::move(built));
+          internal_space = state.FindInternalSpace(predicted.points_m, internal_options);
         } else {
           internal_space = &kNoInternalSpace;
           internal_note = absl::StrCat("; no internal space: ", built.status().message());
@@ -769,8 +771,8 @@ class HierarchicalPlanner final : public Planner {
     problem.limits.max_velocity_mps = config.limits().max_velocity_mps();
     problem.limits.max_acceleration_mps2 = config.limits().max_acceleration_mps2();
     problem.limits.max_yaw_rate_radps = config.limits().max_yaw_rate_radps();
-    problem.clearance_m = std::min(config.safety_margin_m(), esdf_options.max_distance_m);
-    problem.desired_clearance_m = std::min(std::max(problem.clearance_m, 0.8), esdf_options.max_distance_m);
+    problem.clearance_m = std::min(config.safety_margin_m(), esdf->max_distance_m());
+    problem.desired_clearance_m = std::min(std::max(problem.clearance_m, 0.8), esdf->max_distance_m());
     // Rejected only below 60 % of the margin (0.3 m of 0.5): the viewpoints
     // and A* paths keep the full margin, but the smooth curve through them
     // came 0.40-0.45 m from a wall in narrow places, and the same NO_PATH

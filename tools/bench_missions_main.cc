@@ -649,16 +649,16 @@ int main(int argc, char** argv) {
     for (const auto& [dir, note] : failures) absl::StrAppend(&doc, "- ", dir, ": ", note, "\n");
   }
 
-  if (const std::string& plot = plot_path; !plot.empty()) {
+  if (!plot_path.empty()) {
     std::error_code ec;
-    fs::create_directories(fs::path(plot).parent_path(), ec);
+    fs::create_directories(fs::path(plot_path).parent_path(), ec);
     predrecon::recon::PlotOptions options;
     options.x_label = "flight time (s)";
     options.y_label = "coverage (%)";
     options.y_min = 0;
     options.y_max = 100;
-    if (absl::Status s = predrecon::recon::WriteLinePlot(plot, panels, options); !s.ok()) return Fail(std::string(s.message()));
-    Say("wrote " + plot);
+    if (absl::Status s = predrecon::recon::WriteLinePlot(plot_path, panels, options); !s.ok()) return Fail(std::string(s.message()));
+    Say("wrote " + plot_path);
   }
   if (const std::string path = absl::GetFlag(FLAGS_doc); !path.empty()) {
     std::ofstream file(path);
