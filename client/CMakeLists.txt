@@ -18,9 +18,10 @@ target_include_directories(predrecon_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(predrecon_client SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(predrecon_client
   PUBLIC predrecon_core predrecon_sim predrecon_offline predrecon_spm predrecon_server_lib predrecon_grpc predrecon_pcl_io
+         predrecon_channel_security
          absl::status absl::statusor absl::strings absl::str_format absl::time absl::flat_hash_map
   PRIVATE ${OpenCV_LIBS} gRPC::grpc++ Threads::Threads)
 
 add_executable(predrecon-fly fly_main.cc)
-target_link_libraries(predrecon-fly PRIVATE predrecon_client predrecon_spm_engine predrecon_cli absl::strings
+target_link_libraries(predrecon-fly PRIVATE predrecon_client predrecon_spm_engine predrecon_cli predrecon_channel_security_flags absl::strings
   absl::str_format)

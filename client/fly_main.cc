@@ -25,6 +25,7 @@
 #include "spm_service/inference_engine.h"
 #include "client/services.h"
 #include "core/cli.h"
+#include "core/grpc/channel_security_flags.h"
 #include "client/offline_plan.h"
 #include "core/mission_config.h"
 #include "core/proto_convert.h"
@@ -209,6 +210,11 @@ int main(int argc, char** argv) {
   service_options.planner_address = absl::GetFlag(FLAGS_planner);
   service_options.spm_address = absl::GetFlag(FLAGS_spm);
   service_options.connect_timeout = absl::Seconds(absl::GetFlag(FLAGS_connect_timeout_s));
+  service_options.security = predrecon::ChannelSecurityFromFlags();
+  if (absl::Status s = service_options.security.Validate(); !s.ok()) {
+    std::cerr << "predrecon-fly: " << s.message() << "\n";
+    return 2;
+  }
   std::unique_ptr<predrecon::sim::Renderer> oracle_world;
   std::unique_ptr<predrecon::client::OraclePredictor> oracle;
   if (service_options.spm_address == "oracle") {

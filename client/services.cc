@@ -28,7 +28,9 @@ absl::StatusOr<std::shared_ptr<grpc::Channel>> ConnectRemote(const std::string& 
   grpc::ChannelArguments args;
   args.SetMaxSendMessageSize(options.max_message_bytes);
   args.SetMaxReceiveMessageSize(options.max_message_bytes);
-  auto channel = grpc::CreateCustomChannel(address, grpc::InsecureChannelCredentials(), args);
+  auto creds = MakeChannelCredentials(options.security);
+  if (!creds.ok()) return creds.status();
+  auto channel = grpc::CreateCustomChannel(address, *creds, args);
   if (channel == nullptr) return absl::InvalidArgumentError(absl::StrCat("--", service, "=", address, ": not a gRPC target"));
   const auto deadline = std::chrono::system_clock::now() +
                         std::chrono::microseconds(absl::ToInt64Microseconds(options.connect_timeout));

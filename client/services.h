@@ -12,6 +12,7 @@
 
 #include "absl/status/statusor.h"
 #include "absl/time/time.h"
+#include "core/grpc/channel_security.h"
 #include "predrecon/v1/planner.pb.h"
 #include "predrecon/v1/spm.pb.h"
 
@@ -38,6 +39,9 @@ struct ServiceOptions {
   absl::Duration connect_timeout = absl::Seconds(5);
   // Largest message either way, bytes.
   int max_message_bytes = 64 << 20;
+  // TLS, client certificate and bearer token for the remote services
+  // (docs/security.md); the embedded ones need none.
+  ChannelSecurity security;
 };
 
 class MissionServices {

@@ -41,3 +41,11 @@ add_library(predrecon_pcl_io STATIC point_cloud_io.cc)
 target_link_libraries(predrecon_pcl_io PUBLIC predrecon_core PRIVATE ${PCL_LIBRARIES})
 target_include_directories(predrecon_pcl_io SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
 target_compile_definitions(predrecon_pcl_io PRIVATE ${PCL_DEFINITIONS})
+
+# Client channel credentials (TLS, mutual TLS, bearer tokens) and the flags
+# the clients share (docs/security.md).
+add_library(predrecon_channel_security STATIC grpc/channel_security.cc)
+target_include_directories(predrecon_channel_security PUBLIC ${PROJECT_SOURCE_DIR})
+target_link_libraries(predrecon_channel_security PUBLIC gRPC::grpc++ absl::status absl::statusor absl::strings)
+add_library(predrecon_channel_security_flags STATIC grpc/channel_security_flags.cc)
+target_link_libraries(predrecon_channel_security_flags PUBLIC predrecon_channel_security absl::flags)

@@ -1,5 +1,8 @@
 #include "server/health_service.h"
 
+#include "core/grpc/grpc_status.h"
+#include "server/auth_service.h"
+
 namespace predrecon {
 
 using grpc::health::v1::HealthCheckResponse;
@@ -20,8 +23,14 @@ void HealthService::Shutdown() {
   changed_.SignalAll();
 }
 
-grpc::Status HealthService::Check(grpc::ServerContext*, const grpc::health::v1::HealthCheckRequest* request,
+grpc::Status HealthService::Authenticate(const grpc::ServerContext* context) const {
+  if (authorizer_ == nullptr) return grpc::Status::OK;
+  return ToGrpcStatus(authorizer_->Authenticate(AuthorizationOf(context)));
+}
+
+grpc::Status HealthService::Check(grpc::ServerContext* context, const grpc::health::v1::HealthCheckRequest* request,
                                   HealthCheckResponse* response) {
+  if (grpc::Status s = Authenticate(context); !s.ok()) return s;
   absl::MutexLock lock(&mu_);
   auto it = statuses_.find(request->service());
   if (it == statuses_.end()) return grpc::Status(grpc::StatusCode::NOT_FOUND, "unknown service");
@@ -31,6 +40,7 @@ grpc::Status HealthService::Check(grpc::ServerContext*, const grpc::health::v1::
 
 grpc::Status HealthService::Watch(grpc::ServerContext* context, const grpc::health::v1::HealthCheckRequest* request,
                                   grpc::ServerWriter<HealthCheckResponse>* writer) {
+  if (grpc::Status s = Authenticate(context); !s.ok()) return s;
   int last_sent = -1;
   uint64_t seen = ~uint64_t{0};
   while (!context->IsCancelled()) {

@@ -13,6 +13,7 @@
 
 #include "absl/synchronization/mutex.h"
 #include "grpc/health/v1/health.grpc.pb.h"
+#include "server/auth.h"
 
 namespace predrecon {
 
@@ -24,6 +25,9 @@ class HealthService final : public grpc::health::v1::Health::Service {
   void SetServing(const std::string& service, bool serving);
   // Every service NOT_SERVING; watchers get that update and their streams end.
   void Shutdown();
+  // Closed health: Check and Watch need a known token (auth.h). Borrowed; set
+  // before the server starts. Null (the default): open to anyone.
+  void RequireToken(const Authorizer* authorizer) { authorizer_ = authorizer; }
 
   grpc::Status Check(grpc::ServerContext* context, const grpc::health::v1::HealthCheckRequest* request,
                      grpc::health::v1::HealthCheckResponse* response) override;
@@ -31,6 +35,9 @@ class HealthService final : public grpc::health::v1::Health::Service {
                      grpc::ServerWriter<grpc::health::v1::HealthCheckResponse>* writer) override;
 
  private:
+  grpc::Status Authenticate(const grpc::ServerContext* context) const;
+
+  const Authorizer* authorizer_ = nullptr;
   absl::Mutex mu_;
   absl::CondVar changed_;
   std::map<std::string, ServingStatus> statuses_ ABSL_GUARDED_BY(mu_);

@@ -7,6 +7,9 @@
 // reflection, and on SIGINT or SIGTERM reports NOT_SERVING, stops accepting,
 // drains calls in flight for up to --grace_period_s and exits 0.
 //
+// Security (docs/security.md): --tls_cert/--tls_key for TLS, --tls_client_ca
+// for mutual TLS, --token_file for per-drone bearer tokens (SIGHUP reloads it).
+//
 // SurfacePrediction answers UNIMPLEMENTED unless --spm_weights names a
 // weights file (Network::Save's format, e.g. models/spm.weights): then the
 // inference engine loads it once, warms up and serves with dynamic batching.
@@ -51,6 +54,13 @@ ABSL_FLAG(double, retry_pushback_ms, 250,
           "admission control: retry hint of a refused call (grpc-retry-pushback-ms trailer and the message)");
 ABSL_FLAG(std::string, tls_cert, "", "PEM certificate chain for TLS (with --tls_key); plaintext if empty");
 ABSL_FLAG(std::string, tls_key, "", "PEM private key for TLS (with --tls_cert)");
+ABSL_FLAG(std::string, tls_client_ca, "",
+          "mutual TLS: PEM CA bundle; every client must present a certificate it signed (needs --tls_cert)");
+ABSL_FLAG(std::string, token_file, "",
+          "per-drone bearer tokens: lines 'TOKEN DRONE_ID[,DRONE_ID...]' or 'TOKEN *'; Plan and Predict need "
+          "'authorization: Bearer TOKEN' allowed for their drone_id (needs --tls_cert); reloaded on SIGHUP");
+ABSL_FLAG(bool, open_health, true, "with --token_file: grpc.health.v1 answers callers without a token");
+ABSL_FLAG(bool, open_reflection, true, "with --token_file: serve gRPC server reflection (without tokens it always is)");
 ABSL_FLAG(std::string, spm_weights, "",
           "SPM weights file to serve SurfacePrediction with; empty: the service answers UNIMPLEMENTED");
 ABSL_FLAG(std::string, spm_device, "auto", "SPM device: auto (CUDA when available, else CPU), cpu, cuda, cuda:N");
@@ -64,7 +74,7 @@ namespace {
 
 pthread_t g_main_thread;
 
-// Async-signal-safe: re-sends a stop signal to the main thread.
+// Async-signal-safe: re-sends a stop (or reload) signal to the main thread.
 extern "C" void ForwardStopSignal(int signal_number) { pthread_kill(g_main_thread, signal_number); }
 
 }  // namespace
@@ -74,8 +84,8 @@ int main(int argc, char** argv) {
       argc, argv,
       "Hosts the predrecon.v1 SurfacePrediction and Planner services over gRPC.\n"
       "Usage: predrecon-server [--services=spm,planner] [--listen=HOST:PORT] [flags]\n"
-      "Health: grpc.health.v1.Health, one status per service; reflection enabled.\n"
-      "Stops gracefully on SIGINT/SIGTERM (exit 0).",
+      "Health: grpc.health.v1.Health, one status per service; reflection enabled (see --open_reflection).\n"
+      "Stops gracefully on SIGINT/SIGTERM (exit 0); SIGHUP reloads --token_file.",
       "server/main.cc");
 
   predrecon::ServerOptions options;
@@ -136,6 +146,10 @@ int main(int argc, char** argv) {
   }
   options.tls_cert_file = absl::GetFlag(FLAGS_tls_cert);
   options.tls_key_file = absl::GetFlag(FLAGS_tls_key);
+  options.tls_client_ca_file = absl::GetFlag(FLAGS_tls_client_ca);
+  options.token_file = absl::GetFlag(FLAGS_token_file);
+  options.open_health = absl::GetFlag(FLAGS_open_health);
+  options.open_reflection = absl::GetFlag(FLAGS_open_reflection);
   const double grace_s = absl::GetFlag(FLAGS_grace_period_s);
   if (!(grace_s >= 0)) {
     std::cerr << "predrecon-server: grace_period_s: must be >= 0\n";
@@ -187,6 +201,7 @@ int main(int argc, char** argv) {
   sigemptyset(&stop_signals);
   sigaddset(&stop_signals, SIGINT);
   sigaddset(&stop_signals, SIGTERM);
+  sigaddset(&stop_signals, SIGHUP);  // not a stop: reloads the token file
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   // Threads started before main (OpenBLAS's pool, loaded with LibTorch for
   // the SPM) do not block them: one that takes a stop signal hands it to the
@@ -198,6 +213,7 @@ int main(int argc, char** argv) {
   forward.sa_flags = SA_RESTART;
   sigaction(SIGINT, &forward, nullptr);
   sigaction(SIGTERM, &forward, nullptr);
+  sigaction(SIGHUP, &forward, nullptr);
 
   predrecon::ServerBackends backends;
   backends.predictor = engine.get();  // null: UNIMPLEMENTED, as before
@@ -215,7 +231,17 @@ int main(int argc, char** argv) {
   }
 
   int signal_number = 0;
-  sigwait(&stop_signals, &signal_number);
+  for (;;) {
+    sigwait(&stop_signals, &signal_number);
+    if (signal_number != SIGHUP) break;
+    if (options.token_file.empty()) {
+      std::cout << "predrecon-server: SIGHUP: no --token_file, nothing to reload" << std::endl;
+    } else if (absl::Status s = (*server)->ReloadTokens(); s.ok()) {
+      std::cout << "predrecon-server: SIGHUP: reloaded " << options.token_file << std::endl;
+    } else {
+      std::cout << "predrecon-server: SIGHUP: " << s.message() << "; the tokens in force stay" << std::endl;
+    }
+  }
   std::cout << "predrecon-server: " << (signal_number == SIGTERM ? "SIGTERM" : "SIGINT")
             << ", draining for up to " << grace_s << " s" << std::endl;
   (*server)->Shutdown(absl::Seconds(grace_s));

@@ -3,6 +3,7 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 
+#include <algorithm>
 #include <fstream>
 #include <sstream>
 
@@ -12,6 +13,8 @@
 #include "planner_service/hierarchical_planner.h"
 #include "planner_service/planner_grpc_service.h"
 #include "server/admission_service.h"
+#include "server/auth.h"
+#include "server/auth_service.h"
 #include "server/health_service.h"
 #include "server/metrics.h"
 #include "server/metrics_http.h"
@@ -20,6 +23,20 @@
 
 namespace predrecon {
 namespace {
+
+// Leaves server reflection out of one server (the plugin registers itself
+// with every ServerBuilder of the process).
+class WithoutReflection final : public grpc::ServerBuilderOption {
+ public:
+  void UpdateArguments(grpc::ChannelArguments*) override {}
+  void UpdatePlugins(std::vector<std::unique_ptr<grpc::ServerBuilderPlugin>>* plugins) override {
+    plugins->erase(std::remove_if(plugins->begin(), plugins->end(),
+                                  [](const std::unique_ptr<grpc::ServerBuilderPlugin>& p) {
+                                    return p->name().find("reflection") != std::string::npos;
+                                  }),
+                   plugins->end());
+  }
+};
 
 absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) {
   std::ifstream in(path);
@@ -58,6 +75,13 @@ absl::Status ServerOptions::Validate() const {
   if (max_threads < 0) return absl::InvalidArgumentError("max_threads: must be >= 0");
   if (tls_cert_file.empty() != tls_key_file.empty()) {
     return absl::InvalidArgumentError("tls_cert_file, tls_key_file: give both or neither");
+  }
+  if (!tls_client_ca_file.empty() && tls_cert_file.empty()) {
+    return absl::InvalidArgumentError("tls_client_ca_file: mutual TLS needs the server's own tls_cert_file and tls_key_file");
+  }
+  if (!token_file.empty() && tls_cert_file.empty()) {
+    return absl::InvalidArgumentError(
+        "token_file: bearer tokens need TLS (tls_cert_file, tls_key_file): in plaintext anyone on the path reads them");
   }
   if (absl::Status s = plan_admission.Validate(); !s.ok()) {
     return absl::InvalidArgumentError(absl::StrCat("plan_admission.", s.message()));
@@ -100,15 +124,27 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
     if (!cert.ok()) return cert.status();
     auto key = ReadFile(options.tls_key_file, "tls_key_file");
     if (!key.ok()) return key.status();
-    grpc::SslServerCredentialsOptions ssl;
+    grpc::SslServerCredentialsOptions ssl(GRPC_SSL_DONT_REQUEST_CLIENT_CERTIFICATE);
     ssl.pem_key_cert_pairs.push_back({*key, *cert});
+    if (!options.tls_client_ca_file.empty()) {
+      auto ca = ReadFile(options.tls_client_ca_file, "tls_client_ca_file");
+      if (!ca.ok()) return ca.status();
+      ssl.pem_root_certs = *ca;
+      ssl.client_certificate_request = GRPC_SSL_REQUEST_AND_REQUIRE_CLIENT_CERTIFICATE_AND_VERIFY;
+    }
     creds = grpc::SslServerCredentials(ssl);
+  }
+  if (!options.token_file.empty()) {
+    auto authorizer = Authorizer::Load(options.token_file);
+    if (!authorizer.ok()) return authorizer.status();
+    self->authorizer_ = *std::move(authorizer);
   }
 
   self->metrics_ = std::make_unique<RpcMetrics>();
   grpc::EnableDefaultHealthCheckService(false);
   grpc::reflection::InitProtoReflectionServerBuilderPlugin();
   grpc::ServerBuilder builder;
+  if (self->authorizer_ && !options.open_reflection) builder.SetOption(std::make_unique<WithoutReflection>());
   builder.AddListeningPort(options.listen, creds, &self->port_);
   builder.SetMaxReceiveMessageSize(options.max_receive_message_bytes);
   builder.SetMaxSendMessageSize(options.max_send_message_bytes);
@@ -120,6 +156,7 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, options.allow_reuseport ? 1 : 0);
   self->health_ = std::make_unique<HealthService>();
+  if (self->authorizer_ && !options.open_health) self->health_->RequireToken(self->authorizer_.get());
   builder.RegisterService(self->health_.get());
   if (options.max_threads > 0) {
     grpc::ResourceQuota quota("predrecon-server");
@@ -137,13 +174,16 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
     self->spm_service_ = std::make_unique<spm::SurfacePredictionService>(predictor, options.request_limits);
     self->predict_admission_ = MakeAdmission(kSurfacePredictionServiceName, "Predict", options.predict_admission,
                                              self->metrics_.get());
+    v1::SurfacePrediction::Service* spm = self->spm_service_.get();
     if (self->predict_admission_) {
-      self->admitted_spm_ = std::make_unique<AdmittedSurfacePredictionService>(self->spm_service_.get(),
-                                                                               self->predict_admission_.get());
-      builder.RegisterService(self->admitted_spm_.get());
-    } else {
-      builder.RegisterService(self->spm_service_.get());
+      self->admitted_spm_ = std::make_unique<AdmittedSurfacePredictionService>(spm, self->predict_admission_.get());
+      spm = self->admitted_spm_.get();
     }
+    if (self->authorizer_) {  // tokens first: a refused caller takes no queue slot
+      self->authorized_spm_ = std::make_unique<AuthorizedSurfacePredictionService>(spm, self->authorizer_.get());
+      spm = self->authorized_spm_.get();
+    }
+    builder.RegisterService(spm);
   }
   if (options.enable_planner) {
     planner::Planner* planner = backends.planner;
@@ -154,13 +194,16 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
     self->planner_service_ = std::make_unique<planner::PlannerService>(planner, options.request_limits);
     self->plan_admission_ =
         MakeAdmission(kPlannerServiceName, "Plan", options.plan_admission, self->metrics_.get());
+    v1::Planner::Service* service = self->planner_service_.get();
     if (self->plan_admission_) {
-      self->admitted_planner_ =
-          std::make_unique<AdmittedPlannerService>(self->planner_service_.get(), self->plan_admission_.get());
-      builder.RegisterService(self->admitted_planner_.get());
-    } else {
-      builder.RegisterService(self->planner_service_.get());
+      self->admitted_planner_ = std::make_unique<AdmittedPlannerService>(service, self->plan_admission_.get());
+      service = self->admitted_planner_.get();
     }
+    if (self->authorizer_) {
+      self->authorized_planner_ = std::make_unique<AuthorizedPlannerService>(service, self->authorizer_.get());
+      service = self->authorized_planner_.get();
+    }
+    builder.RegisterService(service);
   }
 
   std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> interceptors;
@@ -213,6 +256,11 @@ void PredreconServer::Shutdown(absl::Duration grace) {
   server_->Shutdown(std::chrono::system_clock::now() + absl::ToChronoMilliseconds(grace));
   server_->Wait();
   if (metrics_http_) metrics_http_->Stop();  // after the drain, so scrapes see it
+}
+
+absl::Status PredreconServer::ReloadTokens() {
+  if (!authorizer_) return absl::FailedPreconditionError("no token_file: nothing to reload");
+  return authorizer_->Reload();
 }
 
 void PredreconServer::Wait() {

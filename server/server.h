@@ -56,6 +56,18 @@ struct ServerOptions {
   // PEM files for TLS; both empty means plaintext (loopback, trusted networks).
   std::string tls_cert_file;
   std::string tls_key_file;
+  // Mutual TLS: a PEM CA bundle; every client must present a certificate it
+  // signed (the handshake fails otherwise). Needs tls_cert_file.
+  std::string tls_client_ca_file;
+  // Per-drone bearer tokens (auth.h): every Plan and Predict needs a token
+  // allowed for its drone_id. Needs TLS (a bearer token in plaintext is
+  // anyone's). Empty: no tokens.
+  std::string token_file;
+  // With tokens: whether grpc.health.v1 answers callers without one
+  // (orchestrators' probes), and whether server reflection is served. Without
+  // tokens both are open.
+  bool open_health = true;
+  bool open_reflection = true;
   // Let other processes bind the same port (SO_REUSEPORT). Off: a second
   // server on a busy port is an error, not a silent load split.
   bool allow_reuseport = false;
@@ -87,6 +99,9 @@ struct ServerBackends {
 
 class AdmittedPlannerService;
 class AdmittedSurfacePredictionService;
+class Authorizer;
+class AuthorizedPlannerService;
+class AuthorizedSurfacePredictionService;
 class HealthService;
 class MetricsHttpServer;
 class RpcMetrics;
@@ -118,6 +133,9 @@ class PredreconServer {
   void Shutdown(absl::Duration grace);
   // Blocks until Shutdown has completed.
   void Wait();
+  // Reads the token file again (predrecon-server on SIGHUP); on error the
+  // tokens in force stay. FAILED_PRECONDITION without a token file.
+  absl::Status ReloadTokens();
 
  private:
   PredreconServer() = default;
@@ -136,6 +154,9 @@ class PredreconServer {
   std::unique_ptr<AdmissionController> predict_admission_;
   std::unique_ptr<AdmittedPlannerService> admitted_planner_;
   std::unique_ptr<AdmittedSurfacePredictionService> admitted_spm_;
+  std::unique_ptr<Authorizer> authorizer_;
+  std::unique_ptr<AuthorizedPlannerService> authorized_planner_;
+  std::unique_ptr<AuthorizedSurfacePredictionService> authorized_spm_;
   std::unique_ptr<grpc::Server> server_;
   std::unique_ptr<MetricsHttpServer> metrics_http_;
   bool shut_down_ = false;

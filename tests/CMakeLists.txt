@@ -33,6 +33,14 @@ set_tests_properties(prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 12
 # Admission control (issue 14, item 2): the controller, and a server overloaded with Plan calls.
 predrecon_add_test(admission_test server/admission_test.cc predrecon_server_lib)
 predrecon_add_test(admission_server_test server/admission_server_test.cc predrecon_server_lib predrecon_grpc_std)
+# Mutual TLS and per-drone bearer tokens (issue 15, item 4); certificates made with openssl.
+predrecon_add_test(auth_test server/auth_test.cc predrecon_server_lib predrecon_channel_security predrecon_grpc_std)
+predrecon_add_test(secure_server_process_test server/secure_server_process_test.cc predrecon_channel_security
+  predrecon_grpc_std predrecon_grpc)
+add_dependencies(secure_server_process_test predrecon-server predrecon-replan predrecon-loadtest)
+target_compile_definitions(secure_server_process_test PRIVATE
+  PREDRECON_SERVER_BIN="$<TARGET_FILE:predrecon-server>" PREDRECON_REPLAN_BIN="$<TARGET_FILE:predrecon-replan>"
+  PREDRECON_LOADTEST_BIN="$<TARGET_FILE:predrecon-loadtest>")
 predrecon_add_test(server_process_test server/server_process_test.cc predrecon_grpc_std predrecon_grpc)
 add_dependencies(server_process_test predrecon-server)
 target_compile_definitions(server_process_test PRIVATE

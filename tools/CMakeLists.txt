@@ -42,7 +42,7 @@ target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm
 
 # Offline replanning of recorded missions (issue 6; the planner benchmark's input, issue 5).
 add_executable(predrecon-replan replan_main.cc)
-target_link_libraries(predrecon-replan PRIVATE predrecon_client predrecon_core predrecon_cli absl::strings
+target_link_libraries(predrecon-replan PRIVATE predrecon_client predrecon_core predrecon_cli predrecon_channel_security_flags absl::strings
   absl::str_format)
 
 # Planner latency per stage, with and without the per-drone cache (issue 5; docs/benchmarks.md).

@@ -35,6 +35,7 @@
 #include "absl/strings/str_format.h"
 #include "client/services.h"
 #include "core/cli.h"
+#include "core/grpc/channel_security_flags.h"
 #include "core/recorded_mission.h"
 
 ABSL_FLAG(std::string, recording, "", "recorded mission file (predrecon-fly writes <out>/recording.pbrec)");
@@ -103,6 +104,11 @@ int Run() {
   const std::vector<v1::RecordedPlanningCycle>& cycles = mission->cycles;
   predrecon::client::ServiceOptions service_options;
   service_options.planner_address = absl::GetFlag(FLAGS_planner);
+  service_options.security = predrecon::ChannelSecurityFromFlags();
+  if (absl::Status s = service_options.security.Validate(); !s.ok()) {
+    std::fprintf(stderr, "predrecon-replan: %s\n", std::string(s.message()).c_str());
+    return 2;
+  }
   auto services = predrecon::client::MissionServices::Connect(service_options);
   if (!services.ok()) {
     std::fprintf(stderr, "predrecon-replan: %s\n", services.status().ToString().c_str());
@@ -179,6 +185,7 @@ int Run() {
   std::vector<std::vector<double>> new_stage(kStageCount), old_stage(kStageCount);
   std::vector<double> latencies;
   int failed = 0;
+  std::string first_error;
   for (std::size_t c = 0; c < cycles.size(); ++c) {
     v1::RecordedPlanningCycle cycle = cycles[c];
     const Replanned& r = results[c];
@@ -189,7 +196,7 @@ int Run() {
       for (int k = 0; k < kStageCount; ++k) new_stage[k].push_back(r.stages[run][k]);
       latencies.push_back(r.latency_ms[run]);
     }
-    if (!r.error.empty()) ++failed;
+    if (!r.error.empty() && failed++ == 0) first_error = r.error;
     *cycle.mutable_plan_response() = r.response;
     cycle.set_plan_latency_ms(r.latency_ms[0]);
     if (absl::Status s = (*writer)->Append(cycle); !s.ok()) {
@@ -223,7 +230,10 @@ int Run() {
   }
   absl::StrAppendFormat(&md, "| round trip (client) | %.2f | %.2f | | |\n", Percentile(latencies, 0.5),
                         Percentile(latencies, 0.95));
-  if (failed > 0) absl::StrAppendFormat(&md, "\n%d of %zu requests failed (see timings.csv).\n", failed, cycles.size());
+  if (failed > 0) {
+    absl::StrAppendFormat(&md, "\n%d of %zu requests failed (see timings.csv); the first: %s\n", failed, cycles.size(),
+                          first_error);
+  }
   std::ofstream(out + "/summary.md") << md;
   std::printf("\n%s\nwrote %s/recording.pbrec, %s/timings.csv, %s/summary.md\n", md.c_str(), out.c_str(), out.c_str(),
               out.c_str());

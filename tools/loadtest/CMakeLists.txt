@@ -9,7 +9,7 @@ target_link_libraries(predrecon_loadtest PUBLIC predrecon_core absl::status absl
   PRIVATE predrecon_client predrecon_recon absl::strings absl::str_format)
 
 add_library(predrecon_loadtest_runner STATIC runner.cc)
-target_link_libraries(predrecon_loadtest_runner PUBLIC predrecon_loadtest PRIVATE predrecon_client gRPC::grpc++
+target_link_libraries(predrecon_loadtest_runner PUBLIC predrecon_loadtest predrecon_channel_security PRIVATE predrecon_client gRPC::grpc++
   Threads::Threads)
 
 # The commit the binary is built from, for the report (git_rev.cmake).
@@ -20,5 +20,5 @@ add_custom_target(predrecon_loadtest_git_rev
 add_executable(predrecon-loadtest main.cc)
 add_dependencies(predrecon-loadtest predrecon_loadtest_git_rev)
 target_include_directories(predrecon-loadtest PRIVATE ${CMAKE_CURRENT_BINARY_DIR})
-target_link_libraries(predrecon-loadtest PRIVATE predrecon_loadtest_runner predrecon_cli absl::strings
+target_link_libraries(predrecon-loadtest PRIVATE predrecon_loadtest_runner predrecon_cli predrecon_channel_security_flags absl::strings
   absl::str_format)

@@ -31,6 +31,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "core/cli.h"
+#include "core/grpc/channel_security_flags.h"
 #include "tools/loadtest/report.h"
 #include "tools/loadtest/runner.h"
 #include "tools/loadtest/workload.h"
@@ -109,6 +110,7 @@ int Run() {
   schedule_options.drone_prefix = absl::GetFlag(FLAGS_drone_prefix);
   lt::RunOptions run_options;
   run_options.target = absl::GetFlag(FLAGS_target);
+  run_options.security = predrecon::ChannelSecurityFromFlags();
   run_options.concurrency =
       absl::GetFlag(FLAGS_concurrency) > 0 ? absl::GetFlag(FLAGS_concurrency) : std::max(1, schedule_options.drones);
   run_options.deadline_ms = absl::GetFlag(FLAGS_deadline_ms);

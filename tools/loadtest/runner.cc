@@ -22,7 +22,7 @@ absl::Status RunOptions::Validate() const {
   if (!(deadline_ms > 0)) return absl::InvalidArgumentError("deadline_ms: must be > 0");
   if (max_message_bytes < 1) return absl::InvalidArgumentError("max_message_bytes: must be > 0");
   if (!(progress_period_s >= 0)) return absl::InvalidArgumentError("progress_period_s: must not be negative");
-  return absl::OkStatus();
+  return security.Validate();
 }
 
 namespace {
@@ -58,6 +58,8 @@ absl::StatusOr<RunResult> RunLoad(const RunOptions& options, Schedule* schedule,
   // One channel per drone, each with its own connection (a local subchannel
   // pool: by default gRPC shares one connection between channels of the same
   // target and arguments).
+  auto creds = MakeChannelCredentials(options.security);
+  if (!creds.ok()) return creds.status();
   std::vector<std::shared_ptr<grpc::Channel>> channels;
   std::vector<std::unique_ptr<grpc::GenericStub>> stubs;
   for (int d = 0; d < so.drones; ++d) {
@@ -65,7 +67,7 @@ absl::StatusOr<RunResult> RunLoad(const RunOptions& options, Schedule* schedule,
     args.SetMaxSendMessageSize(options.max_message_bytes);
     args.SetMaxReceiveMessageSize(options.max_message_bytes);
     args.SetInt(GRPC_ARG_USE_LOCAL_SUBCHANNEL_POOL, 1);
-    auto channel = grpc::CreateCustomChannel(options.target, grpc::InsecureChannelCredentials(), args);
+    auto channel = grpc::CreateCustomChannel(options.target, *creds, args);
     if (channel == nullptr) return absl::InvalidArgumentError(absl::StrCat("target: ", options.target, " is not a gRPC target"));
     channel->GetState(/*try_to_connect=*/true);
     stubs.push_back(std::make_unique<grpc::GenericStub>(channel));

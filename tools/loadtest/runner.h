@@ -21,6 +21,7 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
+#include "core/grpc/channel_security.h"
 #include "tools/loadtest/workload.h"
 
 namespace predrecon::loadtest {
@@ -54,6 +55,9 @@ struct RunOptions {
   // Polled between sends; when it turns true no more requests are sent and
   // RunLoad returns once the calls in flight complete.
   const std::atomic<bool>* stop = nullptr;
+  // TLS, client certificate, bearer token (docs/security.md): one token for
+  // every virtual drone, so a token file for a load test names them all (or *).
+  ChannelSecurity security;
   // INVALID_ARGUMENT naming the field.
   absl::Status Validate() const;
 };
