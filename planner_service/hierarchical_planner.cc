@@ -102,6 +102,22 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
 // never be seen as covered, and a far-away one would stretch every grid sized
 // by the prediction's extent (a single point at x = -4.6e11 m crashed the
 // server; validation now also bounds coordinates by kWorldLimit_m).
+// The points of M_P the map does not contradict: not in a voxel it has seen
+// free. S_I is built from these: a prediction that reaches past the real
+// walls (a blurred shell, or a building predicted larger than it is) would
+// otherwise fill the free space in front of them, where the views of those
+// walls must be.
+std::vector<Eigen::Vector3f> NotSeenFree(const PointCloud3f& cloud, const VoxelMap& map, int64_t* dropped) {
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(cloud.size());
+  for (const Eigen::Vector3f& p : cloud.points_m) {
+    if (map.State(map.VoxelIndex(p.cast<double>())) == VoxelState::kFree) continue;
+    out.push_back(p);
+  }
+  *dropped = static_cast<int64_t>(cloud.size() - out.size());
+  return out;
+}
+
 PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* dropped) {
   const Eigen::Vector3f lo = map.origin().cast<float>();
   const Eigen::Vector3f hi = (map.origin() + map.dims_vox().cast<double>() * map.resolution()).cast<float>();
@@ -515,15 +531,20 @@ class HierarchicalPlanner final : public Planner {
     if (use_internal && !explore && !predicted.empty()) {
       InternalSpaceOptions internal_options;
       internal_options.clearance_m = config.safety_margin_m();
-      internal_space = state.FindInternalSpace(predicted.points_m, internal_options);
+      int64_t seen_free = 0;
+      std::vector<Eigen::Vector3f> credible = NotSeenFree(predicted, *map, &seen_free);
+      if (seen_free > 0) {
+        internal_note = absl::StrCat("; S_I without the ", seen_free, " predicted points in space the map has seen free");
+      }
+      internal_space = state.FindInternalSpace(credible, internal_options);
       if (internal_space == nullptr) {
-        auto built = InternalSpace::Build(predicted.points_m, internal_options);
+        auto built = InternalSpace::Build(credible, internal_options);
         if (built.ok()) {
-          state.SetInternalSpace(predicted.points_m, internal_options, *std::move(built));
-          internal_space = state.FindInternalSpace(predicted.points_m, internal_options);
+          state.SetInternalSpace(credible, internal_options, *std::move(built));
+          internal_space = state.FindInternalSpace(credible, internal_options);
         } else {
           internal_space = &kNoInternalSpace;
-          internal_note = absl::StrCat("; no internal space: ", built.status().message());
+          internal_note = absl::StrCat(internal_note, "; no internal space: ", built.status().message());
         }
       }
     }

@@ -3,6 +3,7 @@
 #include "planner_service/hierarchical_planner.h"
 
 #include <atomic>
+#include <regex>
 #include <thread>
 #include <vector>
 
@@ -280,6 +281,40 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete)
     EXPECT_LT(c.centroid_m().z(), 4.9 + 1.5) << c.ShortDebugString();
   }
   EXPECT_GT(plan->trajectory().duration_s(), 0);
+}
+
+
+// The internal space S_I is built from the predicted points the map has not
+// seen free: a prediction that fills the free space in front of a wall (the
+// SPM filled seed 7004's courtyard, and predicted seed 7005 larger than it
+// is) does not make that space internal: the views there stay admissible.
+TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOutOfTheInternalSpace) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  auto reference = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  // A block of predicted points between the drone (y = -7) and the front wall (y = -2.6).
+  PlanInput in = input_;
+  int blob = 0;
+  for (double x = -2.5; x <= 3.5; x += 0.4)
+    for (double y = -6.0; y <= -3.2; y += 0.4)
+      for (double z = 0.6; z <= 4.6; z += 0.4, ++blob) in.predicted_surface.points_m.emplace_back(x, y, z);
+  auto plan = planner->Plan(in, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
+  // The block's points the drone's camera saw through are left out of S_I
+  // (the rest lie outside the frames, in unseen space).
+  const auto left_out = [](const std::string& message) {
+    std::smatch m;
+    return std::regex_search(message, m, std::regex("S_I without the (\\d+) predicted points")) ? std::stoi(m[1].str())
+                                                                                                 : 0;
+  };
+  // The truth: only samples in the voxels its surface shares with seen air.
+  const int truth = left_out(reference->message());
+  EXPECT_LT(truth, static_cast<int>(input_.predicted_surface.size()) / 50) << reference->message();
+  EXPECT_GT(left_out(plan->message()) - truth, blob / 3) << plan->message();
+  EXPECT_LE(left_out(plan->message()) - truth, blob);
 }
 
 // The frontier is asked for while its views show more of the building:
