@@ -11,6 +11,15 @@
 
 namespace predrecon {
 
+namespace {
+// A voxel a ray has ended in (a surface voxel) is missed only by rays through
+// its core, the central cube of this fraction of its side: rays that pass
+// through the sliver of air beside a surface filling most of the voxel do not
+// erase it. Seen on seed 7005: a parapet's outer face voxels, 80 % solid, were
+// carved free by rays grazing down the wall, and a drone flew into it.
+constexpr float kGuardedCore = 0.5f;
+}  // namespace
+
 absl::Status DepthIntegratorOptions::Validate() const {
   if (!(max_ray_length_m > 0) || !std::isfinite(max_ray_length_m)) {
     return absl::InvalidArgumentError("max_ray_length_m: must be > 0");
@@ -288,6 +297,12 @@ void DepthIntegrator::SweepFreeSpace(const Sweep& sw, const Eigen::Vector3d& ori
       // Exact: does a ray pass all the way through the voxel (leave it before its end)?
       const Eigen::Vector3f lo_f = (center.cast<float>() - o).array() - static_cast<float>(h);
       const Eigen::Vector3f hi_f = (center.cast<float>() - o).array() + static_cast<float>(h);
+      // A voxel a ray has ended in takes a miss only from a ray through its
+      // inner half (kGuardedCore): rays that graze its edge do not erase a
+      // surface that fills the rest of it.
+      const bool guarded = blk != nullptr && blk->hit[i] != 0;
+      const Eigen::Vector3f lo_in = (center.cast<float>() - o).array() - static_cast<float>(kGuardedCore * h);
+      const Eigen::Vector3f hi_in = (center.cast<float>() - o).array() + static_cast<float>(kGuardedCore * h);
       bool visited = false;
       for (int r = r0; r <= r1 && !visited; ++r) {
         const std::size_t row = static_cast<std::size_t>(r) * cols;
@@ -297,6 +312,10 @@ void DepthIntegrator::SweepFreeSpace(const Sweep& sw, const Eigen::Vector3d& ori
           const float t_in = ta.cwiseMin(tb).maxCoeff();
           const float t_out = ta.cwiseMax(tb).minCoeff();
           if (t_out > t_in && t_out > 0.0f && t_out <= sw.length_m[row + c]) {
+            if (guarded) {
+              const Eigen::Vector3f ia = lo_in.cwiseProduct(inv), ib = hi_in.cwiseProduct(inv);
+              if (!(ia.cwiseMax(ib).minCoeff() > ia.cwiseMin(ib).maxCoeff())) continue;
+            }
             visited = true;
             break;
           }
@@ -376,6 +395,7 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
     float l = old_state == kUnknown ? 0.0f : block->log_odds[i];
     l = std::min(std::max(l + (hit ? l_hit : l_miss), l_min), l_max);
     block->log_odds[i] = l;
+    if (hit) block->hit[i] = 1;
     const uint8_t new_state = l >= l_occ ? kOcc : kFree;
     block->state[i] = new_state;
     ++out.voxels_updated;
@@ -476,18 +496,37 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
       uint32_t* stamps = nullptr;
       uint8_t* states = nullptr;
       float* logodds = nullptr;
+      const uint8_t* hits = nullptr;  // written in pass 1 only: read here without races
       int i = 0;
+      // Whether the segment crosses the inner half of voxel (x, y, z) (grid units).
+      auto crosses_core = [&](int cx, int cy, int cz) {
+        const float lo[3] = {cx + 0.5f - 0.5f * kGuardedCore, cy + 0.5f - 0.5f * kGuardedCore,
+                             cz + 0.5f - 0.5f * kGuardedCore};
+        float t_in = -std::numeric_limits<float>::infinity(), t_out = std::numeric_limits<float>::infinity();
+        for (int a = 0; a < 3; ++a) {
+          if (d[a] == 0.0f) {
+            if (s[a] < lo[a] || s[a] > lo[a] + kGuardedCore) return false;
+            continue;
+          }
+          float ta = (lo[a] - s[a]) / d[a], tb = (lo[a] + kGuardedCore - s[a]) / d[a];
+          if (ta > tb) std::swap(ta, tb);
+          t_in = std::max(t_in, ta);
+          t_out = std::min(t_out, tb);
+        }
+        return t_out > t_in && t_out > 0.0f;
+      };
       auto reblock = [&] {
         VoxelMap::Block* blk =
             m.GetOrAllocateBlockConcurrent((x >> shift) + bdx * ((y >> shift) + bdy * (z >> shift)));
         stamps = blk->stamp.data();
         states = blk->state.data();
         logodds = blk->log_odds.data();
+        hits = blk->hit.data();
         i = (x & mask) | ((y & mask) << shift) | ((z & mask) << (2 * shift));
       };
       reblock();
       for (int k = 0;;) {
-        if (__atomic_load_n(&stamps[i], __ATOMIC_RELAXED) != now &&
+        if (__atomic_load_n(&stamps[i], __ATOMIC_RELAXED) != now && (hits[i] == 0 || crosses_core(x, y, z)) &&
             __atomic_exchange_n(&stamps[i], now, __ATOMIC_RELAXED) != now) {
           const uint8_t old_state = states[i];
           const float l = std::max((old_state == kUnknown ? 0.0f : logodds[i]) + l_miss, l_min);

@@ -4,6 +4,9 @@
 // voxel at most once per frame and a hit winning over a miss. Rays without
 // a return (depth 0) and rays longer than max_ray_length_m carve free space
 // up to max_ray_length_m and mark no hit. Rays are clipped to the map.
+// One departure from OctoMap: a voxel a ray has ever ended in takes a miss
+// only from a ray through its core (the central cube of half its side), so
+// rays grazing past a surface that fills most of a voxel do not erase it.
 // Hit voxels record the camera position as a viewpoint (distinct-viewpoint
 // bookkeeping, VoxelMap::AddObservation).
 //

@@ -108,6 +108,7 @@ VoxelMap::Block* VoxelMap::AllocateBlockLocked(int64_t slot) {
   block->log_odds.assign(n, 0.0f);
   block->state.assign(n, static_cast<uint8_t>(VoxelState::kUnknown));
   block->stamp.assign(n, 0);
+  block->hit.assign(n, 0);
   Block* raw = block.get();
   const auto index = static_cast<int32_t>(blocks_.size());
   blocks_.push_back(std::move(block));
@@ -149,6 +150,7 @@ void VoxelMap::Update(const Eigen::Vector3i& v, bool hit, VoxelState* before, Vo
   float l = old_state == VoxelState::kUnknown ? 0.0f : b->log_odds[i];
   l = std::clamp(l + (hit ? l_hit_ : l_miss_), l_min_, l_max_);
   b->log_odds[i] = l;
+  if (hit) b->hit[i] = 1;
   const VoxelState new_state = l >= l_occ_ ? VoxelState::kOccupied : VoxelState::kFree;
   b->state[i] = static_cast<uint8_t>(new_state);
   if (old_state != new_state) {
@@ -328,6 +330,7 @@ absl::StatusOr<VoxelMap> VoxelMap::FromSnapshotContent(const SnapshotContent& co
       if (st == VoxelState::kFree) block->log_odds[i] = map.l_min_;
       if (st == VoxelState::kOccupied) {
         block->log_odds[i] = map.l_occ_ + 1e-5f;
+        block->hit[i] = 1;
         ++map.occupied_count_;
         const uint16_t count = in.observations[next_count++];
         if (count > 0) {

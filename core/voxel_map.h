@@ -183,6 +183,7 @@ struct VoxelMap::Block {
   std::vector<float> log_odds;     // valid where state != kUnknown
   std::vector<uint8_t> state;      // VoxelState
   std::vector<uint32_t> stamp;     // last integration frame that touched the voxel
+  std::vector<uint8_t> hit;        // 1 once a ray has ended in the voxel (DepthIntegrator)
 };
 
 }  // namespace predrecon

@@ -70,5 +70,52 @@ TEST(DepthIntegratorTest, FrustumSweepEqualsRayWalk) {
   EXPECT_EQ(sweep_map->occupied_count(), walk_map->occupied_count());
 }
 
+
+// One-pixel depth frames: a single ray from `from` along `dir` (unit), ending `depth` away.
+DepthFrame OneRay(const Eigen::Vector3d& from, const Eigen::Matrix3d& R_W_C, double depth) {
+  DepthFrame f;
+  f.camera = PinholeCamera::FromFov(1, 1, 0.01, 0.01, 0.05, 11.0);
+  f.T_W_C = Eigen::Isometry3d::Identity();
+  f.T_W_C.linear() = R_W_C;
+  f.T_W_C.translation() = from;
+  f.depth_m = {static_cast<float>(depth)};
+  return f;
+}
+
+// A surface that fills 80 % of a voxel (the face of a parapet at x = 1.08 in
+// the voxel [1.0, 1.1]^3) is not erased by rays grazing down through the air
+// beside it; a ray through the voxel's core still carves it.
+TEST(DepthIntegratorTest, GrazingRaysDoNotEraseASurfaceThatFillsMostOfAVoxel) {
+  Eigen::Matrix3d look_minus_x, look_down;
+  look_minus_x << 0, 0, -1, 1, 0, 0, 0, -1, 0;  // columns: camera x, y, z (forward) in the world
+  look_down << 1, 0, 0, 0, -1, 0, 0, 0, -1;
+  for (auto method : {DepthIntegratorOptions::Method::kFrustumSweep, DepthIntegratorOptions::Method::kRayWalk}) {
+    VoxelMapOptions options;
+    options.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(4, 2, 4));
+    auto map = VoxelMap::Create(options);
+    ASSERT_TRUE(map.ok());
+    DepthIntegratorOptions io;
+    io.method = method;
+    DepthIntegrator integrator(io);
+    const Eigen::Vector3i face(10, 10, 10);
+    // Seen from the front three times: occupied.
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_TRUE(integrator.Integrate(OneRay({3.0, 1.05, 1.05}, look_minus_x, 1.92), &*map).ok());
+    }
+    ASSERT_EQ(map->State(face), VoxelState::kOccupied);
+    // Five rays straight down through the 2 cm of air in front of the face, to the ground.
+    for (int k = 0; k < 5; ++k) {
+      ASSERT_TRUE(integrator.Integrate(OneRay({1.095, 1.05, 3.0}, look_down, 2.9), &*map).ok());
+    }
+    EXPECT_EQ(map->State(face), VoxelState::kOccupied) << "method " << static_cast<int>(method);
+    EXPECT_EQ(map->State(Eigen::Vector3i(10, 10, 20)), VoxelState::kFree);  // the air above was carved
+    // Rays through the core (where the wall would stop them) do carve it.
+    for (int k = 0; k < 5; ++k) {
+      ASSERT_TRUE(integrator.Integrate(OneRay({1.05, 1.05, 3.0}, look_down, 2.9), &*map).ok());
+    }
+    EXPECT_EQ(map->State(face), VoxelState::kFree) << "method " << static_cast<int>(method);
+  }
+}
+
 }  // namespace
 }  // namespace predrecon
