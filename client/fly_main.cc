@@ -71,6 +71,10 @@ ABSL_FLAG(double, max_path_length_m, 2000, "path-length budget, metres (0: none)
 ABSL_FLAG(double, max_wall_time_s, 0, "wall-clock budget, seconds (0: none)");
 ABSL_FLAG(int, max_cycles, 0, "planning-cycle budget (0: none)");
 ABSL_FLAG(int, max_failed_cycles, 15, "stop after this many planning cycles in a row without a trajectory (0: never)");
+ABSL_FLAG(double, planner_outage_s, 60,
+          "a planner that cannot be reached (UNAVAILABLE, DEADLINE_EXCEEDED, RESOURCE_EXHAUSTED): hold position and "
+          "retry with backoff on the wall clock for up to this many seconds, then end the mission hovering");
+ABSL_FLAG(double, planner_retry_max_s, 4, "longest wait between retries of an unreachable planner, wall seconds");
 ABSL_FLAG(double, max_stall_s, 180,
           "stop when the planner's uncovered surface has not shrunk for this long, mission seconds (0: never)");
 ABSL_FLAG(double, replan_period_s, 8.0, "replan at least this often, seconds of mission time");
@@ -178,6 +182,8 @@ int main(int argc, char** argv) {
   options.max_wall_time_s = absl::GetFlag(FLAGS_max_wall_time_s);
   options.max_cycles = absl::GetFlag(FLAGS_max_cycles);
   options.max_failed_cycles = absl::GetFlag(FLAGS_max_failed_cycles);
+  options.planner_outage_s = absl::GetFlag(FLAGS_planner_outage_s);
+  options.planner_retry_max_s = absl::GetFlag(FLAGS_planner_retry_max_s);
   options.max_stall_s = absl::GetFlag(FLAGS_max_stall_s);
   options.replan_period_s = absl::GetFlag(FLAGS_replan_period_s);
   options.predict_period_s = absl::GetFlag(FLAGS_predict_period_s);

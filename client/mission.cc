@@ -4,11 +4,13 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <thread>
 #include <tuple>
 
@@ -559,6 +561,12 @@ class Mission {
           "surface did not grow beyond %.0f voxels (+0.5 %%)",
           o_.max_stall_s, best_uncovered_, best_covered_);
     }
+    if (outage_start_ && MsSince(*outage_start_) / 1000.0 >= o_.planner_outage_s) {
+      return absl::StrFormat(
+          "the planner could not be reached for %.0f s of wall time (%d retries; last: %s): the drone holds its "
+          "position and the mission ends",
+          MsSince(*outage_start_) / 1000.0, outage_retries_, outage_error_);
+    }
     if (o_.max_failed_cycles > 0 && failed_in_row_ >= o_.max_failed_cycles) {
       return absl::StrCat(failed_in_row_, " planning cycles in a row without a trajectory (last: ", last_failure_, ")");
     }
@@ -760,6 +768,10 @@ class Mission {
       if (code == absl::StatusCode::kUnimplemented || code == absl::StatusCode::kPermissionDenied ||
           code == absl::StatusCode::kUnauthenticated) {
         fatal = absl::Status(code, absl::StrCat("cycle ", cycle, ": ", response.status().message()));
+      } else if (code == absl::StatusCode::kUnavailable || code == absl::StatusCode::kDeadlineExceeded ||
+                 code == absl::StatusCode::kResourceExhausted || code == absl::StatusCode::kCancelled) {
+        // (The client never cancels its calls: CANCELLED is a server going down.)
+        RETURN_IF_ERROR(PlannerOutage(cycle, response.status()));
       } else {
         Failed(cycle, absl::StrCat("call failed: ", response.status().ToString()));
       }
@@ -775,6 +787,13 @@ class Mission {
       stats_.Add("planner_local", t.local_ms());
       stats_.Add("planner_trajectory", t.trajectory_ms());
       stats_.Add("planner_total", t.total_ms());
+      if (outage_start_) {
+        const double lasted_s = MsSince(*outage_start_) / 1000.0;
+        outage_total_s_ += lasted_s;
+        Log(absl::StrFormat("cycle %d: the planner answers again after %.1f s of wall time and %d retries", cycle,
+                            lasted_s, outage_retries_));
+        outage_start_.reset();
+      }
       last_message_ = response->message();
       mission_state_ = response->state();
       // Progress: less left to cover, or more of the map covered (in
@@ -841,6 +860,31 @@ class Mission {
     ref_goal_ = here.position_m;
   }
 
+  // The planner could not be reached: hold the position and retry after a
+  // wait on the wall clock that doubles with every retry (or the server's
+  // "retry after N ms" hint, when longer). The drone hovers for as long in
+  // mission time.
+  absl::Status PlannerOutage(int cycle, const absl::Status& status) {
+    if (!outage_start_) {
+      outage_start_ = Clock::now();
+      outage_retries_ = 0;
+      ++outages_;
+      Log(absl::StrFormat("cycle %d: the planner cannot be reached (%s): holding position, retrying with backoff for "
+                          "up to %.0f s",
+                          cycle, status.ToString(), o_.planner_outage_s));
+    }
+    outage_error_ = status.ToString();
+    double wait_s = std::min(o_.planner_retry_max_s, o_.planner_retry_initial_s * std::pow(2.0, outage_retries_));
+    const std::string message(status.message());
+    if (const std::size_t at = message.find("retry after "); at != std::string::npos) {
+      wait_s = std::max(wait_s, std::atof(message.c_str() + at + 12) / 1000.0);
+    }
+    ++outage_retries_;
+    Hover(wait_s);
+    std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(wait_s * 1e6)));
+    return absl::OkStatus();
+  }
+
   // No trajectory this cycle: hover where the drone is and replan soon.
   void Failed(int cycle, const std::string& why) {
     ++failed_cycles_;
@@ -877,6 +921,8 @@ class Mission {
     result_.images = static_cast<int64_t>(dataset_->images().size());
     result_.planning_cycles = cycles_;
     result_.failed_cycles = failed_cycles_;
+    result_.planner_outages = outages_;
+    result_.planner_outage_s = outage_total_s_ + (outage_start_ ? MsSince(*outage_start_) / 1000.0 : 0.0);
     result_.collisions = uav_->collision_count();
     result_.safety_stops = safety_stops_;
     result_.coverage = coverage_->coverage();
@@ -961,6 +1007,7 @@ class Mission {
     j.Add("images", result_.images).Add("planning_cycles", cycles_);
     j.Add("coverage_cycles", coverage_cycles_).Add("exploration_cycles", exploration_cycles_);
     j.Add("failed_cycles", failed_cycles_).Add("no_path_cycles", no_path_cycles_);
+    j.Add("planner_outages", result_.planner_outages).Add("planner_outage_s", result_.planner_outage_s);
     j.Add("approximate_cycles", approximate_cycles_).Add("safety_stops", safety_stops_);
     WriteGivenUp(&j);
     j.Add("predictions", static_cast<int64_t>(predictions_)).Add("spm_errors", spm_errors_);
@@ -1099,6 +1146,13 @@ class Mission {
   double best_uncovered_ = -1.0, best_covered_ = 0.0, last_progress_s_ = 0.0;
   int64_t safety_stops_ = 0;
   int64_t failed_cycles_ = 0, failed_in_row_ = 0, no_path_cycles_ = 0, approximate_cycles_ = 0;
+  // Planner outages (MissionOptions::planner_outage_s): when the current one
+  // began (wall clock), its retries, and the totals.
+  std::optional<Clock::time_point> outage_start_;
+  int outage_retries_ = 0;
+  int64_t outages_ = 0;
+  double outage_total_s_ = 0.0;
+  std::string outage_error_;
   int64_t coverage_cycles_ = 0, exploration_cycles_ = 0;
   std::string last_failure_, last_message_;
   v1::Vec3 last_global_direction_;
@@ -1154,6 +1208,11 @@ absl::Status MissionOptions::Validate() const {
   if (!positive(max_flight_time_s)) return absl::InvalidArgumentError("max_flight_time_s: must be > 0");
   if (!non_negative(max_path_length_m) || !non_negative(max_wall_time_s) || max_cycles < 0 || max_failed_cycles < 0) {
     return absl::InvalidArgumentError("max_path_length_m, max_wall_time_s, max_cycles, max_failed_cycles: must be >= 0");
+  }
+  if (!positive(planner_outage_s)) return absl::InvalidArgumentError("planner_outage_s: must be > 0");
+  if (!positive(planner_retry_initial_s) || !(planner_retry_max_s >= planner_retry_initial_s) ||
+      !std::isfinite(planner_retry_max_s)) {
+    return absl::InvalidArgumentError("planner_retry_initial_s, planner_retry_max_s: must be > 0, the max >= the initial");
   }
   if (!positive(replan_period_s)) return absl::InvalidArgumentError("replan_period_s: must be > 0");
   if (!positive(goal_reached_m)) return absl::InvalidArgumentError("goal_reached_m: must be > 0");

@@ -108,6 +108,19 @@ struct MissionOptions {
   double max_wall_time_s = 0.0;
   int max_cycles = 0;
   int max_failed_cycles = 15;  // planning cycles in a row without a trajectory
+  // A planner that cannot be reached (UNAVAILABLE, DEADLINE_EXCEEDED,
+  // RESOURCE_EXHAUSTED, CANCELLED: a restart, a network drop, an overloaded
+  // server) is an outage, not a planning failure: the drone holds its
+  // position and the call is retried on the wall clock,
+  // planner_retry_initial_s after the first failure, doubling up to
+  // planner_retry_max_s (or the server's "retry after" hint when longer).
+  // After planner_outage_s of wall time without an answer the mission ends
+  // there, hovering. The wall clock, because the outage is in the world:
+  // retries that fail at once must not use up the mission in a few seconds
+  // of simulated time.
+  double planner_outage_s = 60.0;
+  double planner_retry_initial_s = 0.25;
+  double planner_retry_max_s = 4.0;
   // Stop when, for this long (seconds of mission time; 0: never), the
   // planner's uncovered surface (PlanResponse.uncovered.total_points) has not
   // shrunk below 98 % of its smallest value and its covered surface voxels
@@ -203,6 +216,8 @@ struct MissionResult {
   int64_t images = 0;
   int64_t planning_cycles = 0;
   int64_t failed_cycles = 0;  // cycles without a trajectory (no path, failed calls)
+  int64_t planner_outages = 0;     // times the planner could not be reached (MissionOptions::planner_outage_s)
+  double planner_outage_s = 0.0;   // wall time spent waiting for it, in all
   int64_t collisions = 0;
   int64_t safety_stops = 0;   // the safety monitor braked: the trajectory ahead was no longer safe
   double coverage = 0.0;      // share of ground-truth samples covered (coverage.h)

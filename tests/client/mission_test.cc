@@ -13,6 +13,7 @@
 #include <fstream>
 #include <mutex>
 #include <sstream>
+#include <thread>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -28,6 +29,7 @@
 #include "core/proto_convert.h"
 #include "core/recorded_mission.h"
 #include "planner_service/planner.h"
+#include "server/server.h"
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
 #include "sim/scene.h"
@@ -414,6 +416,72 @@ TEST(MissionTest, HoversAndReplansWhenThePlannerFindsNoPath) {
   // The two nudges moved it along x.
   EXPECT_GT(planner.positions_[6].x() - planner.positions_[4].x(), 0.6);
   EXPECT_EQ(result->collisions, 0);
+}
+
+// The planner's server goes down mid-mission and a new one takes its port 3 s
+// later: the drone holds its position, the client retries with backoff on the
+// wall clock (not counted as failed cycles), and the mission completes. A
+// planner that does not come back ends the mission after planner_outage_s,
+// hovering. (Issue 15: a restarted server used to cost the mission its 15
+// failed cycles within a few wall seconds.)
+TEST(MissionTest, APlannerRestartedMidMissionIsWaitedFor) {
+  const sim::Scene scene = BoxHouse();
+  for (const bool comes_back : {true, false}) {
+    std::vector<std::string> log;
+    MissionOptions o = FastOptions(scene, TempFolder(comes_back ? "outage" : "outage_forever"), &log);
+    o.write_pictures = false;
+    o.capture.write_images = false;
+    o.planner_outage_s = comes_back ? 30.0 : 2.0;
+    o.planner_retry_max_s = 1.0;
+    ScriptedPlanner planner(/*no_path=*/0, /*moves=*/4);
+    ServerOptions so;
+    so.listen = "127.0.0.1:0";
+    so.enable_spm = false;
+    ServerBackends backends;
+    backends.planner = &planner;
+    auto first = PredreconServer::Start(so, backends);
+    ASSERT_TRUE(first.ok()) << first.status();
+    std::unique_ptr<PredreconServer> server = std::move(*first);
+    so.listen = absl::StrCat("127.0.0.1:", server->port());
+    ServiceOptions s;
+    s.planner_address = so.listen;
+    auto services = MissionServices::Connect(s);
+    ASSERT_TRUE(services.ok()) << services.status();
+    std::thread restarter([&] {
+      while (planner.calls() < 2) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+      server->Shutdown(absl::ZeroDuration());
+      if (!comes_back) return;
+      std::this_thread::sleep_for(std::chrono::seconds(3));
+      auto again = PredreconServer::Start(so, backends);
+      ASSERT_TRUE(again.ok()) << again.status();
+      server = std::move(*again);
+    });
+    const auto start = std::chrono::steady_clock::now();
+    auto result = RunMission(scene, o, services->get());
+    const double wall_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    restarter.join();
+    ASSERT_TRUE(result.ok()) << result.status();
+    EXPECT_EQ(result->planner_outages, 1);
+    EXPECT_EQ(result->failed_cycles, 0);
+    EXPECT_EQ(result->collisions, 0);
+    EXPECT_TRUE(Contains(log, "the planner cannot be reached")) << (log.empty() ? "" : log.back());
+    if (comes_back) {
+      EXPECT_TRUE(result->completed) << result->stop_reason;
+      EXPECT_EQ(planner.calls(), 4 + 1);
+      EXPECT_GE(result->planner_outage_s, 2.5);
+      EXPECT_TRUE(Contains(log, "the planner answers again after"));
+      // The first plan after the outage starts where the second one ended its
+      // nudge, or short of it: the drone held its position, it did not wander.
+      std::lock_guard<std::mutex> lock(planner.mu_);
+      EXPECT_LT((planner.positions_[2] - planner.positions_[1]).norm(), 0.6);
+    } else {
+      EXPECT_FALSE(result->completed);
+      EXPECT_THAT(result->stop_reason, HasSubstr("the planner could not be reached for"));
+      EXPECT_GE(result->planner_outage_s, 2.0);
+      EXPECT_GE(wall_s, 2.0);
+      EXPECT_EQ(planner.calls(), 2);
+    }
+  }
 }
 
 TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
