@@ -302,6 +302,7 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
         ValidatePosition(state.attempts(i).centroid_m(), absl::StrCat(Sub(field, "attempts"), "[", i, "].centroid_m")));
   }
   RETURN_IF_ERROR(ValidateFinite(state.frontier_gain_time_s(), Sub(field, "frontier_gain_time_s")));
+  RETURN_IF_ERROR(ValidateFinite(state.coverage_gain_time_s(), Sub(field, "coverage_gain_time_s")));
   return absl::OkStatus();
 }
 

@@ -193,6 +193,7 @@ constexpr double kSameTarget_m = 1.0;                  // a cluster this near th
 constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
 constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
 constexpr uint32_t kPlansBeforeGivingUp = 5;           // plans in a row with the same target, still uncovered
+constexpr double kCoverageTimeWithoutGain_s = 90.0;     // flight without 0.5 % more surface: COMPLETE
 constexpr uint32_t kAttemptsBeforeGivingUp = 8;        // plans with the same target in all, still uncovered
 constexpr int kAttemptsKept = 32;                      // recent targets whose plans are counted
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
@@ -424,16 +425,23 @@ class HierarchicalPlanner final : public Planner {
     if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options); !s.ok()) return s;
     const double decode_ms = in.decode_ms + Ms(t, Clock::now());
     if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
-    absl::StatusOr<v1::PlanResponse> plan = PlanWith(in, in.state, /*frontier_pass=*/false, decode_ms, stop, *state);
+    bool final_complete = false;  // COMPLETE for want of progress: no fallback after it
+    absl::StatusOr<v1::PlanResponse> plan =
+        PlanWith(in, in.state, /*frontier_pass=*/false, decode_ms, stop, *state, &final_complete);
     // Coverage mode with nothing left of M_P and the map's surface: before
     // COMPLETE, the frontier next to the mapped building. A prediction that
     // missed a wall (the back of a U, the side below a roof edge) would
     // otherwise end the mission with the wall unseen. The mission state goes
     // in as it came, with what the first pass gave up.
     const bool fallback = in.params.has_enable_frontier_fallback() ? in.params.enable_frontier_fallback() : true;
-    if (!plan.ok() || plan->status() != v1::PLAN_STATUS_COMPLETE || !fallback || Explores(in)) return plan;
+    if (!plan.ok() || plan->status() != v1::PLAN_STATUS_COMPLETE || !fallback || Explores(in) || final_complete) {
+      return plan;
+    }
     v1::MissionState prev = in.state;
     *prev.mutable_given_up() = plan->state().given_up();
+    prev.set_best_covered_voxels(plan->state().best_covered_voxels());
+    prev.set_best_observed_voxels(plan->state().best_observed_voxels());
+    prev.set_coverage_gain_time_s(plan->state().coverage_gain_time_s());
     absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, decode_ms, stop, *state);
     if (!frontier.ok()) return frontier.status();
     if (frontier->status() == v1::PLAN_STATUS_COMPLETE) {
@@ -454,7 +462,8 @@ class HierarchicalPlanner final : public Planner {
   // the mapped building (kStructureReach_m), each cluster until one view of it
   // is reached.
   absl::StatusOr<v1::PlanResponse> PlanWith(const PlanInput& in, const v1::MissionState& prev, bool frontier_pass,
-                                            double decode_ms, const StopCondition& stop, DroneMapState& state) {
+                                            double decode_ms, const StopCondition& stop, DroneMapState& state,
+                                            bool* final_complete = nullptr) {
     v1::PlanResponse response;
     auto* timings = response.mutable_timings();
     const v1::PlannerParams& p = in.params;
@@ -495,6 +504,32 @@ class HierarchicalPlanner final : public Planner {
     summary->set_total_points(uncovered.points.size());
     summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
+    if (!frontier_pass && !explore) {
+      // Coverage progress (MissionState.best_*): 90 s of flight without 0.5 %
+      // more surface covered or observed end the mission, whatever is left.
+      const auto covered = static_cast<uint32_t>(uncovered.covered_surface_voxels);
+      const auto observed = static_cast<uint32_t>(uncovered.observed_surface_voxels);
+      if (prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0) {
+        next.set_coverage_gain_time_s(in.time_s);  // the first plan in coverage mode starts the clock
+      }
+      if (covered >= 1.005 * prev.best_covered_voxels() + 10 || observed >= 1.005 * prev.best_observed_voxels() + 10) {
+        next.set_coverage_gain_time_s(in.time_s);
+      }
+      next.set_best_covered_voxels(std::max(covered, prev.best_covered_voxels()));
+      next.set_best_observed_voxels(std::max(observed, prev.best_observed_voxels()));
+      const double since_gain_s = in.time_s - next.coverage_gain_time_s();
+      if (since_gain_s >= kCoverageTimeWithoutGain_s) {
+        next.set_has_target(false);
+        response.set_status(v1::PLAN_STATUS_COMPLETE);
+        response.set_complete(true);
+        response.set_message(absl::StrFormat(
+            "no more surface covered or observed in %.0f s of flight (%zu points left uncovered): what is left did "
+            "not come into view",
+            since_gain_s, uncovered.points.size()));
+        if (final_complete != nullptr) *final_complete = true;
+        return response;
+      }
+    }
     if (frontier_pass) {
       // The frontier is asked for while its views show more of the building:
       // the map's surface must grow by 1 % within kFrontierViewsWithoutGain

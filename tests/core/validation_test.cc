@@ -134,7 +134,7 @@ TEST(ValidationTest, CoordinatesBeyondTheWorldLimitAreNamed) {
 }
 
 // The mission state comes back from a client: its targets' plan counts and
-// the frontier fallback's clock are checked like any other input.
+// the frontier fallback's and the coverage progress's clocks are checked like any other input.
 TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
   auto p = ValidPlanRequest();
   p.mutable_state()->add_attempts()->mutable_centroid_m()->set_x(3.0);
@@ -148,6 +148,9 @@ TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
   p = ValidPlanRequest();
   p.mutable_state()->set_frontier_gain_time_s(std::nan(""));
   ExpectInvalid(ValidatePlanRequest(p), "state.frontier_gain_time_s");
+  p = ValidPlanRequest();
+  p.mutable_state()->set_coverage_gain_time_s(std::numeric_limits<double>::infinity());
+  ExpectInvalid(ValidatePlanRequest(p), "state.coverage_gain_time_s");
 }
 
 TEST(ValidationTest, NormalsMustBeUnitAndOnePerPoint) {

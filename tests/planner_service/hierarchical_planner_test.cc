@@ -317,6 +317,48 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
   EXPECT_LE(left_out(plan->message()) - truth, blob);
 }
 
+// Coverage progress is the planner's: 90 s of flight without 0.5 % more
+// surface covered or observed end the mission COMPLETE, whatever targets are
+// left (a prediction that moves each cycle keeps new ones coming); more
+// surface restarts the clock.
+TEST_F(HierarchicalPlannerTest, NinetySecondsWithoutCoverageGainEndTheMission) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  input_.time_s = 500.0;
+  auto first = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
+  EXPECT_EQ(first->state().coverage_gain_time_s(), 500.0);  // the first plan starts the clock
+  const uint32_t covered = first->state().best_covered_voxels(), observed = first->state().best_observed_voxels();
+  EXPECT_GT(observed, 0u);
+  // The same map 60 s later: no gain yet, but not long enough.
+  input_.state = first->state();
+  input_.time_s = 560.0;
+  auto later = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(later.ok()) << later.status();
+  EXPECT_EQ(later->status(), v1::PLAN_STATUS_OK) << later->message();
+  EXPECT_EQ(later->state().coverage_gain_time_s(), 500.0);
+  // 90 s after the last gain: COMPLETE, and why, with the frontier fallback left out.
+  input_.state = later->state();
+  input_.time_s = 590.0;
+  auto done = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(done.ok()) << done.status();
+  EXPECT_EQ(done->status(), v1::PLAN_STATUS_COMPLETE) << done->message();
+  EXPECT_THAT(done->message(), ::testing::HasSubstr("no more surface covered or observed in 90 s of flight"));
+  EXPECT_THAT(done->message(), ::testing::Not(::testing::HasSubstr("frontier")));
+  // Had the map held less before (a drone that has just seen more), the clock restarts.
+  v1::MissionState smaller = later->state();
+  smaller.set_best_covered_voxels(covered / 2);
+  smaller.set_best_observed_voxels(observed / 2);
+  input_.state = smaller;
+  auto gained = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(gained.ok()) << gained.status();
+  EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
+  EXPECT_EQ(gained->state().coverage_gain_time_s(), 590.0);
+  EXPECT_EQ(gained->state().best_observed_voxels(), observed);
+}
+
 // The frontier is asked for while its views show more of the building:
 // three frontier views reached, or 50 s of flight, without 1 % more mapped
 // surface end the mission; a view that showed more does not.
