@@ -1,7 +1,9 @@
 // Capture decisions and the dataset files (PNG, manifest, COLMAP text).
 #include "client/dataset.h"
 
+#include <cerrno>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -51,7 +53,21 @@ absl::StatusOr<DatasetWriter> DatasetWriter::Create(const std::string& folder, c
   std::error_code ec;
   std::filesystem::create_directories(w.image_folder(), ec);
   if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", w.image_folder(), ": ", ec.message()));
+  w.manifest_ = std::make_unique<std::ofstream>(w.manifest_path(), std::ios::trunc);
+  *w.manifest_ << "image_id,name,time_s,x_m,y_m,z_m,yaw_rad,pitch_rad,cam_x_m,cam_y_m,cam_z_m,qw,qx,qy,qz\n";
+  w.manifest_->flush();
+  if (!*w.manifest_) return absl::UnavailableError(absl::StrCat("cannot write ", w.manifest_path()));
   return w;
+}
+
+std::string DatasetWriter::ManifestRow(const CapturedImage& c, double pitch_rad) {
+  Eigen::Quaterniond q(c.T_W_C.linear());
+  q.normalize();
+  if (q.w() < 0) q.coeffs() = -q.coeffs();
+  const Eigen::Vector3d cam = c.T_W_C.translation();
+  return absl::StrFormat("%u,%s,%.4f,%.6f,%.6f,%.6f,%.8f,%.8f,%.6f,%.6f,%.6f,%.10f,%.10f,%.10f,%.10f\n", c.image_id,
+                         c.name, c.time_s, c.pose.position_m.x(), c.pose.position_m.y(), c.pose.position_m.z(),
+                         c.pose.yaw_rad, pitch_rad, cam.x(), cam.y(), cam.z(), q.w(), q.x(), q.y(), q.z());
 }
 
 absl::StatusOr<CapturedImage> DatasetWriter::Add(double time_s, const Pose4& pose, const sim::ColorImage* image) {
@@ -63,27 +79,29 @@ absl::StatusOr<CapturedImage> DatasetWriter::Add(double time_s, const Pose4& pos
   c.T_W_C = CameraPoseInWorld(pose, pitch_rad_);
   if (write_images_) {
     if (image == nullptr) return absl::InvalidArgumentError("DatasetWriter::Add: no image to write");
-    if (absl::Status s = sim::WritePng(image_folder() + "/" + c.name, *image); !s.ok()) return s;
+    if (absl::Status s = sim::WritePng(image_folder() + "/" + c.name, *image); !s.ok()) {
+      return absl::UnavailableError(absl::StrCat("the dataset in ", folder_, " stops at ", images_.size(),
+                                                 " images: ", s.message()));
+    }
+  }
+  if (manifest_ == nullptr) return absl::FailedPreconditionError("DatasetWriter::Add after Finish");
+  *manifest_ << ManifestRow(c, pitch_rad_);
+  manifest_->flush();
+  if (!*manifest_) {
+    return absl::UnavailableError(absl::StrCat("the dataset in ", folder_, " stops at ", images_.size(),
+                                               " images: cannot write ", manifest_path(), ": ",
+                                               std::strerror(errno)));
   }
   images_.push_back(c);
   return c;
 }
 
-absl::Status DatasetWriter::Finish() const {
-  {
-    std::ofstream out(manifest_path());
-    if (!out) return absl::UnavailableError(absl::StrCat("cannot write ", manifest_path()));
-    out << "image_id,name,time_s,x_m,y_m,z_m,yaw_rad,pitch_rad,cam_x_m,cam_y_m,cam_z_m,qw,qx,qy,qz\n";
-    for (const CapturedImage& c : images_) {
-      Eigen::Quaterniond q(c.T_W_C.linear());
-      q.normalize();
-      if (q.w() < 0) q.coeffs() = -q.coeffs();
-      const Eigen::Vector3d cam = c.T_W_C.translation();
-      out << absl::StrFormat("%u,%s,%.4f,%.6f,%.6f,%.6f,%.8f,%.8f,%.6f,%.6f,%.6f,%.10f,%.10f,%.10f,%.10f\n", c.image_id,
-                             c.name, c.time_s, c.pose.position_m.x(), c.pose.position_m.y(), c.pose.position_m.z(),
-                             c.pose.yaw_rad, pitch_rad_, cam.x(), cam.y(), cam.z(), q.w(), q.x(), q.y(), q.z());
-    }
-    if (!out) return absl::UnavailableError(absl::StrCat("cannot write ", manifest_path()));
+absl::Status DatasetWriter::Finish() {
+  if (manifest_ != nullptr) {
+    manifest_->close();
+    const bool ok = !manifest_->fail();
+    manifest_.reset();
+    if (!ok) return absl::UnavailableError(absl::StrCat("cannot write ", manifest_path()));
   }
   ColmapModel model;
   model.cameras.push_back(PinholeColmapCamera(1, camera_));

@@ -8,6 +8,8 @@
 #pragma once
 
 #include <cstdint>
+#include <fstream>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -75,11 +77,17 @@ class DatasetWriter {
                                               double pitch_rad, bool write_images);
 
   // Records a picture taken at `pose` and `time_s`; writes `image` as PNG when
-  // images are written (may be null otherwise). Returns the record.
+  // images are written (may be null otherwise), then appends its row to
+  // manifest.csv and flushes it. Returns the record. A crash or a full disk
+  // leaves every image recorded before it whole and in the manifest: the PNG
+  // is written to a temporary and renamed, the manifest is append-only and
+  // gets a row only once its image is there. Errors: kUnavailable naming the
+  // file and the reason ("No space left on device"); the picture is then not
+  // recorded.
   absl::StatusOr<CapturedImage> Add(double time_s, const Pose4& pose, const sim::ColorImage* image);
 
-  // Writes manifest.csv and colmap/{cameras,images,points3D}.txt.
-  absl::Status Finish() const;
+  // Closes manifest.csv and writes colmap/{cameras,images,points3D}.txt.
+  absl::Status Finish();
 
   const std::vector<CapturedImage>& images() const { return images_; }
   const PinholeCamera& camera() const { return camera_; }
@@ -90,8 +98,10 @@ class DatasetWriter {
 
  private:
   DatasetWriter() = default;
+  static std::string ManifestRow(const CapturedImage& c, double pitch_rad);
 
   std::string folder_;
+  std::unique_ptr<std::ofstream> manifest_;  // append-only, one row per recorded image
   PinholeCamera camera_;
   double pitch_rad_ = 0.0;
   bool write_images_ = true;

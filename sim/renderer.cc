@@ -5,10 +5,14 @@
 #include <embree3/rtcore.h>
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdio>
+#include <cstring>
 #include <atomic>
 #include <cmath>
 #include <limits>
 #include <thread>
+#include <vector>
 
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -361,13 +365,38 @@ absl::Status WritePng(const std::string& path, const ColorImage& image) {
                                                    image.rgb.size(), " bytes) does not match ", image.width_px,
                                                    " x ", image.height_px, " x 3"));
   }
+  std::vector<uchar> png;
   try {
     const cv::Mat rgb(image.height_px, image.width_px, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
     cv::Mat bgr;
     cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-    if (!cv::imwrite(path, bgr)) return absl::UnavailableError(absl::StrCat(path, ": cannot write the PNG"));
+    if (!cv::imencode(".png", bgr, png)) return absl::InternalError(absl::StrCat(path, ": cannot encode the PNG"));
   } catch (const cv::Exception& e) {
-    return absl::UnavailableError(absl::StrCat(path, ": cannot write the PNG: ", e.what()));
+    return absl::InternalError(absl::StrCat(path, ": cannot encode the PNG: ", e.what()));
+  }
+  return WriteFileAtomically(path, png.data(), png.size());
+}
+
+absl::Status WriteFileAtomically(const std::string& path, const void* data, std::size_t size) {
+  // A hidden temporary beside the file, renamed over it once complete.
+  const std::size_t slash = path.rfind('/');
+  const std::string tmp = slash == std::string::npos ? "." + path
+                                                     : path.substr(0, slash + 1) + "." + path.substr(slash + 1);
+  std::FILE* f = std::fopen(tmp.c_str(), "wb");
+  if (f == nullptr) return absl::UnavailableError(absl::StrCat(path, ": cannot write: ", std::strerror(errno)));
+  const bool written = std::fwrite(data, 1, size, f) == size && std::fflush(f) == 0;
+  const int write_errno = errno;
+  const bool closed = std::fclose(f) == 0;
+  const int close_errno = errno;
+  if (!written || !closed) {
+    std::remove(tmp.c_str());
+    return absl::UnavailableError(
+        absl::StrCat(path, ": cannot write: ", std::strerror(!written ? write_errno : close_errno)));
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const int rename_errno = errno;
+    std::remove(tmp.c_str());
+    return absl::UnavailableError(absl::StrCat(path, ": cannot write: ", std::strerror(rename_errno)));
   }
   return absl::OkStatus();
 }

@@ -104,9 +104,16 @@ class Renderer {
   std::unique_ptr<Impl> impl_;
 };
 
-// Writes an RGB image as PNG. Errors: kInvalidArgument for an empty or
-// inconsistent image, kUnavailable when the file cannot be written.
+// Writes an RGB image as PNG, atomically (WriteFileAtomically). Errors:
+// kInvalidArgument for an empty or inconsistent image, kUnavailable when the
+// file cannot be written (the message names the path and the system's reason,
+// e.g. "No space left on device").
 absl::Status WritePng(const std::string& path, const ColorImage& image);
+
+// Writes `size` bytes to a hidden temporary beside `path` and renames it over
+// `path` once complete: a crash or a full disk leaves the old file or none,
+// never a truncated one. kUnavailable naming the path and the reason.
+absl::Status WriteFileAtomically(const std::string& path, const void* data, std::size_t size);
 
 // Writes a depth frame as a 16-bit grey PNG in millimetres (0: no depth;
 // depths beyond 65.535 m are clamped). Errors as WritePng.
