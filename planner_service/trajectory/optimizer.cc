@@ -641,4 +641,40 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
   return result;
 }
 
+bool CutToSafePrefix(TrajectoryResult* r, double decel_mps2,
+                     const std::function<bool(const Eigen::Vector3d&, const Eigen::Vector3d&)>& segment_free) {
+  const SampledTrajectory& in = r->samples;
+  const double t_cut = r->summary.failure_time_s - kPrefixMargin_s;
+  if (r->summary.status != TrajectoryStatus::kCollision || t_cut < kMinPrefix_s || in.positions_m.size() < 2 ||
+      !(in.period_s > 0) || !(decel_mps2 > 0)) {
+    return false;
+  }
+  SampledTrajectory s;
+  s.period_s = in.period_s;
+  const std::size_t keep = std::min(in.positions_m.size(), static_cast<std::size_t>(t_cut / in.period_s) + 1);
+  s.positions_m.assign(in.positions_m.begin(), in.positions_m.begin() + keep);
+  s.velocities_mps.assign(in.velocities_mps.begin(), in.velocities_mps.begin() + keep);
+  s.yaws_rad.assign(in.yaws_rad.begin(), in.yaws_rad.begin() + keep);
+  const Eigen::Vector3d p0 = s.positions_m.back(), v0 = s.velocities_mps.back();
+  const double stop_s = v0.norm() / decel_mps2;
+  Eigen::Vector3d prev = p0;
+  for (double t = s.period_s; stop_s > 0; t += s.period_s) {
+    const double tt = std::min(t, stop_s);
+    const Eigen::Vector3d p = p0 + v0 * (tt - tt * tt / (2.0 * stop_s));
+    if (!segment_free(prev, p)) return false;
+    s.positions_m.push_back(p);
+    s.velocities_mps.push_back(v0 * (1.0 - tt / stop_s));
+    s.yaws_rad.push_back(s.yaws_rad.back());
+    prev = p;
+    if (tt >= stop_s) break;
+  }
+  s.velocities_mps.back().setZero();
+  r->samples = std::move(s);
+  r->summary.message = absl::StrFormat("flown for its first %.1f s, stopping there; beyond: %s",
+                                       (r->samples.positions_m.size() - 1) * r->samples.period_s, r->summary.message);
+  r->summary.duration_s = (r->samples.positions_m.size() - 1) * r->samples.period_s;
+  r->summary.status = TrajectoryStatus::kOk;
+  return true;
+}
+
 }  // namespace predrecon::planner

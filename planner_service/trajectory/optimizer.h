@@ -216,4 +216,17 @@ struct TrajectoryResult {
 absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& problem, const TrajectoryOptions& options,
                                                     const StopCondition& stop = StopCondition());
 
+// A trajectory that is safe for a while and then not (a kCollision result:
+// further on it meets S_I, an obstacle, or unknown space a blind climb may
+// not enter) cut to what can be flown: its samples up to kPrefixMargin_s
+// before the first failed check, then a straight stop along the last velocity
+// at `decel_mps2`, every step of which `segment_free` accepts. The result is
+// kOk with only samples (its spline still goes on: the caller sends samples
+// only) and a message that says so. Returns false and leaves `r` as it was
+// when less than kMinPrefix_s would be left or the stop is not free.
+inline constexpr double kPrefixMargin_s = 2.0;
+inline constexpr double kMinPrefix_s = 3.0;
+bool CutToSafePrefix(TrajectoryResult* r, double decel_mps2,
+                     const std::function<bool(const Eigen::Vector3d&, const Eigen::Vector3d&)>& segment_free);
+
 }  // namespace predrecon::planner

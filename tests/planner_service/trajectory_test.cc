@@ -718,6 +718,55 @@ TEST(TrajectoryProblemTest, Validate) {
 // The timing figure of the planner's per-stage table: a 5-waypoint, ~10 m
 // local path passing a building at about the desired clearance, with the
 // default options (5 ms budget). Median of 20 runs.
+// A trajectory that fails a check 12 s along is flown for its first 10 s and
+// then stopped (CutToSafePrefix); too short a prefix, a stop that is not
+// free, or a trajectory that did not collide are left as they were.
+TEST(CutToSafePrefixTest, FliesTheSafePartAndStops) {
+  const auto straight = [](TrajectoryStatus status, double failure_s) {
+    TrajectoryResult r;
+    r.samples.period_s = 0.1;
+    for (int k = 0; k <= 200; ++k) {
+      r.samples.positions_m.emplace_back(0.08 * k, 0.0, 2.0);
+      r.samples.velocities_mps.emplace_back(0.8, 0.0, 0.0);
+      r.samples.yaws_rad.push_back(0.3);
+    }
+    r.summary.status = status;
+    r.summary.failure_time_s = failure_s;
+    r.summary.message = "not traversable at t = 12.00 s";
+    r.summary.duration_s = 20.0;
+    return r;
+  };
+  const auto free = [](const Eigen::Vector3d&, const Eigen::Vector3d&) { return true; };
+  TrajectoryResult r = straight(TrajectoryStatus::kCollision, 12.0);
+  ASSERT_TRUE(CutToSafePrefix(&r, 0.8, free));
+  EXPECT_EQ(r.summary.status, TrajectoryStatus::kOk);
+  EXPECT_NEAR(r.summary.duration_s, 10.0 + 1.0, 0.11);  // 0.8 m/s stopped at 0.8 m/s^2: 1 s
+  const SampledTrajectory& s = r.samples;
+  ASSERT_EQ(s.positions_m.size(), s.velocities_mps.size());
+  ASSERT_EQ(s.positions_m.size(), s.yaws_rad.size());
+  EXPECT_NEAR(s.positions_m.back().x(), 8.0 + 0.4, 0.01);   // 0.4 m of braking
+  EXPECT_LT(s.positions_m.back().x(), 0.8 * 12.0 - 1.0);     // well short of the failure
+  EXPECT_EQ(s.velocities_mps.back(), Eigen::Vector3d::Zero());
+  for (std::size_t k = 1; k < s.positions_m.size(); ++k) {
+    EXPECT_GE(s.positions_m[k].x(), s.positions_m[k - 1].x() - 1e-12);  // no step back
+    EXPECT_LE(s.velocities_mps[k].norm(), 0.8 + 1e-9);
+  }
+  EXPECT_THAT(r.summary.message, ::testing::HasSubstr("flown for its first 11."));
+  EXPECT_THAT(r.summary.message, ::testing::HasSubstr("not traversable at t = 12.00 s"));
+
+  for (auto [status, failure] : {std::pair{TrajectoryStatus::kCollision, 4.9}, std::pair{TrajectoryStatus::kInfeasible, 12.0},
+                                 std::pair{TrajectoryStatus::kOk, -1.0}}) {
+    TrajectoryResult same = straight(status, failure);
+    EXPECT_FALSE(CutToSafePrefix(&same, 0.8, free));
+    EXPECT_EQ(same.samples.positions_m.size(), 201u);
+    EXPECT_EQ(same.summary.status, status);
+  }
+  TrajectoryResult blocked = straight(TrajectoryStatus::kCollision, 12.0);
+  EXPECT_FALSE(CutToSafePrefix(&blocked, 0.8, [](const Eigen::Vector3d&, const Eigen::Vector3d&) { return false; }));
+  EXPECT_EQ(blocked.samples.positions_m.size(), 201u);
+  EXPECT_EQ(blocked.summary.status, TrajectoryStatus::kCollision);
+}
+
 TEST(OptimizeTrajectoryBenchmark, FiveWaypointTenMetrePath) {
   // A block 4 m long at y >= 4 m (the building's wall), x in [5, 9) m.
   const World world({12, 7, 3}, [](const Eigen::Vector3i& v) { return v.x() >= 50 && v.x() < 90 && v.y() >= 40; });
