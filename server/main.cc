@@ -34,6 +34,10 @@ ABSL_FLAG(int, max_send_mb, 64, "largest response sent, MiB");
 ABSL_FLAG(double, keepalive_time_s, 30, "seconds between server keepalive pings on idle connections");
 ABSL_FLAG(double, keepalive_timeout_s, 10, "seconds to wait for a keepalive ping's answer");
 ABSL_FLAG(double, grace_period_s, 10, "on SIGINT/SIGTERM, seconds to let calls in flight finish");
+ABSL_FLAG(double, handshake_timeout_s, 10,
+          "close a connection that has not finished its HTTP/2 (and TLS) handshake within this many seconds");
+ABSL_FLAG(double, max_connection_idle_s, 900,
+          "close (GOAWAY) a connection without a call for this many seconds; clients reconnect; 0: never");
 ABSL_FLAG(int, max_threads, 0, "largest number of threads serving calls (0: gRPC's default)");
 ABSL_FLAG(int, max_points, 1 << 20, "largest point cloud accepted in a request, points");
 ABSL_FLAG(std::string, metrics_listen, "",
@@ -104,6 +108,10 @@ int main(int argc, char** argv) {
   options.max_send_message_bytes = max_send_mb << 20;
   options.keepalive_time = absl::Seconds(absl::GetFlag(FLAGS_keepalive_time_s));
   options.keepalive_timeout = absl::Seconds(absl::GetFlag(FLAGS_keepalive_timeout_s));
+  options.handshake_timeout = absl::Seconds(absl::GetFlag(FLAGS_handshake_timeout_s));
+  options.max_connection_idle = absl::GetFlag(FLAGS_max_connection_idle_s) == 0
+                                    ? absl::InfiniteDuration()
+                                    : absl::Seconds(absl::GetFlag(FLAGS_max_connection_idle_s));
   options.max_threads = absl::GetFlag(FLAGS_max_threads);
   const int max_points = absl::GetFlag(FLAGS_max_points);
   if (max_points < 1) {

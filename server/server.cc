@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
@@ -46,7 +47,9 @@ absl::StatusOr<std::string> ReadFile(const std::string& path, const char* flag) 
   return s.str();
 }
 
-int ToMs(absl::Duration d) { return static_cast<int>(absl::ToInt64Milliseconds(d)); }
+int ToMs(absl::Duration d) {
+  return static_cast<int>(std::min<int64_t>(absl::ToInt64Milliseconds(d), std::numeric_limits<int>::max()));
+}
 
 // A controller for `service` that reports to `metrics`; null when off.
 std::unique_ptr<AdmissionController> MakeAdmission(const char* service, const char* method,
@@ -72,6 +75,10 @@ absl::Status ServerOptions::Validate() const {
   if (max_send_message_bytes < 1024) return absl::InvalidArgumentError("max_send_message_bytes: must be >= 1024");
   if (keepalive_time <= absl::ZeroDuration()) return absl::InvalidArgumentError("keepalive_time: must be > 0");
   if (keepalive_timeout <= absl::ZeroDuration()) return absl::InvalidArgumentError("keepalive_timeout: must be > 0");
+  if (handshake_timeout <= absl::ZeroDuration() || handshake_timeout == absl::InfiniteDuration()) {
+    return absl::InvalidArgumentError("handshake_timeout: must be > 0 and finite");
+  }
+  if (max_connection_idle <= absl::ZeroDuration()) return absl::InvalidArgumentError("max_connection_idle: must be > 0");
   if (max_threads < 0) return absl::InvalidArgumentError("max_threads: must be >= 0");
   if (tls_cert_file.empty() != tls_key_file.empty()) {
     return absl::InvalidArgumentError("tls_cert_file, tls_key_file: give both or neither");
@@ -154,6 +161,10 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS,
                              ToMs(options.min_client_ping_interval));
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MAX_PING_STRIKES, 2);
+  builder.AddChannelArgument(GRPC_ARG_SERVER_HANDSHAKE_TIMEOUT_MS, ToMs(options.handshake_timeout));
+  if (options.max_connection_idle != absl::InfiniteDuration()) {
+    builder.AddChannelArgument(GRPC_ARG_MAX_CONNECTION_IDLE_MS, ToMs(options.max_connection_idle));
+  }
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, options.allow_reuseport ? 1 : 0);
   self->health_ = std::make_unique<HealthService>();
   if (self->authorizer_ && !options.open_health) self->health_->RequireToken(self->authorizer_.get());

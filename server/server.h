@@ -51,6 +51,13 @@ struct ServerOptions {
   absl::Duration keepalive_timeout = absl::Seconds(10);
   // Shortest interval between client keepalive pings the server tolerates.
   absl::Duration min_client_ping_interval = absl::Seconds(10);
+  // A connection that has not finished its HTTP/2 (and TLS) handshake this
+  // long after it opened is closed: a client that connects and stalls holds
+  // nothing for longer.
+  absl::Duration handshake_timeout = absl::Seconds(10);
+  // A connection without a call this long is closed with a GOAWAY (a client
+  // reconnects when it calls again); absl::InfiniteDuration(): never.
+  absl::Duration max_connection_idle = absl::Minutes(15);
   // Largest number of threads serving calls; 0 leaves gRPC's default.
   int max_threads = 0;
   // PEM files for TLS; both empty means plaintext (loopback, trusted networks).

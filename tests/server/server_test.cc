@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstring>
 #include <future>
 #include <random>
@@ -305,6 +306,44 @@ TEST(ServerTest, SurvivesGarbage) {
   SetDeadline(&ok_ctx);
   v1::PlanResponse planned;
   EXPECT_TRUE(v1::Planner::NewStub(channel)->Plan(&ok_ctx, ValidPlanRequest(), &planned).ok());
+}
+
+// A client that connects and never speaks (or stalls in the handshake) does
+// not hold the connection: it is closed after handshake_timeout, and the
+// server goes on serving.
+TEST(ServerTest, AStalledConnectionIsClosedAfterTheHandshakeTimeout) {
+  ServerOptions options = LoopbackOptions();
+  options.handshake_timeout = absl::Seconds(1);
+  auto server = PredreconServer::Start(options);
+  ASSERT_TRUE(server.ok()) << server.status();
+  for (const bool with_preface : {false, true}) {
+    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    ASSERT_GE(fd, 0);
+    sockaddr_in addr{};
+    addr.sin_family = AF_INET;
+    addr.sin_port = htons((*server)->port());
+    inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
+    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
+    // Half a preface, then silence.
+    if (with_preface) (void)!write(fd, "PRI * HTTP/2.0\r\n", 16);
+    timeval tv{};
+    tv.tv_sec = 10;
+    setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+    const auto start = std::chrono::steady_clock::now();
+    char buf[256];
+    ssize_t n = 0;
+    while ((n = read(fd, buf, sizeof(buf))) > 0) {  // whatever the server sends before it closes
+    }
+    const double waited_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    close(fd);
+    EXPECT_EQ(n, 0) << "the server did not close the stalled connection (errno " << errno << ")";
+    EXPECT_LT(waited_s, 5.0);
+    EXPECT_GT(waited_s, 0.5);
+  }
+  EXPECT_EQ(HealthStatus(Connect(**server), kPlannerServiceName), Serving::SERVING);
+  ServerOptions bad = LoopbackOptions();
+  bad.handshake_timeout = absl::ZeroDuration();
+  EXPECT_THAT(std::string(bad.Validate().message()), ::testing::HasSubstr("handshake_timeout"));
 }
 
 // The reduced crash of issue 15: one predicted point moved to x = -4.58e11 m
