@@ -220,7 +220,7 @@ constexpr double kSameTarget_m = 1.0;                  // a cluster this near th
 constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
 constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
 constexpr uint32_t kPlansBeforeGivingUp = 5;           // plans in a row with the same target, still uncovered
-constexpr double kCoverageTimeWithoutGain_s = 90.0;     // flight without 0.5 % more surface: COMPLETE
+constexpr double kCoverageTimeWithoutGain_s = 120.0;    // flight without 0.5 % more surface: COMPLETE
 constexpr uint32_t kAttemptsBeforeGivingUp = 8;        // plans with the same target in all, still uncovered
 constexpr int kAttemptsKept = 32;                      // recent targets whose plans are counted
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
@@ -533,18 +533,23 @@ class HierarchicalPlanner final : public Planner {
     summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
     if (!frontier_pass && !explore) {
-      // Coverage progress (MissionState.best_*): 90 s of flight without 0.5 %
-      // more surface covered or observed end the mission, whatever is left.
+      // Coverage progress (MissionState.best_*): kCoverageTimeWithoutGain_s of
+      // flight without 0.5 % more surface covered or observed than at the last
+      // gain end the mission, whatever is left. The counts also fall as the
+      // map refines (grazing surface voxels settle free): a fall lowers the
+      // reference, so only new surface counts, not the peak's noise.
       const auto covered = static_cast<uint32_t>(uncovered.covered_surface_voxels);
       const auto observed = static_cast<uint32_t>(uncovered.observed_surface_voxels);
-      if (prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0) {
-        next.set_coverage_gain_time_s(in.time_s);  // the first plan in coverage mode starts the clock
-      }
-      if (covered >= 1.005 * prev.best_covered_voxels() + 10 || observed >= 1.005 * prev.best_observed_voxels() + 10) {
+      const bool first = prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0;
+      if (first || covered >= 1.005 * prev.best_covered_voxels() + 10 ||
+          observed >= 1.005 * prev.best_observed_voxels() + 10) {
         next.set_coverage_gain_time_s(in.time_s);
+        next.set_best_covered_voxels(covered);
+        next.set_best_observed_voxels(observed);
+      } else {
+        next.set_best_covered_voxels(std::min(covered, prev.best_covered_voxels()));
+        next.set_best_observed_voxels(std::min(observed, prev.best_observed_voxels()));
       }
-      next.set_best_covered_voxels(std::max(covered, prev.best_covered_voxels()));
-      next.set_best_observed_voxels(std::max(observed, prev.best_observed_voxels()));
       const double since_gain_s = in.time_s - next.coverage_gain_time_s();
       if (since_gain_s >= kCoverageTimeWithoutGain_s) {
         next.set_has_target(false);

@@ -317,11 +317,12 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
   EXPECT_LE(left_out(plan->message()) - truth, blob);
 }
 
-// Coverage progress is the planner's: 90 s of flight without 0.5 % more
-// surface covered or observed end the mission COMPLETE, whatever targets are
-// left (a prediction that moves each cycle keeps new ones coming); more
-// surface restarts the clock.
-TEST_F(HierarchicalPlannerTest, NinetySecondsWithoutCoverageGainEndTheMission) {
+// Coverage progress is the planner's: 120 s of flight without 0.5 % more
+// surface covered or observed than at the last gain end the mission COMPLETE,
+// whatever targets are left (a prediction that moves each cycle keeps new
+// ones coming); more surface restarts the clock, and a map whose counts fell
+// (it refined) gains from where it fell to.
+TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
@@ -332,22 +333,22 @@ TEST_F(HierarchicalPlannerTest, NinetySecondsWithoutCoverageGainEndTheMission) {
   EXPECT_EQ(first->state().coverage_gain_time_s(), 500.0);  // the first plan starts the clock
   const uint32_t covered = first->state().best_covered_voxels(), observed = first->state().best_observed_voxels();
   EXPECT_GT(observed, 0u);
-  // The same map 60 s later: no gain yet, but not long enough.
+  // The same map 100 s later: no gain, but not long enough.
   input_.state = first->state();
-  input_.time_s = 560.0;
+  input_.time_s = 600.0;
   auto later = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
   ASSERT_TRUE(later.ok()) << later.status();
   EXPECT_EQ(later->status(), v1::PLAN_STATUS_OK) << later->message();
   EXPECT_EQ(later->state().coverage_gain_time_s(), 500.0);
-  // 90 s after the last gain: COMPLETE, and why, with the frontier fallback left out.
+  // 120 s after the last gain: COMPLETE, and why, with the frontier fallback left out.
   input_.state = later->state();
-  input_.time_s = 590.0;
+  input_.time_s = 620.0;
   auto done = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
   ASSERT_TRUE(done.ok()) << done.status();
   EXPECT_EQ(done->status(), v1::PLAN_STATUS_COMPLETE) << done->message();
-  EXPECT_THAT(done->message(), ::testing::HasSubstr("no more surface covered or observed in 90 s of flight"));
+  EXPECT_THAT(done->message(), ::testing::HasSubstr("no more surface covered or observed in 120 s of flight"));
   EXPECT_THAT(done->message(), ::testing::Not(::testing::HasSubstr("frontier")));
-  // Had the map held less before (a drone that has just seen more), the clock restarts.
+  // Had the map held less at the last gain (a drone that has just seen more), the clock restarts.
   v1::MissionState smaller = later->state();
   smaller.set_best_covered_voxels(covered / 2);
   smaller.set_best_observed_voxels(observed / 2);
@@ -355,8 +356,19 @@ TEST_F(HierarchicalPlannerTest, NinetySecondsWithoutCoverageGainEndTheMission) {
   auto gained = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
   ASSERT_TRUE(gained.ok()) << gained.status();
   EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
-  EXPECT_EQ(gained->state().coverage_gain_time_s(), 590.0);
+  EXPECT_EQ(gained->state().coverage_gain_time_s(), 620.0);
   EXPECT_EQ(gained->state().best_observed_voxels(), observed);
+  // A map whose counts fell below the reference lowers it (no gain, no restart).
+  v1::MissionState higher = later->state();
+  higher.set_best_covered_voxels(covered * 2);
+  higher.set_best_observed_voxels(observed * 2);
+  input_.state = higher;
+  input_.time_s = 560.0;
+  auto fell = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  ASSERT_TRUE(fell.ok()) << fell.status();
+  EXPECT_EQ(fell->state().coverage_gain_time_s(), 500.0);
+  EXPECT_EQ(fell->state().best_observed_voxels(), observed);
+  EXPECT_EQ(fell->state().best_covered_voxels(), covered);
 }
 
 // The clusters' neighbour radius follows the prediction's spacing: a
