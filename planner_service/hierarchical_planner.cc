@@ -20,7 +20,6 @@
 #include "planner_service/drone_cache.h"
 #include "planner_service/global_tour.h"
 #include "planner_service/internal/parallel_for.h"
-#include "planner_service/internal/point_grid.h"
 #include "planner_service/internal_space.h"
 #include "planner_service/local_planner.h"
 #include "planner_service/trajectory/optimizer.h"
@@ -117,32 +116,6 @@ std::vector<Eigen::Vector3f> NotSeenFree(const PointCloud3f& cloud, const VoxelM
   }
   *dropped = static_cast<int64_t>(cloud.size() - out.size());
   return out;
-}
-
-// The median distance from an uncovered predicted point to its nearest
-// predicted neighbour (on at most 512 of them, evenly spread); 0 without
-// enough predicted points.
-constexpr double kClusterSpacingFactor = 2.0;   // neighbour radius: this many spacings ...
-constexpr double kMaxClusterNeighbour_m = 0.8;  // ... at most
-constexpr int kMinClusterPoints = 4;
-double PredictedSpacing(const std::vector<UncoveredPoint>& points) {
-  std::vector<Eigen::Vector3f> predicted;
-  for (const UncoveredPoint& u : points) {
-    if (u.predicted) predicted.push_back(u.position_m);
-  }
-  if (predicted.size() < 16) return 0.0;
-  const internal::PointGrid grid(predicted, 0.5f);
-  const std::size_t step = std::max<std::size_t>(1, predicted.size() / 512);
-  std::vector<float> nearest;
-  for (std::size_t i = 0; i < predicted.size(); i += step) {
-    float best = std::numeric_limits<float>::infinity();
-    grid.ForEachWithin(predicted[i], 1.0f, [&](uint32_t j) {
-      if (j != i) best = std::min(best, (predicted[j] - predicted[i]).squaredNorm());
-    });
-    nearest.push_back(std::isfinite(best) ? std::sqrt(best) : 1.0f);
-  }
-  std::nth_element(nearest.begin(), nearest.begin() + nearest.size() / 2, nearest.end());
-  return nearest[nearest.size() / 2];
 }
 
 PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* dropped) {
@@ -630,22 +603,6 @@ class HierarchicalPlanner final : public Planner {
       cluster_options.max_clusters = 60;
     }
     if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
-    if (!explore && !frontier_pass) {
-      // The neighbour radius follows the prediction's spacing: the SPM's
-      // points spread over the whole building, and on a large one they lie
-      // further apart than 0.3 m. On seed 7008 (27 m long) 98 % of the
-      // uncovered prediction fell into groups under min_points, dropped as
-      // noise: the roof and the back of the building never became targets.
-      const double spacing = PredictedSpacing(uncovered.points);
-      if (spacing > 0) {
-        const double radius = std::clamp(kClusterSpacingFactor * spacing, cluster_options.neighbour_radius_m,
-                                         kMaxClusterNeighbour_m);
-        const double scale = cluster_options.neighbour_radius_m / radius;
-        cluster_options.min_points =
-            std::max(kMinClusterPoints, static_cast<int>(std::lround(cluster_options.min_points * scale * scale)));
-        cluster_options.neighbour_radius_m = radius;
-      }
-    }
     const std::vector<SurfaceClusterInfo> clusters = ClusterSurface(uncovered.points, cluster_options);
     timings->set_clustering_ms(Ms(t, Clock::now()));
     const std::string given_up_note =

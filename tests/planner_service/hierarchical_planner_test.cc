@@ -371,33 +371,6 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   EXPECT_EQ(fell->state().best_covered_voxels(), covered);
 }
 
-// The clusters' neighbour radius follows the prediction's spacing: a
-// prediction four times sparser than the truth samples (about 0.4 m apart,
-// as the SPM's 8192 points are over a large building) still makes clusters
-// of half its points, where a fixed 0.3 m radius dropped nearly all of them
-// as noise (on seed 7008, 98 % of the uncovered prediction).
-TEST_F(HierarchicalPlannerTest, ASparsePredictionStillMakesClusters) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
-  PointCloud3f sparse;
-  for (std::size_t i = 0; i < input_.predicted_surface.size(); i += 4) {
-    sparse.points_m.push_back(input_.predicted_surface.points_m[i]);
-  }
-  input_.predicted_surface = sparse;
-  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
-  ASSERT_TRUE(plan.ok()) << plan.status();
-  EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
-  uint32_t clustered = 0;
-  for (const auto& c : plan->clusters()) clustered += c.points();
-  const uint32_t total = plan->uncovered().total_points();
-  std::printf("%u of %u uncovered points in %d clusters\n", clustered, total, plan->clusters_size());
-  EXPECT_GT(plan->uncovered().predicted_points(), 300u);
-  // With the radius fixed at 0.3 m: 91 of 781 points in 8 clusters; with it: 427 in 31.
-  EXPECT_GE(clustered, 0.4 * total);
-  EXPECT_GE(plan->clusters_size(), 20);
-}
-
 // The frontier is asked for while its views show more of the building:
 // three frontier views reached, or 50 s of flight, without 1 % more mapped
 // surface end the mission; a view that showed more does not.
