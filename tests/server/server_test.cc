@@ -248,6 +248,21 @@ TEST(ServerTest, InProcessChannelReachesTheSameServices) {
   EXPECT_EQ(HealthStatus((*server)->InProcessChannel(), kPlannerServiceName), Serving::SERVING);
 }
 
+// A raw TCP connection to the loopback port, or -1.
+int ConnectTcp(int port) {
+  const int fd = socket(AF_INET, SOCK_STREAM, 0);
+  if (fd < 0) return -1;
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(port);
+  inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
+  if (connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
+    close(fd);
+    return -1;
+  }
+  return fd;
+}
+
 TEST(ServerTest, SurvivesGarbage) {
   auto server = PredreconServer::Start(LoopbackOptions());
   ASSERT_TRUE(server.ok());
@@ -256,13 +271,8 @@ TEST(ServerTest, SurvivesGarbage) {
 
   // 1. Random bytes on a raw TCP connection (not even HTTP/2).
   for (int round = 0; round < 5; ++round) {
-    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    const int fd = ConnectTcp((*server)->port());
     ASSERT_GE(fd, 0);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_port = htons((*server)->port());
-    inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
     std::string junk(4096, '\0');
     for (char& c : junk) c = static_cast<char>(rng());
     if (round == 0) junk.replace(0, 24, "PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n");  // a valid preface, then junk
@@ -317,13 +327,8 @@ TEST(ServerTest, AStalledConnectionIsClosedAfterTheHandshakeTimeout) {
   auto server = PredreconServer::Start(options);
   ASSERT_TRUE(server.ok()) << server.status();
   for (const bool with_preface : {false, true}) {
-    int fd = socket(AF_INET, SOCK_STREAM, 0);
+    const int fd = ConnectTcp((*server)->port());
     ASSERT_GE(fd, 0);
-    sockaddr_in addr{};
-    addr.sin_family = AF_INET;
-    addr.sin_port = htons((*server)->port());
-    inet_pton(AF_INET, "127.0.0.1", &addr.sin_addr);
-    ASSERT_EQ(connect(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
     // Half a preface, then silence.
     if (with_preface) (void)!write(fd, "PRI * HTTP/2.0\r\n", 16);
     timeval tv{};
