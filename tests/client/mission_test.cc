@@ -484,6 +484,114 @@ TEST(MissionTest, APlannerRestartedMidMissionIsWaitedFor) {
   }
 }
 
+// Plans short back-and-forth moves, with a little wall time each (so a
+// restarted service's reconnect can happen within the mission), until
+// `done` is set; then COMPLETE. Records the prediction each plan got.
+class WaitingPlanner : public planner::Planner {
+ public:
+  absl::StatusOr<v1::PlanResponse> Plan(const planner::PlanInput& in, const StopCondition&) override {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    std::lock_guard<std::mutex> lock(mu_);
+    const int call = static_cast<int>(predicted_points_.size());
+    predicted_points_.push_back(in.predicted_surface.size());
+    v1::PlanResponse r;
+    r.mutable_timings()->set_uncovered_ms(1.0);
+    if ((done_ && ++after_done_ > 2) || call >= 400) {
+      r.set_status(v1::PLAN_STATUS_COMPLETE);
+      r.set_complete(true);
+      r.set_message("scripted: done");
+    } else {
+      r.set_status(v1::PLAN_STATUS_OK);
+      *r.mutable_trajectory() = Nudge(in, call % 2 == 0 ? 0.3 : -0.3);
+    }
+    return r;
+  }
+  std::mutex mu_;
+  std::vector<std::size_t> predicted_points_;
+  std::atomic<bool> done_{false};
+
+ private:
+  int after_done_ = 0;
+};
+
+// A predictor that counts its calls, answering with `inner`.
+class CountingPredictor : public spm::SurfacePredictor {
+ public:
+  explicit CountingPredictor(spm::SurfacePredictor* inner) : inner_(inner) {}
+  absl::StatusOr<spm::Prediction> Predict(const spm::PredictionInput& input, const StopCondition& stop) override {
+    ++calls_;
+    return inner_->Predict(input, stop);
+  }
+  absl::StatusOr<spm::ModelDescription> Describe() const override { return inner_->Describe(); }
+  int calls() const { return calls_; }
+
+ private:
+  spm::SurfacePredictor* inner_;
+  std::atomic<int> calls_{0};
+};
+
+// The SPM's server is killed mid-mission and started again: meanwhile the
+// planner gets the last prediction (the flight goes on, no cycle fails), and
+// once the SPM answers again its predictions are used again.
+TEST(MissionTest, AnSpmRestartedMidMissionIsUsedAgain) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("spm_outage"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.predict_period_s = 0.5;
+  const PointCloud3f truth = TrueSurface(scene, 2000);
+  ASSERT_FALSE(truth.empty());
+  OraclePredictor oracle(truth);
+  CountingPredictor predictor(&oracle);
+  ServerOptions so;
+  so.listen = "127.0.0.1:0";
+  so.enable_planner = false;
+  ServerBackends backends;
+  backends.predictor = &predictor;
+  auto first = PredreconServer::Start(so, backends);
+  ASSERT_TRUE(first.ok()) << first.status();
+  std::unique_ptr<PredreconServer> server = std::move(*first);
+  so.listen = absl::StrCat("127.0.0.1:", server->port());
+  WaitingPlanner planner;
+  ServiceOptions s;
+  s.spm_address = so.listen;
+  s.planner = &planner;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok()) << services.status();
+  std::atomic<int> calls_before_restart{0};
+  std::thread restarter([&] {
+    while (predictor.calls() < 2) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    server->Shutdown(absl::ZeroDuration());
+    server.reset();
+    std::this_thread::sleep_for(std::chrono::milliseconds(800));
+    calls_before_restart = predictor.calls();
+    auto again = PredreconServer::Start(so, backends);
+    ASSERT_TRUE(again.ok()) << again.status();
+    server = std::move(*again);
+    // Two predictions from the restarted server, then the mission may end.
+    while (predictor.calls() < calls_before_restart + 2 && !planner.done_) {
+      std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    }
+    planner.done_ = true;
+  });
+  auto result = RunMission(scene, o, services->get());
+  restarter.join();
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  EXPECT_EQ(result->failed_cycles, 0);
+  EXPECT_EQ(result->collisions, 0);
+  EXPECT_GE(predictor.calls(), calls_before_restart + 2) << "the restarted SPM was not asked again";
+  EXPECT_TRUE(Contains(log, "SurfacePrediction is UNAVAILABLE")) << (log.empty() ? "" : log.back());
+  EXPECT_TRUE(Contains(log, "keeping the last prediction"));
+  std::lock_guard<std::mutex> lock(planner.mu_);
+  ASSERT_FALSE(planner.predicted_points_.empty());
+  // After the first prediction every plan had one: during the outage the last.
+  const auto first_with = std::find(planner.predicted_points_.begin(), planner.predicted_points_.end(), 2000u);
+  ASSERT_NE(first_with, planner.predicted_points_.end());
+  for (auto it = first_with; it != planner.predicted_points_.end(); ++it) EXPECT_EQ(*it, 2000u);
+}
+
 TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
   const sim::Scene scene = BoxHouse();
   std::vector<std::string> log;
