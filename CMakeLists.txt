@@ -34,6 +34,24 @@ find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 
 option(PREDRECON_FUZZ "Build the libFuzzer targets of fuzz/ (clang; scripts/fuzz.sh)" OFF)
 
+# Sanitizer builds (`make test-asan`: address,undefined into build-asan/;
+# `make test-tsan`: thread into build-tsan/; docs/reliability.md). Tests run
+# slower under them: their ctest timeouts are multiplied by
+# PREDRECON_TIMEOUT_SCALE (PREDRECON_T60/T120/T300 below).
+set(PREDRECON_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread (empty: none)")
+if(PREDRECON_SANITIZE)
+  add_compile_options(-fsanitize=${PREDRECON_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
+  add_link_options(-fsanitize=${PREDRECON_SANITIZE})
+  add_compile_definitions(PREDRECON_SANITIZER_BUILD=1)
+  set(PREDRECON_TIMEOUT_SCALE_DEFAULT 5)
+else()
+  set(PREDRECON_TIMEOUT_SCALE_DEFAULT 1)
+endif()
+set(PREDRECON_TIMEOUT_SCALE ${PREDRECON_TIMEOUT_SCALE_DEFAULT} CACHE STRING "Multiplier of every test's ctest timeout")
+foreach(seconds 60 120 300)
+  math(EXPR PREDRECON_T${seconds} "${seconds} * ${PREDRECON_TIMEOUT_SCALE}")
+endforeach()
+
 include(CTest)
 if(BUILD_TESTING)
   find_package(GTest REQUIRED)

@@ -9,7 +9,7 @@ FUZZ_SECONDS ?= 60
 # random seed; the first run builds build-fuzz/.
 TEST_FUZZ_SECONDS ?= 3
 
-.PHONY: all deps configure build test mission fuzz clean
+.PHONY: all deps configure build test test-asan test-tsan mission fuzz clean
 
 all: build
 
@@ -36,6 +36,15 @@ test: build
 fuzz:
 	@bash scripts/install_deps.sh --fuzz
 	bash scripts/fuzz.sh --seconds=$(FUZZ_SECONDS) --jobs=$(JOBS)
+
+# The whole tree with AddressSanitizer + UndefinedBehaviorSanitizer
+# (build-asan/) or ThreadSanitizer (build-tsan/), then every test there
+# (scripts/sanitize.sh; docs/reliability.md, "Sanitizers").
+test-asan:
+	bash scripts/sanitize.sh asan --jobs=$(JOBS)
+
+test-tsan:
+	bash scripts/sanitize.sh tsan --jobs=$(JOBS)
 
 mission: build
 	@bash scripts/mission.sh $(BUILD_DIR)

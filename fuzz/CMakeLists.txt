@@ -41,7 +41,7 @@ function(predrecon_fuzz_target name)
     add_executable(${exe} ${ARG_SOURCES} ${FUZZ_DIR}/replay_main.cc)
     add_test(NAME fuzz_${name}
              COMMAND ${exe} ${FUZZ_DIR}/corpus/${ARG_CORPUS} ${FUZZ_DIR}/regressions/${ARG_CORPUS})
-    set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT 300)
+    set_tests_properties(fuzz_${name} PROPERTIES LABELS fuzz TIMEOUT ${PREDRECON_T300})
   endif()
   target_include_directories(${exe} PRIVATE ${PROJECT_SOURCE_DIR})
   target_link_libraries(${exe} PRIVATE ${ARG_LIBS})

@@ -7,7 +7,7 @@ function(predrecon_add_test name source)
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE ${ARGN} predrecon_test_support GTest::gtest GTest::gtest_main GTest::gmock)
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${PREDRECON_T300})
 endfunction()
 
 predrecon_add_test(proto_convert_test core/proto_convert_test.cc predrecon_core)
@@ -29,7 +29,7 @@ predrecon_add_test(metrics_test server/metrics_test.cc predrecon_server_lib pred
 # A real Prometheus (Debian's prometheus package) scrapes it; skipped without one.
 add_test(NAME prometheus_scrape COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/server/prometheus_scrape_test.sh
   $<TARGET_FILE:predrecon-server> $<TARGET_FILE:predrecon-probe>)
-set_tests_properties(prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 120)
+set_tests_properties(prometheus_scrape PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT ${PREDRECON_T120})
 # Admission control (issue 14, item 2): the controller, and a server overloaded with Plan calls.
 predrecon_add_test(admission_test server/admission_test.cc predrecon_server_lib)
 predrecon_add_test(admission_server_test server/admission_server_test.cc predrecon_server_lib predrecon_grpc_std)
@@ -48,7 +48,7 @@ target_compile_definitions(server_process_test PRIVATE
 
 # `make mission`'s script against this build.
 add_test(NAME mission_script_smoke COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/mission.sh ${CMAKE_BINARY_DIR})
-set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT 120
+set_tests_properties(mission_script_smoke PROPERTIES TIMEOUT ${PREDRECON_T120}
   PASS_REGULAR_EXPRESSION "stopped cleanly on SIGTERM")
 
 add_subdirectory(sim)
@@ -66,7 +66,7 @@ add_subdirectory(tools)
 
 # With predrecon-fly built, `make mission`'s script flies; the smoke test asks
 # for a short, low-resolution box-house mission (scripts/mission.sh).
-set_tests_properties(mission_script_smoke PROPERTIES ENVIRONMENT "PREDRECON_MISSION_SMOKE=1" TIMEOUT 300
+set_tests_properties(mission_script_smoke PROPERTIES ENVIRONMENT "PREDRECON_MISSION_SMOKE=1" TIMEOUT ${PREDRECON_T300}
   PASS_REGULAR_EXPRESSION "\\[mission\\] outputs: ")
 
 # Issue 16, items 4-6: the Python client, the command-line conventions, COLMAP.
@@ -76,7 +76,7 @@ set(SMALL_MISSION_DIR ${CMAKE_BINARY_DIR}/tests/small_mission)
 add_test(NAME small_mission COMMAND predrecon-fly --scene=box_house --max_flight_time_s=20
   --image_width=640 --image_height=360 --capture_period_s=1.0 --coverage_density=4 --pictures=false
   --prediction_every=0 --progress_period_s=0 --out=${SMALL_MISSION_DIR})
-set_tests_properties(small_mission PROPERTIES FIXTURES_SETUP small_mission TIMEOUT 300
+set_tests_properties(small_mission PROPERTIES FIXTURES_SETUP small_mission TIMEOUT ${PREDRECON_T300}
   ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE" WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
 
 # The Python client's example against predrecon-server (docs/python.md). Debian's
@@ -87,13 +87,13 @@ find_program(PREDRECON_PYTHON3 python3)
 add_test(NAME plan_example COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/python/plan_example_test.sh
   $<TARGET_FILE:predrecon-server> ${PREDRECON_PYTHON3} ${CMAKE_BINARY_DIR}/python
   ${SMALL_MISSION_DIR}/mission.prmission)
-set_tests_properties(plan_example PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77 TIMEOUT 120)
+set_tests_properties(plan_example PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77 TIMEOUT ${PREDRECON_T120})
 # The Python recorded-mission reader on its own files and on predrecon-fly's.
 add_test(NAME python_recorded_mission COMMAND ${PREDRECON_PYTHON3}
   ${CMAKE_CURRENT_SOURCE_DIR}/python/recorded_mission_test.py ${CMAKE_BINARY_DIR}/python
   ${SMALL_MISSION_DIR}/mission.prmission)
 set_tests_properties(python_recorded_mission PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
-  TIMEOUT 60)
+  TIMEOUT ${PREDRECON_T60})
 
 # --help, --version and a bad flag on every predrecon-* executable (README.md).
 set(cli_files)
@@ -102,7 +102,7 @@ foreach(t ${PREDRECON_EXECUTABLES})
 endforeach()
 add_test(NAME cli_conventions COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/tools/cli_conventions_test.sh
   ${PROJECT_VERSION} ${CMAKE_BINARY_DIR}/bin ${cli_files})
-set_tests_properties(cli_conventions PROPERTIES TIMEOUT 300)
+set_tests_properties(cli_conventions PROPERTIES TIMEOUT ${PREDRECON_T300})
 
 # COLMAP's point_triangulator on the small mission's model: every image registers.
 # At least 20 triangulated observations per image: a wrong pose convention
@@ -112,4 +112,4 @@ set_tests_properties(cli_conventions PROPERTIES TIMEOUT 300)
 add_test(NAME colmap_triangulation COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/client/colmap_triangulation_test.sh
   ${PROJECT_SOURCE_DIR} ${SMALL_MISSION_DIR} ${CMAKE_BINARY_DIR}/tests/small_mission_colmap 20)
 set_tests_properties(colmap_triangulation PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
-  TIMEOUT 300)
+  TIMEOUT ${PREDRECON_T300})

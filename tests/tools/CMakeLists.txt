@@ -13,12 +13,12 @@ target_include_directories(plot_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 add_test(NAME eval_recon_missing_dataset
   COMMAND predrecon-eval-recon --dataset=${CMAKE_BINARY_DIR}/no_such_dataset --scene=box_house
           --out=${CMAKE_BINARY_DIR}/eval_recon_missing)
-set_tests_properties(eval_recon_missing_dataset PROPERTIES TIMEOUT 60
+set_tests_properties(eval_recon_missing_dataset PROPERTIES TIMEOUT ${PREDRECON_T60}
   PASS_REGULAR_EXPRESSION "NOT_FOUND: no dataset folder")
 add_test(NAME eval_recon_orbit_smoke
   COMMAND predrecon-eval-recon --orbit --scene=box_house --orbit_width=160 --orbit_height=120 --orbit_views=12
           --threads=2 --dataset=${CMAKE_BINARY_DIR}/eval_recon_orbit --out=${CMAKE_BINARY_DIR}/eval_recon_orbit/recon)
-set_tests_properties(eval_recon_orbit_smoke PROPERTIES TIMEOUT 120
+set_tests_properties(eval_recon_orbit_smoke PROPERTIES TIMEOUT ${PREDRECON_T120}
   PASS_REGULAR_EXPRESSION "precision [0-9.]+ %  recall [0-9.]+ %  F-score [0-9.]+ %")
 
 # predrecon-loadtest (issue 14): the workload and report, the runner against a
