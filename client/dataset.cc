@@ -13,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "client/colmap.h"
+#include "core/status_macros.h"
 
 namespace predrecon::client {
 
@@ -43,6 +44,47 @@ void CapturePolicy::Taken(double time_s, const Pose4& pose) {
   last_pose_ = pose;
 }
 
+namespace {
+constexpr char kManifestHeader[] =
+    "image_id,name,time_s,x_m,y_m,z_m,yaw_rad,pitch_rad,cam_x_m,cam_y_m,cam_z_m,qw,qx,qy,qz\n";
+}  // namespace
+
+absl::StatusOr<DatasetWriter> DatasetWriter::Resume(const std::string& folder, const PinholeCamera& camera,
+                                                    double pitch_rad, bool write_images,
+                                                    const std::vector<ManifestRow>& kept) {
+  DatasetWriter w;
+  w.folder_ = folder;
+  w.camera_ = camera;
+  w.pitch_rad_ = pitch_rad;
+  w.write_images_ = write_images;
+  std::error_code ec;
+  std::filesystem::create_directories(w.image_folder(), ec);
+  if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", w.image_folder(), ": ", ec.message()));
+  std::string content = kManifestHeader;
+  for (const ManifestRow& r : kept) {
+    if (r.image_id != w.images_.size() + 1) {
+      return absl::DataLossError(absl::StrCat(w.manifest_path(), ": image ", w.images_.size() + 1,
+                                              " expected, found image_id ", r.image_id));
+    }
+    CapturedImage c;
+    c.image_id = r.image_id;
+    c.name = r.name;
+    c.time_s = r.time_s;
+    c.pose = r.pose;
+    c.T_W_C = CameraPoseInWorld(r.pose, pitch_rad);
+    if (write_images && !std::filesystem::is_regular_file(w.image_folder() + "/" + c.name, ec)) {
+      return absl::DataLossError(absl::StrCat(w.manifest_path(), " lists ", c.name, ", which is not in ",
+                                              w.image_folder()));
+    }
+    content += r.line.empty() ? FormatManifestRow(c, pitch_rad) : r.line + "\n";  // as written: byte for byte
+    w.images_.push_back(std::move(c));
+  }
+  RETURN_IF_ERROR(sim::WriteFileAtomically(w.manifest_path(), content.data(), content.size()));
+  w.manifest_ = std::make_unique<std::ofstream>(w.manifest_path(), std::ios::app);
+  if (!*w.manifest_) return absl::UnavailableError(absl::StrCat("cannot append to ", w.manifest_path()));
+  return w;
+}
+
 absl::StatusOr<DatasetWriter> DatasetWriter::Create(const std::string& folder, const PinholeCamera& camera,
                                                     double pitch_rad, bool write_images) {
   DatasetWriter w;
@@ -54,13 +96,13 @@ absl::StatusOr<DatasetWriter> DatasetWriter::Create(const std::string& folder, c
   std::filesystem::create_directories(w.image_folder(), ec);
   if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", w.image_folder(), ": ", ec.message()));
   w.manifest_ = std::make_unique<std::ofstream>(w.manifest_path(), std::ios::trunc);
-  *w.manifest_ << "image_id,name,time_s,x_m,y_m,z_m,yaw_rad,pitch_rad,cam_x_m,cam_y_m,cam_z_m,qw,qx,qy,qz\n";
+  *w.manifest_ << kManifestHeader;
   w.manifest_->flush();
   if (!*w.manifest_) return absl::UnavailableError(absl::StrCat("cannot write ", w.manifest_path()));
   return w;
 }
 
-std::string DatasetWriter::ManifestRow(const CapturedImage& c, double pitch_rad) {
+std::string DatasetWriter::FormatManifestRow(const CapturedImage& c, double pitch_rad) {
   Eigen::Quaterniond q(c.T_W_C.linear());
   q.normalize();
   if (q.w() < 0) q.coeffs() = -q.coeffs();
@@ -85,7 +127,7 @@ absl::StatusOr<CapturedImage> DatasetWriter::Add(double time_s, const Pose4& pos
     }
   }
   if (manifest_ == nullptr) return absl::FailedPreconditionError("DatasetWriter::Add after Finish");
-  *manifest_ << ManifestRow(c, pitch_rad_);
+  *manifest_ << FormatManifestRow(c, pitch_rad_);
   manifest_->flush();
   if (!*manifest_) {
     return absl::UnavailableError(absl::StrCat("the dataset in ", folder_, " stops at ", images_.size(),
@@ -109,7 +151,7 @@ absl::Status DatasetWriter::Finish() {
   return WriteColmapText(colmap_folder(), model);
 }
 
-absl::StatusOr<std::vector<ManifestRow>> ReadManifest(const std::string& path) {
+absl::StatusOr<std::vector<ManifestRow>> ReadManifest(const std::string& path, bool drop_torn_tail) {
   std::ifstream in(path);
   if (!in) return absl::NotFoundError(absl::StrCat("cannot read ", path));
   std::vector<ManifestRow> rows;
@@ -117,6 +159,7 @@ absl::StatusOr<std::vector<ManifestRow>> ReadManifest(const std::string& path) {
   int n = 0;
   while (std::getline(in, line)) {
     ++n;
+    if (drop_torn_tail && in.eof()) break;  // no newline after it: cut short
     if (n == 1 || line.empty()) continue;  // header
     std::vector<std::string> f = absl::StrSplit(line, ',');
     if (f.size() != 15) return absl::DataLossError(absl::StrCat(path, ":", n, ": expected 15 fields, got ", f.size()));
@@ -133,6 +176,7 @@ absl::StatusOr<std::vector<ManifestRow>> ReadManifest(const std::string& path) {
       return absl::DataLossError(absl::StrCat(path, ":", n, ": image_id is not a number"));
     }
     r.name = f[1];
+    r.line = line;
     r.time_s = v[0];
     r.pose.position_m = {v[1], v[2], v[3]};
     r.pose.yaw_rad = v[4];

@@ -68,6 +68,8 @@ struct CapturedImage {
   Eigen::Isometry3d T_W_C = Eigen::Isometry3d::Identity();
 };
 
+struct ManifestRow;
+
 class DatasetWriter {
  public:
   // Creates `folder`/images (and colmap/ when finishing). `camera` is the
@@ -75,6 +77,17 @@ class DatasetWriter {
   // folder cannot be created.
   static absl::StatusOr<DatasetWriter> Create(const std::string& folder, const PinholeCamera& camera,
                                               double pitch_rad, bool write_images);
+
+  // Goes on with the dataset an interrupted mission left in `folder`
+  // (predrecon-fly --resume): the images of `kept` (its manifest's rows, as
+  // ReadManifest(path, true) gives them) are this dataset's first, the
+  // manifest is rewritten with exactly those rows (temporary + rename: a torn
+  // last row goes) and appended to from there; the next image gets the next
+  // id. Errors: kDataLoss when a kept row's image file is missing (with
+  // images written) or the ids are not 1, 2, ...; kUnavailable as Create.
+  static absl::StatusOr<DatasetWriter> Resume(const std::string& folder, const PinholeCamera& camera,
+                                              double pitch_rad, bool write_images,
+                                              const std::vector<ManifestRow>& kept);
 
   // Records a picture taken at `pose` and `time_s`; writes `image` as PNG when
   // images are written (may be null otherwise), then appends its row to
@@ -98,7 +111,7 @@ class DatasetWriter {
 
  private:
   DatasetWriter() = default;
-  static std::string ManifestRow(const CapturedImage& c, double pitch_rad);
+  static std::string FormatManifestRow(const CapturedImage& c, double pitch_rad);
 
   std::string folder_;
   std::unique_ptr<std::ofstream> manifest_;  // append-only, one row per recorded image
@@ -116,9 +129,12 @@ struct ManifestRow {
   Pose4 pose;
   Eigen::Vector3d camera_center_m = Eigen::Vector3d::Zero();
   Eigen::Quaterniond q_W_C = Eigen::Quaterniond::Identity();  // camera-to-world rotation
+  std::string line;  // the row as written, without its newline
 };
 
 // Reads manifest.csv. Errors: kNotFound, or kDataLoss naming the line.
-absl::StatusOr<std::vector<ManifestRow>> ReadManifest(const std::string& path);
+// With `drop_torn_tail`, a last line without its newline (a write the crash
+// cut short) is left out instead.
+absl::StatusOr<std::vector<ManifestRow>> ReadManifest(const std::string& path, bool drop_torn_tail = false);
 
 }  // namespace predrecon::client

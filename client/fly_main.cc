@@ -39,6 +39,9 @@ ABSL_FLAG(std::string, scene, "village_house",
           "built-in scene (box_house, village_house, palace) or an .obj / .ply building mesh (metres, z up)");
 ABSL_FLAG(int64_t, seed, -1, "fly around the random procedural building of this seed (>= 0) instead of --scene");
 ABSL_FLAG(std::string, out, "out/mission", "output folder (created; earlier images and predictions in it are removed)");
+ABSL_FLAG(std::string, resume, "",
+          "go on with the mission an interrupted run (a crash, a kill) left in this folder, instead of starting one "
+          "(give the same flags as then; --out is this folder)");
 ABSL_FLAG(std::string, planner, "", "Planner service address (HOST:PORT or a gRPC target); empty: embedded");
 ABSL_FLAG(std::string, spm_weights, "models/spm.weights",
           "weights of the embedded SPM (spm_service inference engine); a missing file at the default path means no "
@@ -177,6 +180,10 @@ int main(int argc, char** argv) {
   options.orbit.height_share = absl::GetFlag(FLAGS_orbit_height_share);
   options.start_azimuth_rad = absl::GetFlag(FLAGS_start_azimuth_deg) * M_PI / 180.0;
   options.out_dir = absl::GetFlag(FLAGS_out);
+  if (const std::string resume = absl::GetFlag(FLAGS_resume); !resume.empty()) {
+    options.out_dir = resume;
+    options.resume = true;
+  }
   options.max_flight_time_s = absl::GetFlag(FLAGS_max_flight_time_s);
   options.max_path_length_m = absl::GetFlag(FLAGS_max_path_length_m);
   options.max_wall_time_s = absl::GetFlag(FLAGS_max_wall_time_s);

@@ -16,7 +16,9 @@
 
 #include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
+#include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
+#include "absl/strings/str_split.h"
 #include "absl/time/clock.h"
 #include "client/services.h"
 #include "client/trajectory_follower.h"
@@ -100,7 +102,7 @@ class Mission {
     RETURN_IF_ERROR(Setup());
     Log(absl::StrCat("scene ", scene_.name, ", planner ", services_->planner_endpoint(), ", spm ",
                      services_->spm_endpoint(), ", output ", o_.out_dir));
-    absl::Status flown = o_.plan ? FlyPlan() : TakeOff();
+    absl::Status flown = o_.plan ? FlyPlan() : o_.resume ? Resume() : TakeOff();
     if (flown.ok()) flown = Loop();
     if (!flown.ok()) stop_reason_ = absl::StrCat("error: ", flown.message());
     absl::Status written = Finish();
@@ -133,7 +135,7 @@ class Mission {
     std::error_code ec;
     std::filesystem::create_directories(o_.out_dir, ec);
     if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", o_.out_dir, ": ", ec.message()));
-    RemoveStaleOutputs();
+    if (!o_.resume) RemoveStaleOutputs();
 
     const v1::CameraModel& cap = config_.capture_camera();
     config_.mutable_capture_camera()->set_width_px(o_.capture.width_px);
@@ -170,6 +172,7 @@ class Mission {
     auto coverage = CoverageEvaluator::Create(renderer_.get(), scene_, capture_camera_, o_.coverage);
     if (!coverage.ok()) return coverage.status();
     coverage_ = std::make_unique<CoverageEvaluator>(std::move(*coverage));
+    if (o_.resume) return absl::OkStatus();  // the rest comes from what the interrupted run wrote (Resume)
     auto dataset = DatasetWriter::Create(o_.out_dir, capture_camera_, capture_pitch_, o_.capture.write_images);
     if (!dataset.ok()) return dataset.status();
     dataset_ = std::make_unique<DatasetWriter>(std::move(*dataset));
@@ -187,13 +190,7 @@ class Mission {
       if (!writer.ok()) return writer.status();
       recorder_ = std::move(*writer);
     }
-    trajectory_csv_.open(o_.out_dir + "/trajectory.csv");
-    if (!trajectory_csv_) return absl::UnavailableError(absl::StrCat("cannot write ", o_.out_dir, "/trajectory.csv"));
-    trajectory_csv_ << "time_s,x_m,y_m,z_m,yaw_rad,vx_mps,vy_mps,vz_mps,cycle,phase\n";
-    if (o_.prediction_every > 0) {
-      std::filesystem::create_directories(o_.out_dir + "/predictions", ec);
-      if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", o_.out_dir, "/predictions"));
-    }
+    RETURN_IF_ERROR(OpenLogs(kTrajectoryHeader, ""));
 
     // The start: on the ground, in front of the building, facing it.
     const Pose4 start = o_.start_pose ? *o_.start_pose : MissionStartPose(config_, o_.start_azimuth_rad, o_.start_standoff_m);
@@ -205,6 +202,33 @@ class Mission {
     sim::UavState state;
     state.position_m = start.position_m;
     state.yaw_rad = start.yaw_rad;
+    return CreateUav(state);
+  }
+
+  static constexpr char kTrajectoryHeader[] = "time_s,x_m,y_m,z_m,yaw_rad,vx_mps,vy_mps,vz_mps,cycle,phase\n";
+  static constexpr char kCollisionsHeader[] = "time_s,x_m,y_m,z_m,with\n";
+
+  // trajectory.csv and collisions.csv, written from `trajectory` and
+  // `collisions` (whole files: the header and any rows kept from an
+  // interrupted run), then appended to and flushed row by row.
+  absl::Status OpenLogs(const std::string& trajectory, const std::string& collisions) {
+    for (const auto& [stream, name, content] :
+         {std::tuple<std::ofstream*, const char*, std::string>{&trajectory_csv_, "trajectory.csv", trajectory},
+          {&collisions_csv_, "collisions.csv", collisions.empty() ? kCollisionsHeader : collisions}}) {
+      const std::string path = absl::StrCat(o_.out_dir, "/", name);
+      RETURN_IF_ERROR(sim::WriteFileAtomically(path, content.data(), content.size()));
+      stream->open(path, std::ios::app);
+      if (!*stream) return absl::UnavailableError(absl::StrCat("cannot write ", path));
+    }
+    if (o_.prediction_every > 0) {
+      std::error_code ec;
+      std::filesystem::create_directories(o_.out_dir + "/predictions", ec);
+      if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", o_.out_dir, "/predictions"));
+    }
+    return absl::OkStatus();
+  }
+
+  absl::Status CreateUav(const sim::UavState& state) {
     sim::UavLimits limits;
     limits.v_max_mps = config_.limits().max_velocity_mps();
     limits.a_max_mps2 = config_.limits().max_acceleration_mps2();
@@ -212,7 +236,7 @@ class Mission {
     auto uav = sim::Uav::Create(state, limits, renderer_.get());
     if (!uav.ok()) return uav.status();
     uav_ = std::make_unique<sim::Uav>(std::move(*uav));
-    last_position_ = start.position_m;
+    last_position_ = state.position_m;
     return absl::OkStatus();
   }
 
@@ -300,6 +324,163 @@ class Mission {
     const double length_m = Follow(std::move(*trajectory));
     Log(absl::StrFormat("flying the offline plan: %.1f m, %.0f s", length_m, t.duration_s()));
     return Sense();  // the first frame, on the ground
+  }
+
+  // --- Resume (MissionOptions::resume) ----------------------------------------
+
+  // Goes on with the mission an interrupted run (a crash, a kill) left in
+  // out_dir: its recording (the planner's mission state, the last map the
+  // planner got, the prediction), its manifest and images, trajectory.csv
+  // and collisions.csv, each up to its last whole record. The drone held its
+  // position when the client died (what an autopilot does when its offboard
+  // link goes quiet): it goes on from the last trajectory row, at rest, and
+  // plans at once. The depth frames after the last plan are not in the map
+  // any more; the drone sees that space again.
+  absl::Status Resume() {
+    const std::string& dir = o_.out_dir;
+    // The images: every manifest row whose image is there, once.
+    auto rows = ReadManifest(dir + "/manifest.csv", /*drop_torn_tail=*/true);
+    if (!rows.ok()) return absl::FailedPreconditionError(absl::StrCat("resume: ", rows.status().message()));
+    auto dataset = DatasetWriter::Resume(dir, capture_camera_, capture_pitch_, o_.capture.write_images, *rows);
+    if (!dataset.ok()) return absl::Status(dataset.status().code(), absl::StrCat("resume: ", dataset.status().message()));
+    dataset_ = std::make_unique<DatasetWriter>(std::move(*dataset));
+
+    // The flight so far: trajectory.csv (path, last pose, earlier resumes) and collisions.csv.
+    std::string trajectory = kTrajectoryHeader, collisions;
+    std::optional<sim::UavState> last;
+    std::vector<double> row_times;
+    {
+      std::ifstream in(dir + "/trajectory.csv");
+      if (!in) return absl::FailedPreconditionError(absl::StrCat("resume: cannot read ", dir, "/trajectory.csv"));
+      std::string line;
+      for (int n = 1; std::getline(in, line); ++n) {
+        if (in.eof()) break;  // no newline after it: cut short
+        if (n == 1 || line.empty()) continue;
+        std::vector<std::string> f = absl::StrSplit(line, ',');
+        double v[8];
+        bool ok = f.size() == 10;
+        for (int k = 0; ok && k < 8; ++k) ok = absl::SimpleAtod(f[k], &v[k]);
+        if (!ok) return absl::DataLossError(absl::StrCat("resume: ", dir, "/trajectory.csv:", n, ": not a row"));
+        sim::UavState row;
+        row.time_s = v[0];
+        row.position_m = {v[1], v[2], v[3]};
+        row.yaw_rad = v[4];
+        if (last) path_length_ += (row.position_m - last->position_m).norm();
+        if (f[9] == "resume") ++resumes_;
+        last = row;
+        path_points_.push_back(row.position_m);
+        row_times.push_back(row.time_s);
+        absl::StrAppend(&trajectory, line, "\n");
+      }
+    }
+    if (!last) return absl::FailedPreconditionError(absl::StrCat("resume: ", dir, "/trajectory.csv has no row"));
+    {
+      std::ifstream in(dir + "/collisions.csv");
+      std::string line;
+      for (int n = 1; in && std::getline(in, line); ++n) {
+        if (in.eof()) break;
+        absl::StrAppend(&collisions, line, "\n");
+        if (n == 1 || line.empty()) continue;
+        std::vector<std::string> f = absl::StrSplit(line, ',');
+        sim::Collision c;
+        if (f.size() != 5 || !absl::SimpleAtod(f[0], &c.time_s) || !absl::SimpleAtod(f[1], &c.position_m.x()) ||
+            !absl::SimpleAtod(f[2], &c.position_m.y()) || !absl::SimpleAtod(f[3], &c.position_m.z())) {
+          return absl::DataLossError(absl::StrCat("resume: ", dir, "/collisions.csv:", n, ": not a row"));
+        }
+        c.is_ground = f[4] == "ground";
+        collisions_.push_back(c);
+      }
+    }
+
+    // The planning so far: the recording, up to its last whole cycle.
+    std::vector<v1::RecordedPlanningCycle> cycles;
+    if (o_.record) {
+      v1::RecordedMissionHeader header;
+      auto writer = RecordedMissionWriter::Resume(dir + "/mission.prmission", &header, &cycles);
+      if (!writer.ok()) return absl::Status(writer.status().code(), absl::StrCat("resume: ", writer.status().message()));
+      if (header.scene() != scene_.name || header.drone_id() != o_.drone_id) {
+        return absl::InvalidArgumentError(absl::StrCat("resume: ", dir, " holds drone ", header.drone_id(), "'s mission on ",
+                                                       header.scene(), ", not drone ", o_.drone_id, " on ", scene_.name));
+      }
+      if (header.config().SerializeAsString() != config_.SerializeAsString()) {
+        return absl::InvalidArgumentError(absl::StrCat(
+            "resume: the mission config differs from the one ", dir, " was flown with (give the same flags as then)"));
+      }
+      recorder_ = std::move(*writer);
+    }
+    for (const v1::RecordedPlanningCycle& c : cycles) {
+      ++(c.plan_request().mode() == v1::PLAN_MODE_COVERAGE ? coverage_cycles_ : exploration_cycles_);
+      const v1::PlanResponse& r = c.plan_response();
+      if (r.status() == v1::PLAN_STATUS_NO_PATH) ++no_path_cycles_;
+      if (!c.has_plan_response() || r.status() == v1::PLAN_STATUS_NO_PATH) ++failed_cycles_;
+    }
+    if (!cycles.empty()) {
+      const v1::RecordedPlanningCycle& c = cycles.back();
+      cycles_ = static_cast<int>(c.cycle()) + 1;
+      mission_state_ = c.plan_response().state();
+      last_global_direction_ = c.plan_request().last_global_direction();
+      if (c.plan_response().status() == v1::PLAN_STATUS_OK) last_global_direction_ = c.plan_response().global_direction();
+      auto content = DecodeSnapshot(c.plan_request().map());
+      if (!content.ok()) return absl::DataLossError(absl::StrCat("resume: the last map: ", content.status().message()));
+      auto map = VoxelMap::FromSnapshotContent(*content, map_->options());
+      if (!map.ok()) return absl::DataLossError(absl::StrCat("resume: the last map: ", map.status().message()));
+      *map_ = std::move(*map);
+      if (c.has_predict_response() && c.predict_response().has_predicted_surface()) {
+        auto cloud = FromProto(c.predict_response().predicted_surface(), "predicted_surface");
+        if (cloud.ok() && !cloud->empty()) {
+          last_predict_request_ = c.predict_request();
+          last_prediction_ = c.predict_response();
+          prediction_cloud_ = std::move(*cloud);
+          plan_prediction_cells_ = Cells(prediction_cloud_);
+          have_prediction_ = true;
+        }
+      }
+    }
+
+    // Coverage and the timeline again, image by image.
+    const double t_end = std::max(last->time_s, dataset_->images().empty() ? 0.0 : dataset_->images().back().time_s);
+    std::size_t next_image = 0, next_row = 0;
+    double path_at_row = 0.0;
+    const auto add_images_until = [&](double t) {
+      for (; next_image < dataset_->images().size() && dataset_->images()[next_image].time_s <= t + 1e-9; ++next_image) {
+        const CapturedImage& image = dataset_->images()[next_image];
+        coverage_->AddView(image.T_W_C);
+        capture_points_.push_back(image.pose.position_m);
+        capture_policy_.Taken(image.time_s, image.pose);
+      }
+    };
+    for (double t = 0.0; t <= t_end + 1e-9; t += o_.timeline_period_s) {
+      add_images_until(t);
+      for (; next_row + 1 < path_points_.size() && row_times[next_row + 1] <= t + 1e-9; ++next_row) {
+        path_at_row += (path_points_[next_row + 1] - path_points_[next_row]).norm();
+      }
+      timeline_.push_back({t, path_at_row, coverage_->coverage(),
+                           static_cast<int64_t>(next_image)});
+      next_timeline_s_ = t + o_.timeline_period_s;
+    }
+    add_images_until(t_end);
+
+    // The drone at rest where it was last seen, planning at once.
+    sim::UavState state = *last;
+    state.time_s = t_end;
+    state.velocity_mps.setZero();
+    RETURN_IF_ERROR(CreateUav(state));
+    RETURN_IF_ERROR(OpenLogs(trajectory, collisions));
+    ++resumes_;
+    trajectory_csv_ << absl::StrFormat("%.3f,%.4f,%.4f,%.4f,%.5f,0,0,0,%d,resume\n", t_end, state.position_m.x(),
+                                       state.position_m.y(), state.position_m.z(), state.yaw_rad, cycles_);
+    trajectory_csv_.flush();
+    Hover(0.0);
+    resume_pending_ = true;
+    next_depth_s_ = next_predict_s_ = next_progress_s_ = t_end;
+    next_row_s_ = t_end + o_.trajectory_period_s;
+    last_cycle_s_ = last_progress_s_ = t_end;
+    Log(absl::StrFormat("resuming the mission in %s at t %.1f s: %d images, %d planning cycles, path %.1f m, "
+                        "coverage %.1f %%; the drone held its position at (%.2f, %.2f, %.2f)",
+                        dir, t_end, static_cast<int>(dataset_->images().size()), cycles_, path_length_,
+                        100.0 * coverage_->coverage(), state.position_m.x(), state.position_m.y(),
+                        state.position_m.z()));
+    return Sense();
   }
 
   // The plan flown to its end, or stopped by the safety monitor; else one step.
@@ -407,6 +588,10 @@ class Mission {
     if (uav_->collision_count() > reported_collisions_) {
       reported_collisions_ = uav_->collision_count();
       const sim::Collision& c = uav_->collisions().back();
+      collisions_.push_back(c);
+      collisions_csv_ << absl::StrFormat("%.3f,%.4f,%.4f,%.4f,%s\n", c.time_s, c.position_m.x(), c.position_m.y(),
+                                         c.position_m.z(), c.is_ground ? "ground" : "building");
+      collisions_csv_.flush();
       Log(absl::StrFormat("collision at t %.2f s at (%.2f, %.2f, %.2f) with the %s", c.time_s, c.position_m.x(),
                           c.position_m.y(), c.position_m.z(), c.is_ground ? "ground" : "building"));
     }
@@ -426,6 +611,7 @@ class Mission {
       trajectory_csv_ << absl::StrFormat("%.3f,%.4f,%.4f,%.4f,%.5f,%.4f,%.4f,%.4f,%d,%s\n", now(), s.position_m.x(),
                                          s.position_m.y(), s.position_m.z(), s.yaw_rad, s.velocity_mps.x(),
                                          s.velocity_mps.y(), s.velocity_mps.z(), cycles_, phase);
+      trajectory_csv_.flush();  // a crash loses no row (predrecon-fly --resume reads them)
       path_points_.push_back(s.position_m);
       next_row_s_ = std::max(next_row_s_ + o_.trajectory_period_s, now() + 0.5 * o_.trajectory_period_s);
     }
@@ -578,6 +764,7 @@ class Mission {
       case RefKind::kTakeoff:
         return now() >= ref_end_s_ - 1e-9 ? "initial" : "";
       case RefKind::kHover:
+        if (resume_pending_) return "resume";
         return now() >= hover_until_s_ - 1e-9 ? "after_hover" : "";
       case RefKind::kTrajectory:
         if (prediction_changed_) return "prediction_changed";
@@ -705,6 +892,7 @@ class Mission {
   // --- Planning ---------------------------------------------------------------
 
   absl::Status Cycle() {
+    resume_pending_ = false;
     const int cycle = cycles_++;
     const double request_time = now();
     const Pose4 pose = uav_->pose();
@@ -906,6 +1094,7 @@ class Mission {
       if (first.ok() && !s.ok()) first = std::move(s);
     };
     trajectory_csv_.close();
+    collisions_csv_.close();
     keep(dataset_->Finish());
     if (recorder_) keep(recorder_->Close());
     keep(WritePly(o_.out_dir + "/map.ply", map_->SurfacePoints(true)));
@@ -923,7 +1112,8 @@ class Mission {
     result_.failed_cycles = failed_cycles_;
     result_.planner_outages = outages_;
     result_.planner_outage_s = outage_total_s_ + (outage_start_ ? MsSince(*outage_start_) / 1000.0 : 0.0);
-    result_.collisions = uav_->collision_count();
+    result_.collisions = static_cast<int64_t>(collisions_.size());
+    result_.resumes = resumes_;
     result_.safety_stops = safety_stops_;
     result_.coverage = coverage_->coverage();
     result_.out_dir = o_.out_dir;
@@ -944,7 +1134,7 @@ class Mission {
         "%s: %s. path %.1f m, flight %.1f s, %d images, coverage %.1f %%, %d planning cycles (%d without a "
         "trajectory), %d collisions, wall %.1f s",
         complete_ ? "complete" : "stopped", stop_reason_, path_length_, now(), static_cast<int>(result_.images),
-        100.0 * coverage_->coverage(), cycles_, static_cast<int>(failed_cycles_), uav_->collision_count(),
+        100.0 * coverage_->coverage(), cycles_, static_cast<int>(failed_cycles_), static_cast<int>(collisions_.size()),
         result_.wall_time_s));
     Log(absl::StrCat("outputs in ", o_.out_dir, " (report.json, images/, colmap/, pictures/)"));
     return first;
@@ -1041,10 +1231,11 @@ class Mission {
     j.Add("max_incidence_deg", co.max_incidence_angle_rad * 180 / M_PI);
     j.Add("min_range_m", co.min_range_m).Add("max_range_m", co.max_range_m);
     j.EndObject();
-    j.Add("collisions", static_cast<int64_t>(uav_->collision_count()));
+    j.Add("resumes", resumes_);
+    j.Add("collisions", static_cast<int64_t>(collisions_.size()));
     j.BeginArray("collision_list");
-    for (std::size_t i = 0; i < uav_->collisions().size() && i < 20; ++i) {
-      const sim::Collision& c = uav_->collisions()[i];
+    for (std::size_t i = 0; i < collisions_.size() && i < 20; ++i) {
+      const sim::Collision& c = collisions_[i];
       j.BeginObject().Add("time_s", c.time_s).Add("x_m", c.position_m.x()).Add("y_m", c.position_m.y());
       j.Add("z_m", c.position_m.z()).Add("with", c.is_ground ? "ground" : "building").EndObject();
     }
@@ -1169,7 +1360,10 @@ class Mission {
   std::unique_ptr<CoverageEvaluator> coverage_;
   std::unique_ptr<DatasetWriter> dataset_;
   std::unique_ptr<RecordedMissionWriter> recorder_;
-  std::ofstream trajectory_csv_;
+  std::ofstream trajectory_csv_, collisions_csv_;
+  std::vector<sim::Collision> collisions_;  // this mission's, before a resume too (collisions.csv)
+  int64_t resumes_ = 0;                     // times this mission was resumed (MissionOptions::resume)
+  bool resume_pending_ = false;             // resumed: the first plan is due
   std::vector<Eigen::Vector3d> path_points_, capture_points_;
   LatencyStats stats_;
   Clock::time_point wall_start_;
@@ -1190,6 +1384,7 @@ const char* PriorSourceName(PriorSource source) {
 }
 
 absl::Status MissionOptions::Validate() const {
+  if (resume && plan) return absl::InvalidArgumentError("resume: an offline plan is flown again from its start, not resumed");
   if (plan && (!start_pose || orbit_first)) {
     return absl::InvalidArgumentError("plan: needs start_pose (the plan's start) and no orbit_first");
   }

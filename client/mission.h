@@ -95,6 +95,10 @@ struct MissionOptions {
   // mission; a safety stop ends it (the plan is not safe in the world).
   // Needs start_pose (the plan's start); excludes orbit_first.
   std::optional<v1::Trajectory> plan;
+  // Go on with the mission an interrupted run (a crash, a kill) left in
+  // out_dir instead of starting one (predrecon-fly --resume=OUT): the same
+  // scene, drone and config as then; see docs/reliability.md.
+  bool resume = false;
   std::string out_dir = "out/mission";
   // Cameras, limits and bounds sent with every PlanRequest; see
   // MissionConfigForScene. The capture camera's field of view and range are
@@ -219,7 +223,8 @@ struct MissionResult {
   int64_t planner_outages = 0;     // times the planner could not be reached (MissionOptions::planner_outage_s)
   double planner_outage_s = 0.0;   // wall time spent waiting for it, in all
   int64_t collisions = 0;
-  int64_t safety_stops = 0;   // the safety monitor braked: the trajectory ahead was no longer safe
+  int64_t safety_stops = 0;
+  int64_t resumes = 0;        // times the mission was resumed after an interruption   // the safety monitor braked: the trajectory ahead was no longer safe
   double coverage = 0.0;      // share of ground-truth samples covered (coverage.h)
   double wall_time_s = 0.0;
   std::string out_dir;

@@ -1,5 +1,7 @@
 #include "core/recorded_mission.h"
 
+#include <filesystem>
+
 #include <google/protobuf/io/coded_stream.h>
 #include <google/protobuf/io/zero_copy_stream_impl.h>
 #include <google/protobuf/util/delimited_message_util.h>
@@ -18,6 +20,33 @@ absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> RecordedMissionWriter::Cr
   if (record.header().format_version() == 0) record.mutable_header()->set_format_version(1);
   absl::Status status = writer->Write(record);
   if (!status.ok()) return status;
+  return writer;
+}
+
+absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> RecordedMissionWriter::Resume(
+    const std::string& path, v1::RecordedMissionHeader* header, std::vector<v1::RecordedPlanningCycle>* kept) {
+  {
+    auto reader = RecordedMissionReader::Open(path);
+    if (!reader.ok()) return reader.status();
+    *header = (*reader)->header();
+    kept->clear();
+    for (;;) {
+      v1::RecordedPlanningCycle cycle;
+      auto more = (*reader)->Next(&cycle);
+      if (!more.ok() || !*more) break;  // a torn last record goes
+      kept->push_back(std::move(cycle));
+    }
+  }
+  const std::string temporary = path + ".resume";
+  auto writer = Create(temporary, *header);
+  if (!writer.ok()) return writer.status();
+  for (const v1::RecordedPlanningCycle& cycle : *kept) {
+    if (absl::Status s = (*writer)->Append(cycle); !s.ok()) return s;
+  }
+  std::error_code ec;
+  std::filesystem::rename(temporary, path, ec);  // the open stream goes on in the renamed file
+  if (ec) return absl::DataLossError(absl::StrCat("cannot rename ", temporary, " to ", path, ": ", ec.message()));
+  (*writer)->path_ = path;
   return writer;
 }
 

@@ -26,6 +26,14 @@ class RecordedMissionWriter {
   // Creates (truncates) `path` and writes the header.
   static absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> Create(const std::string& path,
                                                                         const v1::RecordedMissionHeader& header);
+  // Goes on with the recording an interrupted writer left at `path`: its
+  // header and every whole cycle before the first torn or corrupt record are
+  // kept (returned in `header` and `kept`), written to a temporary beside it
+  // and renamed over it, and the writer appends from there. Errors: those of
+  // RecordedMissionReader::Open; NOT_FOUND / DATA_LOSS when writing fails.
+  static absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> Resume(const std::string& path,
+                                                                        v1::RecordedMissionHeader* header,
+                                                                        std::vector<v1::RecordedPlanningCycle>* kept);
   // Appends one cycle; flushed to the OS so a crash loses at most this record.
   absl::Status Append(const v1::RecordedPlanningCycle& cycle);
   absl::Status Close();

@@ -8,3 +8,8 @@ predrecon_add_test(client_offline_plan_test offline_plan_test.cc predrecon_clien
 # The dataset's files survive a full disk (issue 15, item 3); reads the PNGs back with OpenCV.
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
 predrecon_add_test(client_dataset_test dataset_test.cc predrecon_client ${OpenCV_LIBS})
+# predrecon-fly killed with SIGKILL mid-mission and resumed (issue 15, item 3).
+add_test(NAME client_resume COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/resume_test.sh $<TARGET_FILE:predrecon-fly>
+  ${CMAKE_BINARY_DIR}/tests)
+set_tests_properties(client_resume PROPERTIES TIMEOUT ${PREDRECON_T300} ENVIRONMENT "OMP_WAIT_POLICY=PASSIVE"
+  WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})

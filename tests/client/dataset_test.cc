@@ -82,6 +82,58 @@ TEST(DatasetWriterTest, AFullDiskKeepsWhatWasWrittenWholeAndSaysWhere) {
   std::filesystem::remove_all(folder);
 }
 
+// predrecon-fly --resume: the dataset goes on after the images an
+// interrupted run wrote, its rows unchanged (a torn last row goes), the next
+// image numbered after them; a row whose image is missing is data loss.
+TEST(DatasetWriterTest, ResumeGoesOnAfterTheImagesAlreadyWritten) {
+  const std::string folder = ::testing::TempDir() + "/dataset_test_resume_" + std::to_string(getpid());
+  std::filesystem::remove_all(folder);
+  const PinholeCamera camera = PinholeCamera::FromFov(64, 48, 1.2, 0.9, 0.1, 30.0);
+  std::string written;
+  {
+    auto writer = DatasetWriter::Create(folder, camera, -0.3, /*write_images=*/true);
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    for (int i = 0; i < 3; ++i) {
+      const sim::ColorImage img = Gradient(64, 48, i);
+      ASSERT_TRUE(writer->Add(1.0 + i, PoseAt(i), &img).ok());
+    }
+    std::ifstream in(writer->manifest_path());
+    written.assign(std::istreambuf_iterator<char>(in), std::istreambuf_iterator<char>());
+  }  // no Finish: as after a crash
+  // The kill cut the 4th row short.
+  { std::ofstream(folder + "/manifest.csv", std::ios::app) << "4,000004.png,4.0,1.0"; }
+  auto rows = ReadManifest(folder + "/manifest.csv", /*drop_torn_tail=*/true);
+  ASSERT_TRUE(rows.ok()) << rows.status();
+  ASSERT_EQ(rows->size(), 3u);
+  EXPECT_EQ(ReadManifest(folder + "/manifest.csv").status().code(), absl::StatusCode::kDataLoss);
+  {
+    auto writer = DatasetWriter::Resume(folder, camera, -0.3, true, *rows);
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    EXPECT_EQ(writer->images().size(), 3u);
+    const sim::ColorImage img = Gradient(64, 48, 9);
+    auto added = writer->Add(5.0, PoseAt(4), &img);
+    ASSERT_TRUE(added.ok()) << added.status();
+    EXPECT_EQ(added->image_id, 4u);
+    EXPECT_EQ(added->name, "000004.png");
+    ASSERT_TRUE(writer->Finish().ok());
+  }
+  std::ifstream in(folder + "/manifest.csv");
+  const std::string now((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(now.substr(0, written.size()), written);  // the rows before, byte for byte
+  auto all = ReadManifest(folder + "/manifest.csv");
+  ASSERT_TRUE(all.ok()) << all.status();
+  ASSERT_EQ(all->size(), 4u);
+  auto model = ReadColmapText(folder + "/colmap");
+  ASSERT_TRUE(model.ok()) << model.status();
+  EXPECT_EQ(model->images.size(), 4u);
+  // An image the manifest lists but the folder lost.
+  std::filesystem::remove(folder + "/images/000002.png");
+  auto lost = DatasetWriter::Resume(folder, camera, -0.3, true, *all);
+  EXPECT_EQ(lost.status().code(), absl::StatusCode::kDataLoss);
+  EXPECT_THAT(std::string(lost.status().message()), HasSubstr("000002.png"));
+  std::filesystem::remove_all(folder);
+}
+
 TEST(DatasetWriterTest, WritingAnImageReplacesItWhole) {
   const std::string path = ::testing::TempDir() + "/dataset_test_atomic_" + std::to_string(getpid()) + ".png";
   ASSERT_TRUE(sim::WritePng(path, Gradient(32, 16, 1)).ok());

@@ -85,6 +85,40 @@ TEST(RecordedMissionTest, TruncatedLastRecordIsReportedAndEarlierOnesKept) {
   EXPECT_THAT(second.status().message(), HasSubstr("record 2"));
 }
 
+// predrecon-fly --resume: a recording cut short mid-record goes on after its
+// last whole cycle; the torn record is gone and the file reads to its end.
+TEST(RecordedMissionTest, ResumeKeepsTheWholeCyclesAndAppendsAfterThem) {
+  const std::string path = TempPath("resumed.prmission");
+  {
+    auto writer = RecordedMissionWriter::Create(path, Header());
+    ASSERT_TRUE(writer.ok());
+    for (int i = 0; i < 3; ++i) ASSERT_TRUE((*writer)->Append(Cycle(i)).ok());
+  }
+  std::filesystem::resize_file(path, std::filesystem::file_size(path) - 10);  // cycle 2 torn
+  v1::RecordedMissionHeader header;
+  std::vector<v1::RecordedPlanningCycle> kept;
+  {
+    auto writer = RecordedMissionWriter::Resume(path, &header, &kept);
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    EXPECT_EQ(header.scene(), "palace");
+    ASSERT_EQ(kept.size(), 2u);
+    EXPECT_EQ(kept[1].SerializeAsString(), Cycle(1).SerializeAsString());
+    ASSERT_TRUE((*writer)->Append(Cycle(7)).ok());
+    ASSERT_TRUE((*writer)->Close().ok());
+  }
+  EXPECT_FALSE(std::filesystem::exists(path + ".resume"));
+  auto mission = ReadRecordedMission(path);
+  ASSERT_TRUE(mission.ok()) << mission.status();
+  EXPECT_TRUE(mission->truncated.ok()) << mission->truncated;
+  ASSERT_EQ(mission->cycles.size(), 3u);
+  EXPECT_EQ(mission->cycles[0].cycle(), 0u);
+  EXPECT_EQ(mission->cycles[1].cycle(), 1u);
+  EXPECT_EQ(mission->cycles[2].cycle(), 7u);
+  std::vector<v1::RecordedPlanningCycle> none;
+  EXPECT_EQ(RecordedMissionWriter::Resume(TempPath("no_such.prmission"), &header, &none).status().code(),
+            absl::StatusCode::kNotFound);
+}
+
 TEST(RecordedMissionTest, NotARecordingIsRejected) {
   const std::string path = TempPath("garbage.prmission");
   {
