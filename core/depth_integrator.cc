@@ -490,7 +490,7 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
       int x = v[0], y = v[1], z = v[2];
       const int sx = step[0], sy = step[1], sz = step[2];
       const int wrap_x = sx > 0 ? 0 : mask, wrap_y = sy > 0 ? 0 : mask, wrap_z = sz > 0 ? 0 : mask;
-      const int di_y = sy << shift, di_z = sz << (2 * shift);
+      const int di_y = sy * (1 << shift), di_z = sz * (1 << (2 * shift));  // (a negative value shifted is UB)
       float tmx = t_max[0], tmy = t_max[1], tmz = t_max[2];
       const float tdx = t_delta[0], tdy = t_delta[1], tdz = t_delta[2];
       uint32_t* stamps = nullptr;

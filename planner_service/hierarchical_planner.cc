@@ -123,12 +123,15 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
   const Eigen::Vector3f hi = (map.origin() + map.dims_vox().cast<double>() * map.resolution()).cast<float>();
   PointCloud3f out;
   out.points_m.reserve(cloud.size());
-  if (cloud.has_normals()) out.normals.reserve(cloud.size());
+  // Normals only when there is one per point (PointCloud3f's invariant; a
+  // cloud that breaks it keeps its points, never reads past its normals).
+  const bool normals = cloud.has_normals() && cloud.normals.size() == cloud.size();
+  if (normals) out.normals.reserve(cloud.size());
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3f& p = cloud.points_m[i];
     if ((p.array() < lo.array()).any() || (p.array() >= hi.array()).any()) continue;
     out.points_m.push_back(p);
-    if (cloud.has_normals()) out.normals.push_back(cloud.normals[i]);
+    if (normals) out.normals.push_back(cloud.normals[i]);
   }
   *dropped = static_cast<int64_t>(cloud.size() - out.size());
   return out;

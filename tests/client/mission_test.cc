@@ -34,6 +34,7 @@
 #include "sim/ground_truth.h"
 #include "sim/scene.h"
 #include "spm_service/surface_predictor.h"
+#include "tests/support/sanitizers.h"
 
 namespace predrecon::client {
 namespace {
@@ -643,6 +644,7 @@ void ExpectCompleteMission(const sim::Scene& scene, const std::string& folder) {
 }
 
 TEST(MissionTest, ANarrowBlockEndsComplete) {
+  SKIP_IF_SANITIZED();
   sim::BuildingSpec spec;
   spec.footprint = sim::Footprint::kRectangle;
   spec.length_m = 14.0;
@@ -653,6 +655,7 @@ TEST(MissionTest, ANarrowBlockEndsComplete) {
 }
 
 TEST(MissionTest, AUShapedBuildingEndsComplete) {
+  SKIP_IF_SANITIZED();
   sim::BuildingSpec spec;
   spec.footprint = sim::Footprint::kU;
   spec.length_m = 14.0;

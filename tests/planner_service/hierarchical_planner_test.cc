@@ -16,6 +16,7 @@
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
 #include "sim/renderer.h"
+#include "tests/support/sanitizers.h"
 
 namespace predrecon::planner {
 namespace {
@@ -133,15 +134,15 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsOutsideTheMapAreIgnored) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
-  auto reference = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto reference = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60 * testing::kSanitizerSlowdown)));
   ASSERT_TRUE(reference.ok()) << reference.status();
   for (float far : {-9.9e3f, 30.0f}) {
     PlanInput in = input_;
     in.predicted_surface.points_m[17].x() = far;
     const absl::Time start = absl::Now();
-    auto plan = planner->Plan(in, StopCondition::WithTimeout(absl::Seconds(60)));
+    auto plan = planner->Plan(in, StopCondition::WithTimeout(absl::Seconds(60 * testing::kSanitizerSlowdown)));
     ASSERT_TRUE(plan.ok()) << plan.status();
-    EXPECT_LT(absl::Now() - start, absl::Seconds(20));
+    EXPECT_LT(absl::Now() - start, absl::Seconds(20 * testing::kSanitizerSlowdown));
     EXPECT_THAT(plan->message(), ::testing::HasSubstr("1 outside the map ignored"));
     EXPECT_EQ(plan->uncovered().predicted_points() + 1, reference->uncovered().predicted_points());
     EXPECT_EQ(plan->status(), reference->status());
@@ -296,6 +297,7 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
   ASSERT_TRUE(reference.ok()) << reference.status();
   // A block of predicted points between the drone (y = -7) and the front wall (y = -2.6).
   PlanInput in = input_;
+  in.predicted_surface.normals.clear();  // one per point or none: the block has none
   int blob = 0;
   for (double x = -2.5; x <= 3.5; x += 0.4)
     for (double y = -6.0; y <= -3.2; y += 0.4)
