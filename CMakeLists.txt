@@ -43,6 +43,24 @@ if(PREDRECON_SANITIZE)
   add_compile_options(-fsanitize=${PREDRECON_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
   add_link_options(-fsanitize=${PREDRECON_SANITIZE})
   add_compile_definitions(PREDRECON_SANITIZER_BUILD=1)
+  if(PREDRECON_SANITIZE MATCHES "thread")
+    # Debian's Abseil is not built with TSan: its synchronisation entry points
+    # are wrapped and annotated for TSan in every target (core/tsan_absl_sync.cc).
+    add_library(predrecon_tsan_absl_sync INTERFACE)
+    target_sources(predrecon_tsan_absl_sync INTERFACE ${PROJECT_SOURCE_DIR}/core/tsan_absl_sync.cc)
+    foreach(symbol
+        _ZN4absl7debian35Mutex4LockEv _ZN4absl7debian35Mutex6UnlockEv _ZN4absl7debian35Mutex10ReaderLockEv
+        _ZN4absl7debian35Mutex12ReaderUnlockEv _ZN4absl7debian35Mutex5AwaitERKNS0_9ConditionE
+        _ZN4absl7debian35Mutex17AwaitWithDeadlineERKNS0_9ConditionENS0_4TimeE
+        _ZN4absl7debian37CondVar15WaitWithTimeoutEPNS0_5MutexENS0_8DurationE _ZN4absl7debian37CondVar4WaitEPNS0_5MutexE
+        _ZN4absl7debian312Notification6NotifyEv _ZNK4absl7debian312Notification19WaitForNotificationEv
+        _ZNK4absl7debian312Notification30WaitForNotificationWithTimeoutENS0_8DurationE
+        _ZN4absl7debian37Barrier5BlockEv)
+      target_link_options(predrecon_tsan_absl_sync INTERFACE "LINKER:--wrap=${symbol}")
+    endforeach()
+    target_link_libraries(predrecon_tsan_absl_sync INTERFACE absl::synchronization)
+    link_libraries(predrecon_tsan_absl_sync)
+  endif()
   set(PREDRECON_TIMEOUT_SCALE_DEFAULT 5)
 else()
   set(PREDRECON_TIMEOUT_SCALE_DEFAULT 1)
