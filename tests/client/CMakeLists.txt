@@ -3,6 +3,10 @@ predrecon_add_test(client_colmap_test colmap_test.cc predrecon_client)
 predrecon_add_test(client_trajectory_follower_test trajectory_follower_test.cc predrecon_client)
 predrecon_add_test(client_report_test report_test.cc predrecon_client)
 predrecon_add_test(client_mission_test mission_test.cc predrecon_client)
+# The SPM in its own process, killed and started again (issue 15, item 3).
+add_dependencies(client_mission_test predrecon-server)
+target_compile_definitions(client_mission_test PRIVATE PREDRECON_SERVER_BIN="$<TARGET_FILE:predrecon-server>"
+  PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 predrecon_add_test(client_safety_monitor_test safety_monitor_test.cc predrecon_client)
 predrecon_add_test(client_offline_plan_test offline_plan_test.cc predrecon_client)
 # The dataset's files survive a full disk (issue 15, item 3); reads the PNGs back with OpenCV.

@@ -7,6 +7,8 @@
 #include <google/protobuf/struct.pb.h>
 #include <google/protobuf/util/json_util.h>
 
+#include <signal.h>
+
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
@@ -34,6 +36,7 @@
 #include "sim/ground_truth.h"
 #include "sim/scene.h"
 #include "spm_service/surface_predictor.h"
+#include "tests/support/child_process.h"
 #include "tests/support/sanitizers.h"
 
 namespace predrecon::client {
@@ -591,6 +594,73 @@ TEST(MissionTest, AnSpmRestartedMidMissionIsUsedAgain) {
   const auto first_with = std::find(planner.predicted_points_.begin(), planner.predicted_points_.end(), 2000u);
   ASSERT_NE(first_with, planner.predicted_points_.end());
   for (auto it = first_with; it != planner.predicted_points_.end(); ++it) EXPECT_EQ(*it, 2000u);
+}
+
+// The same with the SPM in its own process (predrecon-server --services=spm,
+// the shipped weights): killed with SIGKILL mid-mission and started again on
+// the same port.
+TEST(MissionTest, AnSpmProcessKilledMidMissionIsUsedAgainOnceRestarted) {
+  const sim::Scene scene = BoxHouse();
+  std::atomic<int> predictions{0};
+  MissionOptions o = FastOptions(scene, TempFolder("spm_killed"), nullptr);
+  std::mutex log_mu;
+  std::vector<std::string> log;
+  o.log = [&](const std::string& line) {
+    std::lock_guard<std::mutex> lock(log_mu);
+    log.push_back(line);
+    std::cout << line << std::endl;
+    if (absl::StrContains(line, "surface prediction from model")) ++predictions;
+  };
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  o.predict_period_s = 0.5;
+  const std::vector<std::string> args = {"--services=spm", "--spm_weights=" PREDRECON_SOURCE_DIR "/models/spm.weights",
+                                         "--spm_device=cpu"};
+  const auto start_server = [&](const std::string& listen, std::string* port) {
+    std::vector<std::string> a = args;
+    a.push_back("--listen=" + listen);
+    testing::Child child = testing::Spawn(PREDRECON_SERVER_BIN, a);
+    std::smatch m;
+    const std::string out =
+        testing::ReadUntil(child.out, std::regex("listening on 127\\.0\\.0\\.1:(\\d+)"), std::chrono::seconds(60), &m);
+    EXPECT_FALSE(m.empty()) << out;
+    if (!m.empty() && port != nullptr) *port = m[1].str();
+    return child;
+  };
+  std::string port;
+  testing::Child server = start_server("127.0.0.1:0", &port);
+  ASSERT_FALSE(port.empty());
+  WaitingPlanner planner;
+  ServiceOptions s;
+  s.spm_address = "127.0.0.1:" + port;
+  s.planner = &planner;
+  auto services = MissionServices::Connect(s);
+  ASSERT_TRUE(services.ok()) << services.status();
+  std::thread restarter([&] {
+    while (predictions < 1) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    std::this_thread::sleep_for(std::chrono::milliseconds(300));
+    kill(server.pid, SIGKILL);
+    testing::WaitExit(server.pid, std::chrono::seconds(10));
+    std::this_thread::sleep_for(std::chrono::milliseconds(500));
+    server = start_server("127.0.0.1:" + port, nullptr);
+    while (predictions < 2 && !planner.done_) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    planner.done_ = true;
+  });
+  auto result = RunMission(scene, o, services->get());
+  restarter.join();
+  kill(server.pid, SIGTERM);
+  testing::WaitExit(server.pid, std::chrono::seconds(20));
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  EXPECT_EQ(result->failed_cycles, 0);
+  EXPECT_EQ(predictions.load(), 2) << "the restarted SPM's predictions were not used";
+  std::lock_guard<std::mutex> log_lock(log_mu);
+  EXPECT_TRUE(Contains(log, "SurfacePrediction is UNAVAILABLE")) << (log.empty() ? "" : log.back());
+  std::lock_guard<std::mutex> lock(planner.mu_);
+  const auto first_with = std::find_if(planner.predicted_points_.begin(), planner.predicted_points_.end(),
+                                       [](std::size_t n) { return n > 0; });
+  ASSERT_NE(first_with, planner.predicted_points_.end());
+  for (auto it = first_with; it != planner.predicted_points_.end(); ++it) EXPECT_GT(*it, 0u);
 }
 
 TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
