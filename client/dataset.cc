@@ -87,19 +87,7 @@ absl::StatusOr<DatasetWriter> DatasetWriter::Resume(const std::string& folder, c
 
 absl::StatusOr<DatasetWriter> DatasetWriter::Create(const std::string& folder, const PinholeCamera& camera,
                                                     double pitch_rad, bool write_images) {
-  DatasetWriter w;
-  w.folder_ = folder;
-  w.camera_ = camera;
-  w.pitch_rad_ = pitch_rad;
-  w.write_images_ = write_images;
-  std::error_code ec;
-  std::filesystem::create_directories(w.image_folder(), ec);
-  if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", w.image_folder(), ": ", ec.message()));
-  w.manifest_ = std::make_unique<std::ofstream>(w.manifest_path(), std::ios::trunc);
-  *w.manifest_ << kManifestHeader;
-  w.manifest_->flush();
-  if (!*w.manifest_) return absl::UnavailableError(absl::StrCat("cannot write ", w.manifest_path()));
-  return w;
+  return Resume(folder, camera, pitch_rad, write_images, {});  // a manifest with its header only
 }
 
 std::string DatasetWriter::FormatManifestRow(const CapturedImage& c, double pitch_rad) {

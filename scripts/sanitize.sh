@@ -43,15 +43,16 @@ if [ ! -f "$DIR/CMakeCache.txt" ]; then
     -DCMAKE_C_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1 -DNDEBUG" \
     -DPREDRECON_SANITIZE="$SANITIZE"
 fi
-echo "[sanitize] building $DIR ($SANITIZE, $JOBS jobs)"
-cmake --build "$DIR" -j "$JOBS"
-[ "$BUILD_ONLY" = 1 ] && exit 0
-
-# Findings abort; reports name the source line.
+# Findings abort; reports name the source line. (Set before the build too: it
+# runs each test binary to list its tests.)
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
 export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
 export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+echo "[sanitize] building $DIR ($SANITIZE, $JOBS jobs)"
+cmake --build "$DIR" -j "$JOBS"
+[ "$BUILD_ONLY" = 1 ] && exit 0
+
 echo "[sanitize] testing $DIR"
 cd "$DIR"
 ctest --output-on-failure -j "$JOBS" "${CTEST_ARGS[@]}"
