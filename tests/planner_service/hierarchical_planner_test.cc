@@ -21,6 +21,11 @@
 namespace predrecon::planner {
 namespace {
 
+// A plan's deadline: `seconds` here, longer under a sanitizer.
+StopCondition Budget(int seconds) {
+  return StopCondition::WithTimeout(absl::Seconds(seconds * ::predrecon::testing::kSanitizerSlowdown));
+}
+
 class HierarchicalPlannerTest : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -69,7 +74,7 @@ class HierarchicalPlannerTest : public ::testing::Test {
 
 TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstView) {
   auto planner = MakeHierarchicalPlanner();
-  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto plan = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   EXPECT_GT(plan->uncovered().predicted_points(), 1000u);  // the unseen sides and the roof
@@ -120,7 +125,7 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
 TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
   input_.predicted_surface = PointCloud3f();
   input_.mode = v1::PLAN_MODE_UNSPECIFIED;
-  auto plan = MakeHierarchicalPlanner()->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto plan = MakeHierarchicalPlanner()->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   EXPECT_EQ(plan->uncovered().predicted_points(), 0u);
@@ -134,15 +139,15 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsOutsideTheMapAreIgnored) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
-  auto reference = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60 * testing::kSanitizerSlowdown)));
+  auto reference = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(reference.ok()) << reference.status();
   for (float far : {-9.9e3f, 30.0f}) {
     PlanInput in = input_;
     in.predicted_surface.points_m[17].x() = far;
     const absl::Time start = absl::Now();
-    auto plan = planner->Plan(in, StopCondition::WithTimeout(absl::Seconds(60 * testing::kSanitizerSlowdown)));
+    auto plan = planner->Plan(in, Budget(60));
     ASSERT_TRUE(plan.ok()) << plan.status();
-    EXPECT_LT(absl::Now() - start, absl::Seconds(20 * testing::kSanitizerSlowdown));
+    EXPECT_LT(absl::Now() - start, absl::Seconds(20 * ::predrecon::testing::kSanitizerSlowdown));
     EXPECT_THAT(plan->message(), ::testing::HasSubstr("1 outside the map ignored"));
     EXPECT_EQ(plan->uncovered().predicted_points() + 1, reference->uncovered().predicted_points());
     EXPECT_EQ(plan->status(), reference->status());
@@ -158,7 +163,7 @@ TEST_F(HierarchicalPlannerTest, TheSameRequestGivesTheSamePlanUnderLoad) {
   options.threads = 2;
   auto planner = MakeHierarchicalPlanner(options);
   const auto plan_once = [&]() {
-    auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+    auto plan = planner->Plan(input_, Budget(120));
     EXPECT_TRUE(plan.ok()) << plan.status();
     if (!plan.ok()) return std::string();
     plan->clear_timings();
@@ -195,7 +200,7 @@ TEST_F(HierarchicalPlannerTest, TheDroneFacesWhereItFliesThroughUnseenSpace) {
   for (const Eigen::Vector3d& start : {Eigen::Vector3d(0.5, -7.0, 2.5), Eigen::Vector3d(-4.0, -6.0, 3.0)}) {
     input_.pose.position_m = start;
     input_.pose.yaw_rad = M_PI / 2;  // facing the house
-    auto plan = MakeHierarchicalPlanner(options)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+    auto plan = MakeHierarchicalPlanner(options)->Plan(input_, Budget(120));
     ASSERT_TRUE(plan.ok()) << plan.status();
     ASSERT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
     const v1::Trajectory& t = plan->trajectory();
@@ -216,7 +221,7 @@ TEST_F(HierarchicalPlannerTest, ADroneInUnseenSpaceIsNotHeldThere) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   input_.params.set_known_free_radius_m(30.0);
-  auto plan = MakeHierarchicalPlanner(options)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+  auto plan = MakeHierarchicalPlanner(options)->Plan(input_, Budget(120));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   EXPECT_THAT(plan->message(), ::testing::HasSubstr("unseen space near the drone allowed"));
@@ -235,7 +240,7 @@ TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePla
   v1::MissionState state;
   for (int plan = 1; plan <= 3; ++plan) {
     input_.state = state;
-    auto r = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+    auto r = planner->Plan(input_, Budget(120));
     ASSERT_TRUE(r.ok()) << r.status();
     EXPECT_EQ(r->status(), v1::PLAN_STATUS_NO_PATH) << r->message();
     EXPECT_EQ(r->state().cycle(), static_cast<uint32_t>(plan));
@@ -248,9 +253,9 @@ TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePla
   ASSERT_GE(state.given_up_size(), 1);
   for (const v1::GivenUpRegion& g : state.given_up()) EXPECT_EQ(g.reason(), v1::GIVE_UP_REASON_UNREACHABLE);
   EXPECT_EQ(state.target_failures(), 0u);
-  const uint32_t before = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)))->uncovered().total_points();
+  const uint32_t before = planner->Plan(input_, Budget(120))->uncovered().total_points();
   input_.state = state;
-  auto after = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(120)));
+  auto after = planner->Plan(input_, Budget(120));
   ASSERT_TRUE(after.ok());
   EXPECT_THAT(after->message(), ::testing::HasSubstr("given up"));
   EXPECT_LT(after->uncovered().total_points(), before);
@@ -266,11 +271,11 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete)
   auto planner = MakeHierarchicalPlanner(options);
   input_.predicted_surface = PointCloud3f();
   input_.params.set_enable_frontier_fallback(false);
-  auto without = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto without = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(without.ok()) << without.status();
   EXPECT_EQ(without->status(), v1::PLAN_STATUS_COMPLETE) << without->message();
   input_.params.clear_enable_frontier_fallback();
-  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto plan = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   EXPECT_THAT(plan->message(), ::testing::HasSubstr("the frontier next to the building"));
@@ -293,7 +298,7 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
-  auto reference = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto reference = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(reference.ok()) << reference.status();
   // A block of predicted points between the drone (y = -7) and the front wall (y = -2.6).
   PlanInput in = input_;
@@ -302,7 +307,7 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
   for (double x = -2.5; x <= 3.5; x += 0.4)
     for (double y = -6.0; y <= -3.2; y += 0.4)
       for (double z = 0.6; z <= 4.6; z += 0.4, ++blob) in.predicted_surface.points_m.emplace_back(x, y, z);
-  auto plan = planner->Plan(in, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto plan = planner->Plan(in, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   // The block's points the drone's camera saw through are left out of S_I
@@ -329,7 +334,7 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
   input_.time_s = 500.0;
-  auto first = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto first = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
   EXPECT_EQ(first->state().coverage_gain_time_s(), 500.0);  // the first plan starts the clock
@@ -338,14 +343,14 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   // The same map 100 s later: no gain, but not long enough.
   input_.state = first->state();
   input_.time_s = 600.0;
-  auto later = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto later = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(later.ok()) << later.status();
   EXPECT_EQ(later->status(), v1::PLAN_STATUS_OK) << later->message();
   EXPECT_EQ(later->state().coverage_gain_time_s(), 500.0);
   // 120 s after the last gain: COMPLETE, and why, with the frontier fallback left out.
   input_.state = later->state();
   input_.time_s = 620.0;
-  auto done = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto done = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(done.ok()) << done.status();
   EXPECT_EQ(done->status(), v1::PLAN_STATUS_COMPLETE) << done->message();
   EXPECT_THAT(done->message(), ::testing::HasSubstr("no more surface covered or observed in 120 s of flight"));
@@ -355,7 +360,7 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   smaller.set_best_covered_voxels(covered / 2);
   smaller.set_best_observed_voxels(observed / 2);
   input_.state = smaller;
-  auto gained = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto gained = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(gained.ok()) << gained.status();
   EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
   EXPECT_EQ(gained->state().coverage_gain_time_s(), 620.0);
@@ -366,7 +371,7 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   higher.set_best_observed_voxels(observed * 2);
   input_.state = higher;
   input_.time_s = 560.0;
-  auto fell = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto fell = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(fell.ok()) << fell.status();
   EXPECT_EQ(fell->state().coverage_gain_time_s(), 500.0);
   EXPECT_EQ(fell->state().best_observed_voxels(), observed);
@@ -388,14 +393,14 @@ TEST_F(HierarchicalPlannerTest, TheFrontierIsGivenUpWhenItsViewsShowNothingNew) 
   state.set_frontier_views_without_gain(2);
   state.set_frontier_surface_voxels(1000000);  // far more surface than the map holds: no gain
   input_.state = state;
-  auto plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto plan = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_COMPLETE) << plan->message();
   EXPECT_THAT(plan->message(), ::testing::HasSubstr("showed under 1 % more surface in 3 views"));
   // The same, but the map now holds more surface than at the last gain.
   state.set_frontier_surface_voxels(10);
   input_.state = state;
-  plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  plan = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   EXPECT_EQ(plan->state().frontier_views_without_gain(), 0u);
@@ -407,11 +412,11 @@ TEST_F(HierarchicalPlannerTest, TheFrontierIsGivenUpWhenItsViewsShowNothingNew) 
   state.set_frontier_gain_time_s(40.0);
   input_.state = state;
   input_.time_s = 89.0;
-  plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  plan = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
   input_.time_s = 90.0;
-  plan = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  plan = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_COMPLETE) << plan->message();
   EXPECT_THAT(plan->message(), ::testing::HasSubstr("in 0 views reached and 50 s"));
@@ -423,7 +428,7 @@ TEST_F(HierarchicalPlannerTest, ATargetIsGivenUpAfterEightPlansInAll) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
-  auto first = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto first = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
   ASSERT_EQ(first->state().attempts_size(), 1);
@@ -434,7 +439,7 @@ TEST_F(HierarchicalPlannerTest, ATargetIsGivenUpAfterEightPlansInAll) {
   *a->mutable_centroid_m() = first->state().target_centroid_m();
   a->set_plans(7);
   input_.state = state;
-  auto eighth = planner->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto eighth = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(eighth.ok()) << eighth.status();
   ASSERT_EQ(eighth->state().given_up_size(), 1) << eighth->message();
   EXPECT_EQ(eighth->state().given_up(0).reason(), v1::GIVE_UP_REASON_NO_PROGRESS);
@@ -448,11 +453,11 @@ TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
   auto stateless = MakeHierarchicalPlanner(no_cache);
   auto cached = MakeHierarchicalPlanner();
   input_.map_crc32 = 1234;
-  auto reference = stateless->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto reference = stateless->Plan(input_, Budget(60));
   ASSERT_TRUE(reference.ok()) << reference.status();
   // The first request fills the cache, the second reuses the map, the ESDF and S_I.
   for (int k = 0; k < 2; ++k) {
-    auto plan = cached->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+    auto plan = cached->Plan(input_, Budget(60));
     ASSERT_TRUE(plan.ok()) << plan.status();
     EXPECT_EQ(plan->status(), reference->status());
     ASSERT_EQ(plan->global_viewpoints_size(), reference->global_viewpoints_size());
@@ -467,13 +472,13 @@ TEST_F(HierarchicalPlannerTest, ParallelAndSerialScoringGiveTheSamePlans) {
   HierarchicalPlannerOptions serial;
   serial.cache_drones = 0;
   serial.threads = 1;
-  auto reference = MakeHierarchicalPlanner(serial)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+  auto reference = MakeHierarchicalPlanner(serial)->Plan(input_, Budget(60));
   ASSERT_TRUE(reference.ok()) << reference.status();
   ASSERT_GT(reference->global_viewpoints_size(), 1);
   for (int threads : {2, 3}) {
     HierarchicalPlannerOptions parallel = serial;
     parallel.threads = threads;
-    auto plan = MakeHierarchicalPlanner(parallel)->Plan(input_, StopCondition::WithTimeout(absl::Seconds(60)));
+    auto plan = MakeHierarchicalPlanner(parallel)->Plan(input_, Budget(60));
     ASSERT_TRUE(plan.ok()) << plan.status();
     EXPECT_EQ(plan->status(), reference->status());
     ASSERT_EQ(plan->clusters_size(), reference->clusters_size());
