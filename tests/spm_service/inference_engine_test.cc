@@ -318,10 +318,13 @@ TEST_F(InferenceEngineTest, ShutdownAnswersQueuedCallersUnavailable) {
   o.batch_window_ms = 5000;
   auto engine = MakeEngine(o);
   ASSERT_TRUE(engine);
-  auto pending = std::async(std::launch::async, [&] {
+  // The caller holds the engine itself, not `engine`, which this thread
+  // resets (reading the unique_ptr there raced with the reset: ThreadSanitizer).
+  InferenceEngine* raw = engine.get();
+  auto pending = std::async(std::launch::async, [raw] {
     PredictionInput input;
     input.partial_surface = Box({6, 6, 6}, {0, 0, 3}, 500, 1);
-    return engine->Predict(input, StopCondition());
+    return raw->Predict(input, StopCondition());
   });
   absl::SleepFor(absl::Milliseconds(150));  // queued, waiting for the window
   const absl::Time start = absl::Now();
