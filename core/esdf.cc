@@ -543,6 +543,12 @@ double Esdf::Distance(const Eigen::Vector3d& p_m, Eigen::Vector3d* gradient) con
   // Trilinear interpolation between the 8 voxel centres around p.
   const double res = map_->resolution();
   const Eigen::Vector3d g = (p_m - map_->origin()) / res - Eigen::Vector3d::Constant(0.5);
+  // All 8 neighbours outside the map (or p not finite: a diverged optimizer
+  // step): the distance is the cap everywhere around, with no gradient.
+  if (!((g.array() >= -1.0).all() && (g.array() < map_->dims_vox().cast<double>().array()).all())) {
+    if (gradient) gradient->setZero();
+    return options_.max_distance_m;
+  }
   const Eigen::Vector3i base = g.array().floor().cast<int>();
   const Eigen::Vector3d f = g - base.cast<double>();
   double c[2][2][2];

@@ -20,6 +20,20 @@ namespace predrecon {
 // size grids or index cells by coordinates may rely on the limit.
 inline constexpr double kWorldLimit_m = 1.0e4;
 
+// floor(g) of a grid coordinate as a cell index, defined for any double: a
+// coordinate beyond +-2^24 cells (far outside any grid within the world
+// limit) or NaN comes back as -2^24 or 2^24, outside every grid, instead of
+// the undefined behaviour of casting it to int.
+inline Eigen::Vector3i FloorToCell(const Eigen::Vector3d& g) {
+  constexpr double kMax = 1 << 24;
+  Eigen::Vector3i c;
+  for (int i = 0; i < 3; ++i) {
+    const double f = std::floor(g[i]);
+    c[i] = static_cast<int>(f >= -kMax && f <= kMax ? f : (f > 0 ? kMax : -kMax));  // NaN: -kMax
+  }
+  return c;
+}
+
 // The paper's 4-DoF pose (position and yaw) in the world frame.
 struct Pose4 {
   Eigen::Vector3d position_m = Eigen::Vector3d::Zero();

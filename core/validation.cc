@@ -192,9 +192,12 @@ absl::Status ValidateCameraModel(const v1::CameraModel& camera, const std::strin
 }
 
 absl::Status ValidateDynamicLimits(const v1::DynamicLimits& limits, const std::string& field) {
-  RETURN_IF_ERROR(ValidatePositive(limits.max_velocity_mps(), Sub(field, "max_velocity_mps")));
-  RETURN_IF_ERROR(ValidatePositive(limits.max_acceleration_mps2(), Sub(field, "max_acceleration_mps2")));
-  return ValidatePositive(limits.max_yaw_rate_radps(), Sub(field, "max_yaw_rate_radps"));
+  RETURN_IF_ERROR(
+      ValidateInRange(limits.max_velocity_mps(), kMinSpeed_mps, kMaxSpeed_mps, Sub(field, "max_velocity_mps")));
+  RETURN_IF_ERROR(ValidateInRange(limits.max_acceleration_mps2(), kMinAcceleration_mps2, kMaxAcceleration_mps2,
+                                  Sub(field, "max_acceleration_mps2")));
+  return ValidateInRange(limits.max_yaw_rate_radps(), kMinYawRate_radps, kMaxYawRate_radps,
+                         Sub(field, "max_yaw_rate_radps"));
 }
 
 absl::Status ValidateMissionConfig(const v1::MissionConfig& config, const std::string& field) {

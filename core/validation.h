@@ -32,6 +32,13 @@ struct RequestLimits {
 // world limit kWorldLimit_m (core/geometry.h), the drone's state within these.
 inline constexpr double kMaxSpeed_mps = 100.0;
 inline constexpr double kMaxAcceleration_mps2 = 1000.0;
+inline constexpr double kMaxYawRate_radps = 100.0;
+// The dynamic limits a mission may fly with: the time a trajectory takes is its
+// length over these, so a limit near zero (1e-260 m/s, from a fuzzer) makes
+// every leg last longer than the universe and the optimiser's steps overflow.
+inline constexpr double kMinSpeed_mps = 0.01;
+inline constexpr double kMinAcceleration_mps2 = 0.01;
+inline constexpr double kMinYawRate_radps = 0.001;
 // Largest distance-like parameter (radii, cluster sizes, margins, heights).
 inline constexpr double kMaxParamDistance_m = 1000.0;
 

@@ -74,7 +74,7 @@ class VoxelMap {
 
   // --- Indexing -----------------------------------------------------------
   Eigen::Vector3i VoxelIndex(const Eigen::Vector3d& p_m) const {
-    return ((p_m - origin_m_) * inv_resolution_).array().floor().cast<int>();
+    return FloorToCell((p_m - origin_m_) * inv_resolution_);
   }
   Eigen::Vector3d VoxelCenter(const Eigen::Vector3i& v) const {
     return origin_m_ + (v.cast<double>().array() + 0.5).matrix() * options_.resolution_m;

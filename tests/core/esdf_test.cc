@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <random>
 
 #include <gtest/gtest.h>
@@ -120,6 +121,27 @@ TEST_F(EsdfTest, InterpolatedDistanceAndGradientNearAWall) {
   Eigen::Vector3i closest;
   ASSERT_TRUE(esdf_->ClosestObstacle(Eigen::Vector3i(9, 7, 7), &closest));
   EXPECT_EQ(closest, Eigen::Vector3i(5, 7, 7));
+}
+
+// A diverged optimiser step asks for the distance far outside the map, or at
+// NaN (the trajectory optimiser on a PlanRequest with max_velocity_mps = 1e-260,
+// found by fuzz_plan_request): the cap, no gradient, and no int cast of a
+// coordinate beyond int's range (undefined behaviour, caught by UBSan).
+TEST_F(EsdfTest, FarAwayAndNonFinitePointsAreAtTheCapWithNoGradient) {
+  std::vector<Eigen::Vector3i> occ, freed;
+  for (int y = 0; y < 24; ++y)
+    for (int z = 0; z < 16; ++z) Set(map_.get(), Eigen::Vector3i(0, y, z), true, &occ, &freed);
+  esdf_->Update(occ, freed);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  for (const Eigen::Vector3d& p : {Eigen::Vector3d(-4.58e11, 1, 1), Eigen::Vector3d(1, 3e300, 1),
+                                   Eigen::Vector3d(nan, 1, 1), Eigen::Vector3d(-0.2, 1, 1)}) {
+    Eigen::Vector3d gradient = Eigen::Vector3d::Constant(7);
+    EXPECT_EQ(esdf_->Distance(p, &gradient), 0.8) << p.transpose();
+    EXPECT_EQ(gradient, Eigen::Vector3d::Zero()) << p.transpose();
+    EXPECT_FALSE(map_->InMap(p)) << p.transpose();
+  }
+  // Within a voxel of the map the wall still pulls the distance below the cap.
+  EXPECT_LT(esdf_->Distance(Eigen::Vector3d(-0.04, 1, 1)), 0.75);
 }
 
 }  // namespace

@@ -262,6 +262,16 @@ TEST(ValidationTest, MissionConfigRanges) {
   r = ValidPlanRequest();
   r.mutable_config()->mutable_limits()->set_max_velocity_mps(0);
   ExpectInvalid(ValidatePlanRequest(r), "config.limits.max_velocity_mps");
+  // Positive but absurd (found by fuzz_plan_request: every leg would take 1e260 s).
+  r.mutable_config()->mutable_limits()->set_max_velocity_mps(1.6259748538252645e-260);
+  ExpectInvalid(ValidatePlanRequest(r), "config.limits.max_velocity_mps");
+  r = ValidPlanRequest();
+  r.mutable_config()->mutable_limits()->set_max_acceleration_mps2(1e-300);
+  ExpectInvalid(ValidatePlanRequest(r), "config.limits.max_acceleration_mps2");
+  r = ValidPlanRequest();
+  r.mutable_config()->mutable_limits()->set_max_yaw_rate_radps(1e9);
+  ExpectInvalid(ValidatePlanRequest(r), "config.limits.max_yaw_rate_radps");
+  r = ValidPlanRequest();
   r = ValidPlanRequest();
   r.mutable_config()->mutable_target_bounds()->mutable_min_m()->set_z(20);
   ExpectInvalid(ValidatePlanRequest(r), "config.target_bounds");
