@@ -48,7 +48,11 @@ fi
 export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1:check_initialization_order=1${ASAN_OPTIONS:+:$ASAN_OPTIONS}"
 export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1${UBSAN_OPTIONS:+:$UBSAN_OPTIONS}"
 export LSAN_OPTIONS="suppressions=$PWD/scripts/lsan.supp${LSAN_OPTIONS:+:$LSAN_OPTIONS}"
-export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
+# ignore_noninstrumented_modules: the memory accesses that interceptors see
+# (memcpy, memmove, ...) are checked only when our instrumented code makes the
+# call, not from inside Debian's uninstrumented libraries (gRPC, Abseil,
+# libstdc++), whose ordering TSan cannot see.
+export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:ignore_noninstrumented_modules=1:suppressions=$PWD/scripts/tsan.supp${TSAN_OPTIONS:+:$TSAN_OPTIONS}"
 echo "[sanitize] building $DIR ($SANITIZE, $JOBS jobs)"
 cmake --build "$DIR" -j "$JOBS"
 [ "$BUILD_ONLY" = 1 ] && exit 0

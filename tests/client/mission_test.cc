@@ -315,6 +315,7 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
 
   // The report.
   const google::protobuf::Struct report = ReadJson(out + "/report.json");
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   const auto& f = report.fields();
   for (const char* key : {"path_length_m", "flight_time_s", "images", "planning_cycles", "coverage", "collisions",
                           "compute_ms", "coverage_details"}) {
@@ -756,6 +757,7 @@ TEST(MissionTest, TheSameMissionGivesTheSameFigures) {
     EXPECT_GT(result->path_length_m, 5.0);
     reports.push_back(ReadJson(o.out_dir + "/report.json"));
   }
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   for (const char* key : {"path_length_m", "flight_time_s", "images", "planning_cycles", "coverage", "collisions",
                           "safety_stops", "failed_cycles"}) {
     ASSERT_TRUE(reports[0].fields().contains(key)) << key;
@@ -811,6 +813,7 @@ TEST(MissionTest, SendsTheMissionStateBackUnchanged) {
   // Six NO_PATH in a row: the drone held its position (no side-steps).
   for (int i = 1; i <= 6; ++i) EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
   const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   const auto& given_up = report.fields().at("given_up").struct_value().fields();
   EXPECT_EQ(given_up.at("regions").number_value(), 2);
   EXPECT_EQ(given_up.at("unreachable").number_value(), 1);
@@ -899,6 +902,7 @@ TEST(MissionTest, OrbitMapPriorFliesTheOrbitThenCoversItsMap) {
   EXPECT_GT(result->path_length_m, 0.95 * loop);
   EXPECT_GT(planner.times_[0], loop / o.config.limits().max_velocity_mps());
   const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   EXPECT_EQ(report.fields().at("method").string_value(), "plan3d");
   EXPECT_EQ(report.fields().at("prior").string_value(), "orbit_map");
   EXPECT_GT(report.fields().at("coverage").number_value(), 0.3) << "an orbit sees most walls";

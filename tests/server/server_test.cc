@@ -20,6 +20,7 @@
 
 #include "absl/synchronization/notification.h"
 #include "core/proto_convert.h"
+#include "core/tsan_annotations.h"
 #include "planner_service/planner.h"
 #include "predrecon/v1/planner.grpc.pb.h"
 #include "predrecon/v1/spm.grpc.pb.h"
@@ -291,8 +292,11 @@ TEST(ServerTest, SurvivesGarbage) {
       grpc::ClientContext ctx;
       SetDeadline(&ctx);
       std::promise<grpc::Status> done;
-      generic.UnaryCall(&ctx, method, grpc::StubOptions(), &request, &response,
-                        [&done](grpc::Status s) { done.set_value(s); });
+      TsanHandOff(&done);  // the callback runs on one of gRPC's threads
+      generic.UnaryCall(&ctx, method, grpc::StubOptions(), &request, &response, [&done](grpc::Status s) {
+        TsanReceive(&done);
+        done.set_value(s);
+      });
       const grpc::Status s = done.get_future().get();
       // Undecodable bytes fail to parse (gRPC answers INTERNAL); bytes that
       // happen to parse fail validation. Never OK, never a hang.

@@ -3,6 +3,7 @@
 #include <fcntl.h>
 #include <poll.h>
 #include <signal.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,6 +18,9 @@ Child Spawn(const std::string& binary, const std::vector<std::string>& args) {
   Child child;
   child.pid = fork();
   if (child.pid == 0) {
+    // A test that crashes (or is killed by ctest's timeout) takes its servers
+    // with it instead of leaving them running.
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
     dup2(pipefd[1], 1);
     dup2(pipefd[1], 2);
     close(pipefd[0]);

@@ -20,6 +20,7 @@
 
 #include "core/recorded_mission.h"
 #include "tests/support/child_process.h"
+#include "tests/support/sanitizers.h"
 #include "tests/support/requests.h"
 #include "tools/loadtest/workload.h"
 
@@ -146,6 +147,7 @@ TEST_F(LoadtestProcessTest, RateModeSendsTheCountWithoutErrors) {
   const int rc = RunLoadtest("rate", {"--target=" + *address_, "--mode=rate", "--rate=10", "--count=20"}, &report,
                              &output);
   EXPECT_EQ(rc, 0) << output;
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   ExpectHealthy(report, 20, output);
   EXPECT_THAT(output, HasSubstr("| Plan |"));
   EXPECT_THAT(output, HasSubstr("sent "));  // progress on stderr
@@ -164,6 +166,7 @@ TEST_F(LoadtestProcessTest, CadenceModeSendsWhatTheScheduleHoldsForTheDuration) 
   const int rc = RunLoadtest("cadence", {"--target=" + *address_, "--mode=cadence", "--speed=2", "--duration_s=3"},
                              &report, &output);
   EXPECT_EQ(rc, 0) << output;
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   ExpectHealthy(report, expected, output);
 }
 
@@ -173,6 +176,7 @@ TEST_F(LoadtestProcessTest, ClosedModeWithConcurrencyTwo) {
   const int rc = RunLoadtest("closed", {"--target=" + *address_, "--mode=closed", "--concurrency=2", "--count=16"},
                              &report, &output);
   EXPECT_EQ(rc, 0) << output;
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   ExpectHealthy(report, 16, output);
   EXPECT_EQ(report.fields().at("run").struct_value().fields().at("concurrency").number_value(), 2);
 }
@@ -197,6 +201,7 @@ TEST_F(LoadtestProcessTest, AnUnreachableTargetIsReportedAsUnavailable) {
                              &report, &output);
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(15));
   EXPECT_EQ(rc, 3) << output;
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   const Fields& all = report.fields().at("rpcs").struct_value().fields().at("all").struct_value().fields();
   EXPECT_EQ(all.at("completed").number_value(), 8);
   EXPECT_EQ(all.at("ok").number_value(), 0);

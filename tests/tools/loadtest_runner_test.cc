@@ -17,6 +17,7 @@
 #include "predrecon/v1/planner.grpc.pb.h"
 #include "predrecon/v1/spm.grpc.pb.h"
 #include "tests/support/requests.h"
+#include "tests/support/sanitizers.h"
 #include "tools/loadtest/report.h"
 #include "tools/loadtest/runner.h"
 
@@ -170,7 +171,10 @@ TEST(LoadtestRunnerTest, ClosedLoopKeepsTheConcurrency) {
 }
 
 TEST(LoadtestRunnerTest, DeadlinesAreKeptAndReportedAsDeadlineExceeded) {
-  FakeServer server(std::chrono::milliseconds(400));
+  // The server holds each call far past its deadline (longer under a sanitizer, where sending
+  // lags the schedule more).
+  const int hold_ms = 400 * testing::kSanitizerSlowdown;
+  FakeServer server{std::chrono::milliseconds(hold_ms)};
   const std::vector<Recording> recordings = Recordings(/*with_predict=*/false);
   ScheduleOptions so;
   so.mode = Mode::kRate;
@@ -185,7 +189,7 @@ TEST(LoadtestRunnerTest, DeadlinesAreKeptAndReportedAsDeadlineExceeded) {
   ASSERT_EQ(result->calls.size(), 4u);
   for (const CallRecord& c : result->calls) {
     EXPECT_EQ(c.code, static_cast<int>(grpc::StatusCode::DEADLINE_EXCEEDED));
-    EXPECT_LT(c.latency_ms, 350);
+    EXPECT_LT(c.latency_ms, hold_ms - 50);
   }
   EXPECT_FALSE(result->first_error_by_code[4].empty());
 }

@@ -12,6 +12,7 @@
 
 #include "core/recorded_mission.h"
 #include "tests/support/requests.h"
+#include "tests/support/sanitizers.h"
 #include "tools/loadtest/report.h"
 #include "tools/loadtest/workload.h"
 
@@ -307,6 +308,7 @@ TEST(LoadtestReportTest, JsonParsesAndCarriesTheFigures) {
   const std::string json = ToJson(Summarize(Description(), SyntheticRun(), 10));
   google::protobuf::Struct root;
   ASSERT_TRUE(google::protobuf::util::JsonStringToMessage(json, &root).ok()) << json;
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
   const auto& rpcs = root.fields().at("rpcs").struct_value().fields();
   const auto& plan = rpcs.at("Plan").struct_value().fields();
   EXPECT_EQ(plan.at("completed").number_value(), 103);

@@ -13,6 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/report.h"
+#include "core/tsan_annotations.h"
 
 namespace predrecon::loadtest {
 
@@ -29,12 +30,6 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-struct Call {
-  grpc::ClientContext context;
-  grpc::ByteBuffer request, response;
-  CallRecord record;
-};
-
 // What the callbacks share with the sending thread.
 struct Shared {
   std::mutex mu;
@@ -44,6 +39,46 @@ struct Shared {
   std::vector<std::string> first_error = std::vector<std::string>(17);
   int64_t sent = 0, errors = 0;
   Clock::time_point last_completion;
+};
+
+// One call in flight: gRPC runs OnDone on one of its threads when the call
+// ends. Everything the sending thread wrote to the call is handed over to that
+// thread (TsanHandOff/TsanReceive: gRPC's own ordering is invisible to TSan).
+class Call : public grpc::ClientUnaryReactor {
+ public:
+  Call(Shared* shared, Clock::time_point due) : shared_(shared), due_(due) {}
+
+  grpc::ClientContext context;
+  grpc::ByteBuffer request, response;
+  CallRecord record;
+
+  void OnDone(const grpc::Status& status) override {
+    TsanReceive(this);
+    const Clock::time_point now = Clock::now();
+    CallRecord done = record;
+    done.latency_ms = std::chrono::duration<double, std::milli>(now - due_).count();
+    done.code = static_cast<int>(status.error_code());
+    done.response_bytes = status.ok() ? static_cast<int64_t>(response.Length()) : 0;
+    Shared* shared = shared_;
+    // The call is gone before RunLoad can see it completed (its return
+    // destroys what the call borrows).
+    delete this;
+    std::lock_guard<std::mutex> lock(shared->mu);
+    shared->records.push_back(done);
+    if (!status.ok()) {
+      ++shared->errors;
+      const int code = std::clamp(done.code, 0, 16);
+      if (shared->first_error[code].empty())
+        shared->first_error[code] = status.error_message().empty() ? "(no message)" : status.error_message();
+    }
+    --shared->outstanding;
+    shared->last_completion = std::max(shared->last_completion, now);
+    shared->cv.notify_all();
+  }
+
+ private:
+  Shared* const shared_;
+  const Clock::time_point due_;
 };
 
 double Seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
@@ -144,7 +179,7 @@ absl::StatusOr<RunResult> RunLoad(const RunOptions& options, Schedule* schedule,
       if (stopped()) break;
     }
     const RecordedCall& recorded = recordings[send->recording].calls[send->call];
-    auto* call = new Call;
+    auto* call = new Call(&shared, due);
     call->record.rpc = recorded.rpc;
     call->record.drone = send->drone;
     call->record.scheduled_s = Seconds(due - t0);
@@ -161,29 +196,10 @@ absl::StatusOr<RunResult> RunLoad(const RunOptions& options, Schedule* schedule,
       ++shared.sent;
     }
     result.schedule_end_s = call->record.sent_s;
-    stubs[send->drone]->UnaryCall(&call->context, RpcMethod(recorded.rpc), grpc::StubOptions(), &call->request,
-                                  &call->response, [call, due, &shared](grpc::Status status) {
-                                    const Clock::time_point now = Clock::now();
-                                    CallRecord record = call->record;
-                                    record.latency_ms = std::chrono::duration<double, std::milli>(now - due).count();
-                                    record.code = static_cast<int>(status.error_code());
-                                    record.response_bytes = status.ok() ? static_cast<int64_t>(call->response.Length()) : 0;
-                                    // The call is gone before RunLoad can see it completed (its
-                                    // return destroys what the call borrows).
-                                    delete call;
-                                    std::lock_guard<std::mutex> lock(shared.mu);
-                                    shared.records.push_back(record);
-                                    if (!status.ok()) {
-                                      ++shared.errors;
-                                      const int code = std::clamp(record.code, 0, 16);
-                                      if (shared.first_error[code].empty())
-                                        shared.first_error[code] = status.error_message().empty() ? "(no message)"
-                                                                                                  : status.error_message();
-                                    }
-                                    --shared.outstanding;
-                                    shared.last_completion = std::max(shared.last_completion, now);
-                                    shared.cv.notify_all();
-                                  });
+    TsanHandOff(call);  // gRPC hands the call to its callback thread
+    stubs[send->drone]->PrepareUnaryCall(&call->context, RpcMethod(recorded.rpc), grpc::StubOptions(), &call->request,
+                                         &call->response, call);
+    call->StartCall();
   }
   result.stopped = stopped();
 
