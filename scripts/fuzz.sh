@@ -8,7 +8,7 @@
 #
 #   scripts/fuzz.sh [--seconds=60] [--targets=a,b,...] [--dir=build-fuzz] [--jobs=N]
 #                   [--build-only] [--if-available] [--fresh-corpus] [--summary=FILE]
-#                   [--seed=N]
+#                   [--seed=N] [--workers=N]
 #
 #   FUZZ_SECONDS, FUZZ_TARGETS, FUZZ_JOBS   the same as the flags (flags win)
 #   --if-available   exit 0 with a note when clang or libFuzzer is missing
@@ -16,6 +16,10 @@
 #   --fresh-corpus   start from the committed seeds only, in build-fuzz/corpus-fresh/
 #                    (what `make test` uses: libFuzzer first runs its whole working
 #                    corpus, which after long runs takes minutes for plan_request)
+#   --workers=N      N libFuzzer processes per target on the same working corpus
+#                    (each its own seed and log, <target>.<i>.log; they pick up
+#                    each other's new inputs as libFuzzer rereads the folder):
+#                    the summary adds their executions and rates (default 1)
 #   --seed=N         libFuzzer's random seed (default 0: a new one per run). `make
 #                    test` fixes it: a fresh clone tries the same mutations in the
 #                    same order every time (as far as the time limit lets it get)
@@ -39,6 +43,7 @@ IF_AVAILABLE=0
 FRESH=0
 SUMMARY=""
 SEED=0
+WORKERS=1
 for a in "$@"; do
   case "$a" in
     --seconds=*) SECONDS_PER_TARGET=${a#*=} ;;
@@ -50,7 +55,8 @@ for a in "$@"; do
     --fresh-corpus) FRESH=1 ;;
     --summary=*) SUMMARY=${a#*=} ;;
     --seed=*) SEED=${a#*=} ;;
-    -h|--help) sed -n '2,31p' "$0"; exit 0 ;;
+    --workers=*) WORKERS=${a#*=} ;;
+    -h|--help) sed -n '2,35p' "$0"; exit 0 ;;
     *) echo "fuzz.sh: unknown argument $a" >&2; exit 2 ;;
   esac
 done
@@ -133,15 +139,34 @@ for t in $TARGETS; do
   c=${CORPUS[$t]:-$t}
   seeds=("fuzz/corpus/$c")
   [[ -d "fuzz/regressions/$c" ]] && seeds+=("fuzz/regressions/$c")
-  echo "[fuzz] $t: ${SECONDS_PER_TARGET} s, -max_len=${MAX_LEN[$t]}"
+  workers_note=""
+  ((WORKERS > 1)) && workers_note=", $WORKERS workers"
+  echo "[fuzz] $t: ${SECONDS_PER_TARGET} s, -max_len=${MAX_LEN[$t]}$workers_note"
   start=$(date +%s)
   rc=0
-  "$DIR/bin/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -max_len="${MAX_LEN[$t]}" -timeout="$TIMEOUT_S" \
-    -rss_limit_mb="$RSS_LIMIT_MB" -seed="$SEED" -print_final_stats=1 -artifact_prefix="$art/" "$work" "${seeds[@]}" \
-    >"$log" 2>&1 || rc=$?
+  pids=()
+  logs=()
+  for ((w = 0; w < WORKERS; ++w)); do
+    wlog=$log
+    ((WORKERS > 1)) && wlog="$DIR/logs/$t.$w.log"
+    wseed=$SEED
+    ((SEED != 0)) && wseed=$((SEED + w))
+    logs+=("$wlog")
+    # -reload: each worker rereads the corpus folder now and then and so picks
+    # up what the others found.
+    "$DIR/bin/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -max_len="${MAX_LEN[$t]}" -timeout="$TIMEOUT_S" \
+      -rss_limit_mb="$RSS_LIMIT_MB" -seed="$wseed" -reload=1 -print_final_stats=1 -artifact_prefix="$art/" \
+      "$work" "${seeds[@]}" >"$wlog" 2>&1 &
+    pids+=($!)
+  done
+  for pid in "${pids[@]}"; do wait "$pid" || rc=$?; done
   took=$(( $(date +%s) - start ))
-  stat() { grep -m1 "stat::$1:" "$log" | awk '{print $2}'; }
-  execs=$(stat number_of_executed_units); rate=$(stat average_exec_per_sec); rss=$(stat peak_rss_mb)
+  # Executions and rates add up over the workers; the peak RSS is the largest.
+  stat() { cat "${logs[@]}" | awk -v k="stat::$1:" -v how="$2" \
+    '$1 == k { n++; if (how == "max") { if ($2 > v) v = $2 } else v += $2 } END { if (n) print v }'; }
+  execs=$(stat number_of_executed_units sum); rate=$(stat average_exec_per_sec sum); rss=$(stat peak_rss_mb max)
+  log=${logs[0]}
+  for l in "${logs[@]}"; do grep -q -E 'ERROR: |runtime error: ' "$l" && log=$l && break; done
   corpus=$(find "$work" -type f | wc -l)
   result="ok"
   if ((rc != 0)); then

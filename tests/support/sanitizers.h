@@ -35,11 +35,11 @@ inline constexpr bool kSanitized = false;
 // protobuf 3.21's Map<std::string, Value> (the fields of google::protobuf::Struct, which the tests
 // use to read JSON reports) crashes in code compiled with gcc 12's -fsanitize=thread, even filled
 // and read on one thread (a SEGV in Map::InnerMap's bucket walk; Map<std::string, int> works).
-// A test that reads a report through Struct skips those checks under TSan, after the run that wrote
-// the report has run under TSan and its exit status has been checked.
+// A test that reads a report through Struct skips those checks under TSan (placed after the run that
+// wrote the report, so that run is still checked by TSan); the gcc and ASan builds check them.
 #if defined(__SANITIZE_THREAD__)
 #define SKIP_STRUCT_CHECKS_UNDER_TSAN() \
-  GTEST_SKIP() << "protobuf's Map<string, Value> crashes under -fsanitize=thread; the run itself was checked"
+  GTEST_SKIP() << "protobuf 3.21's Map<string, Value> crashes under -fsanitize=thread"
 #else
 #define SKIP_STRUCT_CHECKS_UNDER_TSAN() \
   do {                                  \

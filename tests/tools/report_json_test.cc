@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/support/sanitizers.h"
+
 namespace predrecon::recon {
 namespace {
 
@@ -15,6 +17,7 @@ std::string TempFile(const std::string& name, const std::string& text) {
 }
 
 TEST(ReportJsonTest, MergesAnObjectAndReadsItBack) {
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();  // MergeIntoJsonFile works on a Struct's map
   const std::string report = TempFile("report.json", R"({"scene": "palace", "coverage": 0.8, "completed": true})");
   google::protobuf::Struct scores;
   (*scores.mutable_fields())["f_score"].set_number_value(0.75);
