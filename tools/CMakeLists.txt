@@ -64,3 +64,4 @@ target_link_libraries(predrecon-plan-offline PRIVATE predrecon_client predrecon_
 
 # Load tests of a running server: N virtual drones replay recorded missions (issue 14, docs/loadtest.md).
 add_subdirectory(loadtest)
+add_subdirectory(fleet)
