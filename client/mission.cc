@@ -37,6 +37,17 @@
 namespace predrecon::client {
 namespace {
 
+// The report's name of a plan's MapCacheOutcome.
+const char* MapCacheName(v1::MapCacheOutcome outcome) {
+  switch (outcome) {
+    case v1::MAP_CACHE_MISS: return "miss";
+    case v1::MAP_CACHE_UPDATED: return "updated";
+    case v1::MAP_CACHE_REUSED: return "reused";
+    case v1::MAP_CACHE_OFF: return "off";
+    default: return "unknown";
+  }
+}
+
 using Clock = std::chrono::steady_clock;
 
 double MsSince(Clock::time_point t0) { return std::chrono::duration<double, std::milli>(Clock::now() - t0).count(); }
@@ -975,6 +986,7 @@ class Mission {
       stats_.Add("planner_local", t.local_ms());
       stats_.Add("planner_trajectory", t.trajectory_ms());
       stats_.Add("planner_total", t.total_ms());
+      ++map_cache_[MapCacheName(t.map_cache())];
       if (outage_start_) {
         const double lasted_s = MsSince(*outage_start_) / 1000.0;
         outage_total_s_ += lasted_s;
@@ -1204,6 +1216,11 @@ class Mission {
     j.BeginObject("replan_triggers");
     for (const auto& [name, count] : triggers_) j.Add(name, count);
     j.EndObject();
+    // How the planner's per-drone cache served the plans (PlannerTimings.map_cache):
+    // behind a load balancer, what drone affinity buys.
+    j.BeginObject("planner_map_cache");
+    for (const auto& [name, count] : map_cache_) j.Add(name, count);
+    j.EndObject();
     j.Add("coverage", coverage_->coverage());
     // The same over the surface a capture view can see at <= 60 deg off its
     // normal (the planner's bound, core/camera.h: LowestViewableNormalZ): without
@@ -1348,6 +1365,7 @@ class Mission {
   std::string last_failure_, last_message_;
   v1::Vec3 last_global_direction_;
   std::map<std::string, int64_t> triggers_;
+  std::map<std::string, int64_t> map_cache_;  // plans by PlannerTimings.map_cache
   bool complete_ = false;
   bool stop_ = false;  // the mission ends without completing (an offline plan's safety stop)
   std::string stop_reason_;

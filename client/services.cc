@@ -6,6 +6,7 @@
 #include <chrono>
 
 #include "absl/strings/str_cat.h"
+#include "core/grpc/drone_metadata.h"
 #include "predrecon/v1/planner.grpc.pb.h"
 #include "predrecon/v1/spm.grpc.pb.h"
 #include "server/server.h"
@@ -103,6 +104,7 @@ absl::StatusOr<v1::PredictResponse> MissionServices::Predict(const v1::PredictRe
                                                              absl::Duration timeout) {
   grpc::ClientContext context;
   SetDeadline(&context, timeout);
+  if (DroneIdFitsMetadata(request.drone_id())) context.AddMetadata(kDroneIdMetadataKey, request.drone_id());
   v1::PredictResponse response;
   const grpc::Status s = impl_->spm->Predict(&context, request, &response);
   if (!s.ok()) return FromGrpc(s, "SurfacePrediction.Predict");
@@ -112,6 +114,7 @@ absl::StatusOr<v1::PredictResponse> MissionServices::Predict(const v1::PredictRe
 absl::StatusOr<v1::PlanResponse> MissionServices::Plan(const v1::PlanRequest& request, absl::Duration timeout) {
   grpc::ClientContext context;
   SetDeadline(&context, timeout);
+  if (DroneIdFitsMetadata(request.drone_id())) context.AddMetadata(kDroneIdMetadataKey, request.drone_id());
   v1::PlanResponse response;
   const grpc::Status s = impl_->planner->Plan(&context, request, &response);
   if (!s.ok()) return FromGrpc(s, "Planner.Plan");

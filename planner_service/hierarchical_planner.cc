@@ -426,8 +426,17 @@ class HierarchicalPlanner final : public Planner {
     const auto t = Clock::now();
     EsdfOptions esdf_options;
     esdf_options.max_distance_m = std::max(1.0, in.config.safety_margin_m() + 0.5);
-    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options); !s.ok()) return s;
+    MapSyncStats sync;
+    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options, &sync); !s.ok()) return s;
     const double decode_ms = in.decode_ms + Ms(t, Clock::now());
+    const v1::MapCacheOutcome cache_outcome = !use_cache                                   ? v1::MAP_CACHE_OFF
+                                              : sync.kind == MapSyncStats::Kind::kReused  ? v1::MAP_CACHE_REUSED
+                                              : sync.kind == MapSyncStats::Kind::kUpdated ? v1::MAP_CACHE_UPDATED
+                                                                                          : v1::MAP_CACHE_MISS;
+    auto with_outcome = [cache_outcome](absl::StatusOr<v1::PlanResponse> r) {
+      if (r.ok()) r->mutable_timings()->set_map_cache(cache_outcome);
+      return r;
+    };
     if (absl::Status s = stop.Check("planning"); !s.ok()) return s;
     bool final_complete = false;  // COMPLETE for want of progress: no fallback after it
     absl::StatusOr<v1::PlanResponse> plan =
@@ -439,7 +448,7 @@ class HierarchicalPlanner final : public Planner {
     // in as it came, with what the first pass gave up.
     const bool fallback = in.params.has_enable_frontier_fallback() ? in.params.enable_frontier_fallback() : true;
     if (!plan.ok() || plan->status() != v1::PLAN_STATUS_COMPLETE || !fallback || Explores(in) || final_complete) {
-      return plan;
+      return with_outcome(std::move(plan));
     }
     v1::MissionState prev = in.state;
     *prev.mutable_given_up() = plan->state().given_up();
@@ -451,7 +460,7 @@ class HierarchicalPlanner final : public Planner {
     if (frontier->status() == v1::PLAN_STATUS_COMPLETE) {
       frontier->set_message(absl::StrCat(plan->message(), "; ", frontier->message()));
     }
-    return frontier;
+    return with_outcome(std::move(frontier));
   }
 
  private:

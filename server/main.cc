@@ -40,6 +40,9 @@ ABSL_FLAG(double, max_connection_idle_s, 900,
           "close (GOAWAY) a connection without a call for this many seconds; clients reconnect; 0: never");
 ABSL_FLAG(int, max_threads, 0, "largest number of threads serving calls (0: gRPC's default)");
 ABSL_FLAG(int, max_points, 1 << 20, "largest point cloud accepted in a request, points");
+ABSL_FLAG(int, planner_cache_drones, 8,
+          "drones whose map, ESDF and internal space the planner keeps between their requests (least recently used "
+          "out first; each costs about its map and ESDF in memory); 0: every request from scratch");
 ABSL_FLAG(std::string, metrics_listen, "",
           "HOST:PORT for Prometheus metrics over HTTP (GET /metrics: per-RPC counts by code, latency histograms, "
           "calls in flight); port 0 picks a free port; empty: off");
@@ -120,6 +123,7 @@ int main(int argc, char** argv) {
   }
   options.request_limits.max_points = static_cast<std::size_t>(max_points);
   options.metrics_listen = absl::GetFlag(FLAGS_metrics_listen);
+  options.planner_cache_drones = absl::GetFlag(FLAGS_planner_cache_drones);
   {
     predrecon::AdmissionLimits admission;
     admission.max_queue = absl::GetFlag(FLAGS_max_queue_per_service);

@@ -84,6 +84,13 @@ void RpcMetrics::ObservePlan(const v1::PlanResponse& response) {
   absl::MutexLock lock(&mu_);
   for (const auto& [stage, ms] : stages)
     Observe("predrecon_planner_stage_seconds", absl::StrCat("stage=\"", stage, "\""), ms / 1000.0);
+  switch (t.map_cache()) {
+    case v1::MAP_CACHE_MISS: ++map_cache_[0]; break;
+    case v1::MAP_CACHE_UPDATED: ++map_cache_[1]; break;
+    case v1::MAP_CACHE_REUSED: ++map_cache_[2]; break;
+    case v1::MAP_CACHE_OFF: ++map_cache_[3]; break;
+    default: break;
+  }
 }
 
 void RpcMetrics::ObservePredict(const v1::PredictResponse& response) {
@@ -173,6 +180,15 @@ std::string RpcMetrics::RenderPrometheusText() const {
       absl::StrAppend(&out, f.name, "_sum", braces, " ", absl::StrFormat("%.9g", h.sum), "\n");
       absl::StrAppend(&out, f.name, "_count", braces, " ", h.count, "\n");
     }
+  }
+  if (map_cache_[0] + map_cache_[1] + map_cache_[2] + map_cache_[3] > 0) {
+    absl::StrAppend(&out,
+                    "# HELP predrecon_planner_map_cache_total Plans by how the drone's map and ESDF were got: miss "
+                    "(built from the snapshot), updated (the cached ESDF updated), reused (the same snapshot), off (no "
+                    "per-drone cache).\n# TYPE predrecon_planner_map_cache_total counter\n");
+    const char* outcomes[] = {"miss", "updated", "reused", "off"};
+    for (int i = 0; i < 4; ++i)
+      absl::StrAppend(&out, "predrecon_planner_map_cache_total{outcome=\"", outcomes[i], "\"} ", map_cache_[i], "\n");
   }
   if (!admission_.empty()) {
     std::string depth =

@@ -13,6 +13,8 @@
 //   predrecon_planner_stage_seconds{stage}    histogram  PlannerTimings per stage, "total" included
 //   predrecon_spm_batch_size                  histogram  requests in the batch a Predict ran in
 //   predrecon_spm_queue_seconds               histogram  a Predict's wait for its batch
+//   predrecon_planner_map_cache_total{outcome} counter    plans by how the drone's map and ESDF were got
+//                                                         (miss, updated, reused, off: PlannerTimings.map_cache)
 //
 // and from admission control (admission.h), per service with it on:
 //
@@ -90,6 +92,8 @@ class RpcMetrics {
     std::array<int64_t, 3> refused{};  // by AdmissionRefusal
   };
   std::map<std::string, Admission> admission_ ABSL_GUARDED_BY(mu_);
+  // Plans by MapCacheOutcome: miss, updated, reused, off.
+  std::array<int64_t, 4> map_cache_ ABSL_GUARDED_BY(mu_) = {0, 0, 0, 0};
 
 };
 

@@ -71,6 +71,10 @@ absl::Status ServerOptions::Validate() const {
     return absl::InvalidArgumentError(absl::StrCat("listen: expected HOST:PORT, got \"", listen, "\""));
   }
   if (!enable_spm && !enable_planner) return absl::InvalidArgumentError("services: enable at least one service");
+  if (planner_cache_drones < 0 || planner_cache_drones > 4096) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("planner_cache_drones: must be in [0, 4096], got ", planner_cache_drones));
+  }
   if (max_receive_message_bytes < 1024) return absl::InvalidArgumentError("max_receive_message_bytes: must be >= 1024");
   if (max_send_message_bytes < 1024) return absl::InvalidArgumentError("max_send_message_bytes: must be >= 1024");
   if (keepalive_time <= absl::ZeroDuration()) return absl::InvalidArgumentError("keepalive_time: must be > 0");
@@ -199,7 +203,9 @@ absl::StatusOr<std::unique_ptr<PredreconServer>> PredreconServer::Start(const Se
   if (options.enable_planner) {
     planner::Planner* planner = backends.planner;
     if (planner == nullptr) {
-      self->fallback_planner_ = planner::MakeHierarchicalPlanner();
+      planner::HierarchicalPlannerOptions planner_options;
+      planner_options.cache_drones = options.planner_cache_drones;
+      self->fallback_planner_ = planner::MakeHierarchicalPlanner(planner_options);
       planner = self->fallback_planner_.get();
     }
     self->planner_service_ = std::make_unique<planner::PlannerService>(planner, options.request_limits);

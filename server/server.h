@@ -83,6 +83,12 @@ struct ServerOptions {
   // (the metrics are still counted, for RpcMetrics users in-process).
   std::string metrics_listen;
   RequestLimits request_limits;
+  // Drones whose decoded map, ESDF and internal space the built-in planner
+  // keeps between their requests (least recently used out first; see
+  // planner_service/drone_cache.h); 0: every request from scratch. Each kept
+  // drone costs about what its map and ESDF take. Unused when a planner is
+  // passed in (ServiceBackends::planner).
+  int planner_cache_drones = 8;
   // Admission control of Planner.Plan and SurfacePrediction.Predict
   // (admission.h): off here (max_inflight 0) unless set; predrecon-server's
   // flags turn it on (--max_inflight_plan, --max_inflight_predict, ...).

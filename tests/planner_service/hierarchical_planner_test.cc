@@ -155,6 +155,37 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsOutsideTheMapAreIgnored) {
   }
 }
 
+// Each plan says how the per-drone cache served it (PlannerTimings.map_cache,
+// counted by the server's metrics): a drone's first request builds the map and
+// ESDF, the same snapshot again reuses them, a newer one updates them; without
+// a drone id, or with the cache off, there is no cache.
+TEST_F(HierarchicalPlannerTest, SaysHowTheDroneCacheServedEachPlan) {
+  auto planner = MakeHierarchicalPlanner();  // the default: a per-drone cache
+  PlanInput in = input_;
+  in.map_crc32 = 0x1234abcd;
+  const auto outcome = [&](const PlanInput& request) {
+    auto plan = planner->Plan(request, Budget(60));
+    EXPECT_TRUE(plan.ok()) << plan.status();
+    return plan.ok() ? plan->timings().map_cache() : v1::MAP_CACHE_OUTCOME_UNSPECIFIED;
+  };
+  EXPECT_EQ(outcome(in), v1::MAP_CACHE_MISS);
+  EXPECT_EQ(outcome(in), v1::MAP_CACHE_REUSED);
+  in.map.map_version += 1;
+  in.map_crc32 += 1;
+  EXPECT_EQ(outcome(in), v1::MAP_CACHE_UPDATED);
+  PlanInput other_drone = in;
+  other_drone.drone_id = "d2";
+  EXPECT_EQ(outcome(other_drone), v1::MAP_CACHE_MISS);
+  PlanInput anonymous = in;
+  anonymous.drone_id.clear();
+  EXPECT_EQ(outcome(anonymous), v1::MAP_CACHE_OFF);
+  HierarchicalPlannerOptions off;
+  off.cache_drones = 0;
+  auto uncached = MakeHierarchicalPlanner(off)->Plan(in, Budget(60));
+  ASSERT_TRUE(uncached.ok()) << uncached.status();
+  EXPECT_EQ(uncached->timings().map_cache(), v1::MAP_CACHE_OFF);
+}
+
 // The planner's budgets are counts: the same request gives the same response,
 // field for field (timings aside), however loaded the machine is.
 TEST_F(HierarchicalPlannerTest, TheSameRequestGivesTheSamePlanUnderLoad) {

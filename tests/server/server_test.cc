@@ -144,6 +144,9 @@ TEST(ServerTest, BadOptionsAndBusyPortAreErrors) {
   ServerOptions o = LoopbackOptions();
   o.listen = "no-port";
   EXPECT_EQ(PredreconServer::Start(o).status().code(), absl::StatusCode::kInvalidArgument);
+  o = LoopbackOptions();
+  o.planner_cache_drones = -1;
+  EXPECT_THAT(std::string(PredreconServer::Start(o).status().message()), StartsWith("planner_cache_drones:"));
   auto first = PredreconServer::Start(LoopbackOptions());
   ASSERT_TRUE(first.ok());
   o = LoopbackOptions();

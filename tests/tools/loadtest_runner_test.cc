@@ -16,6 +16,7 @@
 #include "core/recorded_mission.h"
 #include "predrecon/v1/planner.grpc.pb.h"
 #include "predrecon/v1/spm.grpc.pb.h"
+#include "core/grpc/drone_metadata.h"
 #include "tests/support/requests.h"
 #include "tests/support/sanitizers.h"
 #include "tools/loadtest/report.h"
@@ -31,7 +32,8 @@ class FakeServices final : public v1::Planner::Service, public v1::SurfacePredic
 
   grpc::Status Plan(grpc::ServerContext* context, const v1::PlanRequest* request, v1::PlanResponse* response) override {
     Enter(request->drone_id(), request->request_id(), request->map().SerializeAsString() ==
-                                                          testing::SmallSnapshot().SerializeAsString());
+                                                          testing::SmallSnapshot().SerializeAsString(),
+          context);
     std::this_thread::sleep_for(delay_);
     response->set_request_id(request->request_id());
     Leave();
@@ -40,7 +42,8 @@ class FakeServices final : public v1::Planner::Service, public v1::SurfacePredic
   grpc::Status Predict(grpc::ServerContext* context, const v1::PredictRequest* request,
                        v1::PredictResponse* response) override {
     Enter(request->drone_id(), request->request_id(), request->partial_surface().SerializeAsString() ==
-                                                          testing::ValidPredictRequest().partial_surface().SerializeAsString());
+                                                          testing::ValidPredictRequest().partial_surface().SerializeAsString(),
+          context);
     std::this_thread::sleep_for(delay_);
     Leave();
     return grpc::Status::OK;
@@ -57,10 +60,18 @@ class FakeServices final : public v1::Planner::Service, public v1::SurfacePredic
   }
   int calls() const { return calls_; }
   bool bodies_intact() const { return bodies_intact_; }
+  // Whether every call's x-drone-id header (core/grpc/drone_metadata.h) named its body's drone.
+  bool headers_match() const { return headers_match_; }
 
  private:
-  void Enter(const std::string& drone, const std::string& request_id, bool body_intact) {
+  void Enter(const std::string& drone, const std::string& request_id, bool body_intact,
+             const grpc::ServerContext* context) {
+    const auto& metadata = context->client_metadata();
+    const auto header = metadata.find(kDroneIdMetadataKey);
+    const bool header_matches = metadata.count(kDroneIdMetadataKey) == 1 && header != metadata.end() &&
+                                std::string(header->second.data(), header->second.size()) == drone;
     std::lock_guard<std::mutex> lock(mu_);
+    headers_match_ = headers_match_ && header_matches;
     drones_.insert(drone);
     request_ids_.insert(request_id);
     ++calls_;
@@ -74,6 +85,7 @@ class FakeServices final : public v1::Planner::Service, public v1::SurfacePredic
   std::set<std::string> drones_, request_ids_;
   std::atomic<int> in_flight_{0}, max_in_flight_{0}, calls_{0};
   std::atomic<bool> bodies_intact_{true};
+  std::atomic<bool> headers_match_{true};
 };
 
 struct FakeServer {
@@ -145,6 +157,7 @@ TEST(LoadtestRunnerTest, OpenLoopSendsOnScheduleWhileEarlierCallsAreOutstanding)
   EXPECT_EQ(server.services.drones(), (std::set<std::string>{"loadtest-drone-0", "loadtest-drone-1"}));
   EXPECT_EQ(server.services.request_ids().size(), 12u);
   EXPECT_TRUE(server.services.bodies_intact());
+  EXPECT_TRUE(server.services.headers_match()) << "every call carries its drone in x-drone-id";
   EXPECT_GE(progress_calls, 2);
   const Report report = Summarize(RunDescription(), *result);
   EXPECT_EQ(report.rpcs.size(), 3u);  // Plan, Predict, all

@@ -13,7 +13,7 @@ many are still flying and each one's last progress line. When all have ended it 
 
 Per drone: the building, whether the mission completed and why it stopped, path, flight time,
 images, coverage, collisions, failed planning cycles and the Plan / Predict latencies the client
-measured. For the fleet: missions completed, the wall time, and (for a server this tool started)
+measured and the share of its plans the planner served from its per-drone map cache. For the fleet: missions completed, the wall time, and (for a server this tool started)
 the capacity used: the server's CPU time over the wall time and the machine's cores, and its peak
 resident memory.
 
@@ -202,6 +202,14 @@ def latency(report, key):
     return {k: m.get(k) for k in ("count", "p50", "p95", "max")} if m else None
 
 
+def cache_hit_rate(report):
+    """Share of the drone's plans served from the planner's per-drone cache (updated or reused)."""
+    c = (report or {}).get("planner_map_cache") or {}
+    hits = c.get("updated", 0) + c.get("reused", 0)
+    total = hits + c.get("miss", 0)
+    return None if total == 0 else hits / total
+
+
 def fmt(v, spec="{:.1f}"):
     return "–" if v is None else spec.format(v)
 
@@ -266,6 +274,7 @@ def main(argv):
             "collisions": (r or {}).get("collisions"), "failed_cycles": (r or {}).get("failed_cycles"),
             "planning_cycles": (r or {}).get("planning_cycles"), "planner_outages": (r or {}).get("planner_outages"),
             "plan_rpc_ms": latency(r, "plan_rpc"), "predict_rpc_ms": latency(r, "spm_rpc"),
+            "planner_map_cache": (r or {}).get("planner_map_cache"), "cache_hit_rate": cache_hit_rate(r),
             "wall_s": round(d.end - d.start, 1), "out": d.out,
         })
     cores = os.cpu_count() or 1
@@ -293,16 +302,17 @@ def main(argv):
         md += ["Server: %.1f CPU s over %.0f s wall on %d cores = %.0f %% of the machine; peak RSS %s MB." % (
             cpu, wall, cores, 100.0 * fleet["server_cpu_share"], fmt(rss, "{:.0f}")), ""]
     md += ["| drone | scene | completed | stop | path m | flight s | images | coverage % | collisions | failed cycles "
-           "| Plan p50 / p95 / max ms | Predict p50 / p95 ms | wall s |",
-           "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+           "| Plan p50 / p95 / max ms | Predict p50 / p95 ms | cache hits % | wall s |",
+           "|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         pl, pr = r["plan_rpc_ms"] or {}, r["predict_rpc_ms"] or {}
-        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s / %s / %s | %s / %s | %s |" % (
+        md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s / %s / %s | %s / %s | %s | %s |" % (
             r["drone_id"], r["scene"], "yes" if r["completed"] else "no", r["stop_reason"],
             fmt(r["path_length_m"]), fmt(r["flight_time_s"]), fmt(r["images"], "{}"),
             fmt(None if r["coverage"] is None else 100 * r["coverage"]), fmt(r["collisions"], "{}"),
             fmt(r["failed_cycles"], "{}"), fmt(pl.get("p50")), fmt(pl.get("p95")), fmt(pl.get("max")),
-            fmt(pr.get("p50")), fmt(pr.get("p95")), fmt(r["wall_s"])))
+            fmt(pr.get("p50")), fmt(pr.get("p95")),
+            fmt(None if r["cache_hit_rate"] is None else 100 * r["cache_hit_rate"], "{:.0f}"), fmt(r["wall_s"])))
     with open(os.path.join(args.out, "fleet.md"), "w") as f:
         f.write("\n".join(md) + "\n")
     print("\n".join(md), flush=True)

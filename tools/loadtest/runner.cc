@@ -13,6 +13,7 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/report.h"
+#include "core/grpc/drone_metadata.h"
 #include "core/tsan_annotations.h"
 
 namespace predrecon::loadtest {
@@ -190,6 +191,8 @@ absl::StatusOr<RunResult> RunLoad(const RunOptions& options, Schedule* schedule,
     const Clock::time_point sent = Clock::now();
     call->record.sent_s = Seconds(sent - t0);
     call->context.set_deadline(std::chrono::system_clock::now() + deadline);  // gRPC takes the system clock
+    const std::string& drone_id = schedule->DroneId(send->drone);
+    if (DroneIdFitsMetadata(drone_id)) call->context.AddMetadata(kDroneIdMetadataKey, drone_id);
     {
       std::lock_guard<std::mutex> lock(shared.mu);
       ++shared.outstanding;
