@@ -12,6 +12,7 @@
 #                                      ros     ROS 1 from Debian (roscpp, messages, tf2, rosbag; issue 16)
 #                                      clang   clang and libFuzzer (`make fuzz`)
 #                                      prometheus  Prometheus 2.42 (the prometheus_scrape test)
+#                                      haproxy HAProxy 2.6 (the drone-affinity proxy, deploy/haproxy/; its test)
 #   scripts/install_deps.sh --fuzz     the same as --with=clang
 # --check and --with/--fuzz combine (--check --with=colmap lists what that
 # would install).
@@ -24,6 +25,8 @@ PACKAGES=(
   libgrpc++-dev libgrpc-dev protobuf-compiler protobuf-compiler-grpc libprotobuf-dev grpc-proto
   # the Python client (python/, docs/python.md) and its test
   python3-grpcio python3-protobuf
+  # the Kubernetes manifest check (tests/deploy/kubernetes_manifest_test.py)
+  python3-yaml
   # base libraries
   libabsl-dev libeigen3-dev zlib1g-dev
   # tests and benchmarks
@@ -49,6 +52,10 @@ ROS_PACKAGES=(ros-core-dev libtf2-ros-dev librosbag-dev)
 # Optional: Prometheus (19 MB to download, 96 MB installed) for the
 # prometheus_scrape test of --metrics_listen (docs/ops.md), which skips without it.
 PROMETHEUS_PACKAGES=(prometheus)
+# Optional: HAProxy 2.6 (about 2 MB) for the drone-affinity proxy in front of
+# planner replicas (deploy/haproxy/, docs/deploy.md) and the planner_affinity
+# test, which skips without it.
+HAPROXY_PACKAGES=(haproxy)
 
 add_group() {
   case "$1" in
@@ -56,7 +63,8 @@ add_group() {
     ros) PACKAGES+=("${ROS_PACKAGES[@]}") ;;
     clang|fuzz) PACKAGES+=("${FUZZ_PACKAGES[@]}") ;;
     prometheus) PACKAGES+=("${PROMETHEUS_PACKAGES[@]}") ;;
-    *) echo "install_deps.sh: unknown group '$1' (groups: colmap, ros, clang, prometheus)" >&2; exit 2 ;;
+    haproxy) PACKAGES+=("${HAPROXY_PACKAGES[@]}") ;;
+    *) echo "install_deps.sh: unknown group '$1' (groups: colmap, ros, clang, prometheus, haproxy)" >&2; exit 2 ;;
   esac
 }
 
@@ -67,7 +75,7 @@ for a in "$@"; do
     --fuzz) add_group clang ;;
     --with=*)
       IFS=, read -r -a groups <<<"${a#--with=}"
-      ((${#groups[@]})) || { echo "install_deps.sh: --with= needs a group (colmap, ros, clang, prometheus)" >&2; exit 2; }
+      ((${#groups[@]})) || { echo "install_deps.sh: --with= needs a group (colmap, ros, clang, prometheus, haproxy)" >&2; exit 2; }
       for g in "${groups[@]}"; do add_group "$g"; done ;;
     -h|--help) sed -n '2,/^set -euo/p' "$0" | sed '$d; s/^# \{0,1\}//'; exit 0 ;;
     *) echo "install_deps.sh: unknown argument $a" >&2; exit 2 ;;

@@ -113,3 +113,14 @@ add_test(NAME colmap_triangulation COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/clie
   ${PROJECT_SOURCE_DIR} ${SMALL_MISSION_DIR} ${CMAKE_BINARY_DIR}/tests/small_mission_colmap 20)
 set_tests_properties(colmap_triangulation PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
   TIMEOUT ${PREDRECON_T300})
+
+# Issue 14, item 4: two planner replicas and the SPM behind HAProxy with drone
+# affinity (deploy/haproxy/predrecon.cfg), against round robin; skips without haproxy.
+add_test(NAME planner_affinity COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/deploy/planner_affinity_test.sh
+  ${PROJECT_SOURCE_DIR} ${CMAKE_BINARY_DIR}/bin ${SMALL_MISSION_DIR}/mission.prmission)
+set_tests_properties(planner_affinity PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
+  TIMEOUT ${PREDRECON_T300})
+# deploy/kubernetes/predrecon.yaml checked offline (no cluster here); skips without PyYAML.
+add_test(NAME kubernetes_manifest COMMAND ${PREDRECON_PYTHON3} ${CMAKE_CURRENT_SOURCE_DIR}/deploy/kubernetes_manifest_test.py
+  ${PROJECT_SOURCE_DIR}/deploy/kubernetes/predrecon.yaml $<TARGET_FILE:predrecon-server>)
+set_tests_properties(kubernetes_manifest PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT ${PREDRECON_T60})
