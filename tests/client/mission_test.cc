@@ -142,13 +142,24 @@ class ScriptedPlanner : public planner::Planner {
     return r;
   }
   int calls() const { return calls_; }
+  // What it was asked, read once the mission is over (the lock orders the
+  // server thread's writes before the test's reads, for TSan too).
+  const std::vector<v1::PlanMode>& modes() { return Locked(modes_); }
+  const std::vector<std::size_t>& predicted_points() { return Locked(predicted_points_); }
+  const std::vector<Eigen::Vector3d>& positions() { return Locked(positions_); }
+  const std::vector<double>& times() { return Locked(times_); }
+
+ private:
+  template <typename T>
+  const T& Locked(const T& recorded) {
+    std::lock_guard<std::mutex> lock(mu_);
+    return recorded;
+  }
   std::mutex mu_;
   std::vector<v1::PlanMode> modes_;
   std::vector<std::size_t> predicted_points_;
   std::vector<Eigen::Vector3d> positions_;
   std::vector<double> times_;
-
- private:
   const int no_path_, moves_;
   std::atomic<int> calls_{0};
 };
@@ -219,6 +230,18 @@ class StatefulPlanner : public planner::Planner {
     }
     returned_.push_back(r.state());
     return r;
+  }
+  // What it was asked and answered, read once the mission is over (the lock
+  // orders the server thread's writes before the test's reads).
+  const std::vector<v1::MissionState>& states() { return Locked(states_); }
+  const std::vector<v1::MissionState>& returned() { return Locked(returned_); }
+  const std::vector<Eigen::Vector3d>& positions() { return Locked(positions_); }
+
+ private:
+  template <typename T>
+  const T& Locked(const T& recorded) {
+    std::lock_guard<std::mutex> lock(mu_);
+    return recorded;
   }
   std::mutex mu_;
   std::vector<v1::MissionState> states_, returned_;
@@ -411,15 +434,15 @@ TEST(MissionTest, HoversAndReplansWhenThePlannerFindsNoPath) {
   EXPECT_TRUE(Contains(log, "UNIMPLEMENTED"));
   EXPECT_TRUE(Contains(log, "exploration mode"));
   EXPECT_EQ(result->mode, "exploration");
-  for (v1::PlanMode mode : planner.modes_) EXPECT_EQ(mode, v1::PLAN_MODE_EXPLORATION);
+  for (v1::PlanMode mode : planner.modes()) EXPECT_EQ(mode, v1::PLAN_MODE_EXPLORATION);
   EXPECT_TRUE(Contains(log, "a trajectory again after 4 failed cycle(s)"));
   // While hovering the drone stayed put; the replans came at least the hover time apart.
   for (int i = 1; i < 4; ++i) {
-    EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
-    EXPECT_GE(planner.times_[i] - planner.times_[i - 1], 1.0 - 1e-6) << i;
+    EXPECT_LT((planner.positions()[i] - planner.positions()[0]).norm(), 0.15) << i;
+    EXPECT_GE(planner.times()[i] - planner.times()[i - 1], 1.0 - 1e-6) << i;
   }
   // The two nudges moved it along x.
-  EXPECT_GT(planner.positions_[6].x() - planner.positions_[4].x(), 0.6);
+  EXPECT_GT(planner.positions()[6].x() - planner.positions()[4].x(), 0.6);
   EXPECT_EQ(result->collisions, 0);
 }
 
@@ -477,8 +500,7 @@ TEST(MissionTest, APlannerRestartedMidMissionIsWaitedFor) {
       EXPECT_TRUE(Contains(log, "the planner answers again after"));
       // The first plan after the outage starts where the second one ended its
       // nudge, or short of it: the drone held its position, it did not wander.
-      std::lock_guard<std::mutex> lock(planner.mu_);
-      EXPECT_LT((planner.positions_[2] - planner.positions_[1]).norm(), 0.6);
+      EXPECT_LT((planner.positions()[2] - planner.positions()[1]).norm(), 0.6);
     } else {
       EXPECT_FALSE(result->completed);
       EXPECT_THAT(result->stop_reason, HasSubstr("the planner could not be reached for"));
@@ -511,11 +533,17 @@ class WaitingPlanner : public planner::Planner {
     }
     return r;
   }
-  std::mutex mu_;
-  std::vector<std::size_t> predicted_points_;
+  // What it was asked, read once the mission is over (under the lock, which
+  // orders the server thread's writes before the test's reads).
+  const std::vector<std::size_t>& predicted_points() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return predicted_points_;
+  }
   std::atomic<bool> done_{false};
 
  private:
+  std::mutex mu_;
+  std::vector<std::size_t> predicted_points_;
   int after_done_ = 0;
 };
 
@@ -589,12 +617,11 @@ TEST(MissionTest, AnSpmRestartedMidMissionIsUsedAgain) {
   EXPECT_GE(predictor.calls(), calls_before_restart + 2) << "the restarted SPM was not asked again";
   EXPECT_TRUE(Contains(log, "SurfacePrediction is UNAVAILABLE")) << (log.empty() ? "" : log.back());
   EXPECT_TRUE(Contains(log, "keeping the last prediction"));
-  std::lock_guard<std::mutex> lock(planner.mu_);
-  ASSERT_FALSE(planner.predicted_points_.empty());
+  ASSERT_FALSE(planner.predicted_points().empty());
   // After the first prediction every plan had one: during the outage the last.
-  const auto first_with = std::find(planner.predicted_points_.begin(), planner.predicted_points_.end(), 2000u);
-  ASSERT_NE(first_with, planner.predicted_points_.end());
-  for (auto it = first_with; it != planner.predicted_points_.end(); ++it) EXPECT_EQ(*it, 2000u);
+  const auto first_with = std::find(planner.predicted_points().begin(), planner.predicted_points().end(), 2000u);
+  ASSERT_NE(first_with, planner.predicted_points().end());
+  for (auto it = first_with; it != planner.predicted_points().end(); ++it) EXPECT_EQ(*it, 2000u);
 }
 
 // The same with the SPM in its own process (predrecon-server --services=spm,
@@ -657,11 +684,10 @@ TEST(MissionTest, AnSpmProcessKilledMidMissionIsUsedAgainOnceRestarted) {
   EXPECT_EQ(predictions.load(), 2) << "the restarted SPM's predictions were not used";
   std::lock_guard<std::mutex> log_lock(log_mu);
   EXPECT_TRUE(Contains(log, "SurfacePrediction is UNAVAILABLE")) << (log.empty() ? "" : log.back());
-  std::lock_guard<std::mutex> lock(planner.mu_);
-  const auto first_with = std::find_if(planner.predicted_points_.begin(), planner.predicted_points_.end(),
+  const auto first_with = std::find_if(planner.predicted_points().begin(), planner.predicted_points().end(),
                                        [](std::size_t n) { return n > 0; });
-  ASSERT_NE(first_with, planner.predicted_points_.end());
-  for (auto it = first_with; it != planner.predicted_points_.end(); ++it) EXPECT_GT(*it, 0u);
+  ASSERT_NE(first_with, planner.predicted_points().end());
+  for (auto it = first_with; it != planner.predicted_points().end(); ++it) EXPECT_GT(*it, 0u);
 }
 
 TEST(MissionTest, StopsAfterTooManyCyclesWithoutATrajectory) {
@@ -805,13 +831,13 @@ TEST(MissionTest, SendsTheMissionStateBackUnchanged) {
   auto result = FlyWith(scene, o, &planner, nullptr);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_TRUE(result->completed) << result->stop_reason;
-  ASSERT_EQ(planner.states_.size(), 8u);
-  EXPECT_EQ(planner.states_[0].ShortDebugString(), v1::MissionState().ShortDebugString());
-  for (std::size_t i = 1; i < planner.states_.size(); ++i) {
-    EXPECT_EQ(planner.states_[i].ShortDebugString(), planner.returned_[i - 1].ShortDebugString()) << i;
+  ASSERT_EQ(planner.states().size(), 8u);
+  EXPECT_EQ(planner.states()[0].ShortDebugString(), v1::MissionState().ShortDebugString());
+  for (std::size_t i = 1; i < planner.states().size(); ++i) {
+    EXPECT_EQ(planner.states()[i].ShortDebugString(), planner.returned()[i - 1].ShortDebugString()) << i;
   }
   // Six NO_PATH in a row: the drone held its position (no side-steps).
-  for (int i = 1; i <= 6; ++i) EXPECT_LT((planner.positions_[i] - planner.positions_[0]).norm(), 0.15) << i;
+  for (int i = 1; i <= 6; ++i) EXPECT_LT((planner.positions()[i] - planner.positions()[0]).norm(), 0.15) << i;
   const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
   SKIP_STRUCT_CHECKS_UNDER_TSAN();
   const auto& given_up = report.fields().at("given_up").struct_value().fields();
@@ -835,9 +861,9 @@ TEST(MissionTest, ExploresWhileTheSpmIsUnavailable) {
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_TRUE(result->completed);
   EXPECT_EQ(result->mode, "exploration");
-  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
-    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_EXPLORATION) << i;
-    EXPECT_EQ(planner.predicted_points_[i], 0u) << i;
+  for (std::size_t i = 0; i < planner.modes().size(); ++i) {
+    EXPECT_EQ(planner.modes()[i], v1::PLAN_MODE_EXPLORATION) << i;
+    EXPECT_EQ(planner.predicted_points()[i], 0u) << i;
   }
   EXPECT_GT(predictor.calls_.load(), 3);  // retried
   int notices = 0;
@@ -860,10 +886,10 @@ TEST(MissionTest, SendsThePredictionInCoverageMode) {
   auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(result->mode, "coverage");
-  ASSERT_FALSE(planner.modes_.empty());
-  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
-    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_COVERAGE);
-    EXPECT_EQ(planner.predicted_points_[i], 2000u);
+  ASSERT_FALSE(planner.modes().empty());
+  for (std::size_t i = 0; i < planner.modes().size(); ++i) {
+    EXPECT_EQ(planner.modes()[i], v1::PLAN_MODE_COVERAGE);
+    EXPECT_EQ(planner.predicted_points()[i], 2000u);
   }
   EXPECT_TRUE(Contains(log, "oracle-ground-truth"));
   EXPECT_FALSE(std::filesystem::is_empty(o.out_dir + "/predictions"));
@@ -889,18 +915,18 @@ TEST(MissionTest, OrbitMapPriorFliesTheOrbitThenCoversItsMap) {
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(predictor.calls_.load(), 0);
   EXPECT_EQ(result->mode, "coverage");
-  ASSERT_GE(planner.modes_.size(), 2u);
-  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
-    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_COVERAGE) << i;
-    EXPECT_GT(planner.predicted_points_[i], 500u) << i;
-    EXPECT_EQ(planner.predicted_points_[i], planner.predicted_points_[0]) << "the coarse model stays fixed";
+  ASSERT_GE(planner.modes().size(), 2u);
+  for (std::size_t i = 0; i < planner.modes().size(); ++i) {
+    EXPECT_EQ(planner.modes()[i], v1::PLAN_MODE_COVERAGE) << i;
+    EXPECT_GT(planner.predicted_points()[i], 500u) << i;
+    EXPECT_EQ(planner.predicted_points()[i], planner.predicted_points()[0]) << "the coarse model stays fixed";
   }
   EXPECT_TRUE(Contains(log, "predefined orbit"));
   // Once round at 3 m from the footprint before the first plan.
   const Bounds3d target = scene.target_bounds;
   const double loop = 2 * (target.sizes().x() + target.sizes().y()) + 2 * M_PI * o.orbit.standoff_m;
   EXPECT_GT(result->path_length_m, 0.95 * loop);
-  EXPECT_GT(planner.times_[0], loop / o.config.limits().max_velocity_mps());
+  EXPECT_GT(planner.times()[0], loop / o.config.limits().max_velocity_mps());
   const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
   SKIP_STRUCT_CHECKS_UNDER_TSAN();
   EXPECT_EQ(report.fields().at("method").string_value(), "plan3d");
@@ -922,12 +948,12 @@ TEST(MissionTest, ObservedMapPriorSendsTheMapsSurfaceWithoutCallingTheSpm) {
   auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   EXPECT_EQ(predictor.calls_.load(), 0);
-  ASSERT_FALSE(planner.modes_.empty());
-  for (std::size_t i = 0; i < planner.modes_.size(); ++i) {
-    EXPECT_EQ(planner.modes_[i], v1::PLAN_MODE_COVERAGE) << i;
-    EXPECT_GT(planner.predicted_points_[i], 0u) << i;
+  ASSERT_FALSE(planner.modes().empty());
+  for (std::size_t i = 0; i < planner.modes().size(); ++i) {
+    EXPECT_EQ(planner.modes()[i], v1::PLAN_MODE_COVERAGE) << i;
+    EXPECT_GT(planner.predicted_points()[i], 0u) << i;
   }
-  EXPECT_GT(planner.positions_[0].x(), scene.target_bounds.max().x()) << "started on the +x side";
+  EXPECT_GT(planner.positions()[0].x(), scene.target_bounds.max().x()) << "started on the +x side";
   // The coverage timeline: rows in time order, coverage never falling, the last one the report's.
   std::ifstream timeline(o.out_dir + "/coverage_timeline.csv");
   std::string line;
