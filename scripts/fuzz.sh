@@ -169,7 +169,10 @@ for t in $TARGETS; do
   for l in "${logs[@]}"; do grep -q -E 'ERROR: |runtime error: ' "$l" && log=$l && break; done
   corpus=$(find "$work" -type f | wc -l)
   result="ok"
-  if ((rc != 0)); then
+  if ((rc == 72)) && grep -q "libFuzzer: run interrupted" "${logs[@]}"; then
+    # SIGINT/SIGTERM: stopped early, by hand or by a session's end; no finding.
+    result="interrupted (no finding)"
+  elif ((rc != 0)); then
     failed=1
     finding=$(ls -t "$art" 2>/dev/null | grep -E '^(crash|timeout|leak|oom)-' | head -1 || true)
     kind=$(grep -m1 -o -E 'ERROR: (AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer|libFuzzer): [a-zA-Z-]+' \

@@ -34,5 +34,6 @@ target_compile_definitions(loadtest_process_test PRIVATE
 
 # predrecon-fleet (issue 14, item 3): three box-house missions at once against
 # one predrecon-server the tool starts on loopback.
-add_test(NAME fleet_three_drones COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fleet_test.sh ${CMAKE_BINARY_DIR}/bin)
+add_test(NAME fleet_three_drones COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/fleet_test.sh ${CMAKE_BINARY_DIR}/bin
+  "${PREDRECON_SANITIZE}")
 set_tests_properties(fleet_three_drones PROPERTIES TIMEOUT ${PREDRECON_T300})

@@ -6,25 +6,31 @@
 # house, use the shared SPM, and the fleet summary must agree with the
 # drones' own reports.
 #
-#   fleet_test.sh BIN_DIR
+#   fleet_test.sh BIN_DIR [SANITIZER]
+# Under a sanitizer build (SANITIZER: address, thread) the missions are 30 s
+# of flight, and the coverage and plan-count bars lower to match: the point
+# there is three clients and one server running at once under the sanitizer.
 set -uo pipefail
 bin=$1
+sanitizer=${2:-}
+flight_s=120 min_coverage=0.6 min_plans=5
+if [[ -n "$sanitizer" ]]; then flight_s=30 min_coverage=0.1 min_plans=2; fi
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 rc=0
 "$bin/predrecon-fleet" --drones=3 --out="$out" --progress_period_s=30 -- \
-  --max_flight_time_s=120 --image_width=160 --image_height=90 --coverage_density=4 --pictures=false \
+  --max_flight_time_s=$flight_s --image_width=160 --image_height=90 --coverage_density=4 --pictures=false \
   --capture_period_s=1 || rc=$?
-# 0: all completed; 3: some ended on a budget (120 s of flight is short of the
+# 0: all completed; 3: some ended on a budget (the flight budget is short of the
 # whole house on purpose); anything else is a failure to run.
 if [[ $rc != 0 && $rc != 3 ]]; then
   echo "FAIL: predrecon-fleet exited $rc"
   for f in "$out"/server.log "$out"/drone-*/fly.log; do echo "== $f"; tail -n 20 "$f"; done
   exit 1
 fi
-python3 - "$out" <<'PY'
+python3 - "$out" "$min_coverage" "$min_plans" <<'PY'
 import json, os, sys
-out = sys.argv[1]
+out, min_coverage, min_plans = sys.argv[1], float(sys.argv[2]), int(sys.argv[3])
 fleet = json.load(open(os.path.join(out, "fleet.json")))
 f, rows = fleet["fleet"], fleet["per_drone"]
 problems = []
@@ -44,10 +50,10 @@ for r in rows:
     check(rep["drone_id"] == d, "%s: its report names it (%s)" % (d, rep["drone_id"]))
     check(rep["planner"] == f["server"] and rep["spm"] == f["server"], "%s: flew against the fleet's server" % d)
     check(rep["collisions"] == 0, "%s: %s collisions" % (d, rep["collisions"]))
-    check(rep["coverage"] >= 0.6, "%s: coverage %.3f < 0.6" % (d, rep["coverage"]))
+    check(rep["coverage"] >= min_coverage, "%s: coverage %.3f < %.2f" % (d, rep["coverage"], min_coverage))
     check(rep["predictions"] >= 1 and rep["spm_errors"] == 0, "%s: the shared SPM answered (%s predictions, %s errors)"
           % (d, rep["predictions"], rep["spm_errors"]))
-    check((r["plan_rpc_ms"] or {}).get("count", 0) >= 5, "%s: at least 5 Plan calls" % d)
+    check((r["plan_rpc_ms"] or {}).get("count", 0) >= min_plans, "%s: at least %d Plan calls" % (d, min_plans))
     # One server keeps every drone's map and ESDF: after its first plan, a
     # drone's plans are cache hits (the server keeps 16 drones by default).
     cache = rep.get("planner_map_cache", {})
