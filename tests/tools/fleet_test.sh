@@ -54,11 +54,12 @@ for r in rows:
     check(rep["predictions"] >= 1 and rep["spm_errors"] == 0, "%s: the shared SPM answered (%s predictions, %s errors)"
           % (d, rep["predictions"], rep["spm_errors"]))
     check((r["plan_rpc_ms"] or {}).get("count", 0) >= min_plans, "%s: at least %d Plan calls" % (d, min_plans))
-    # One server keeps every drone's map and ESDF: after its first plan, a
-    # drone's plans are cache hits (the server keeps 16 drones by default).
+    # One server keeps every drone's map and ESDF (8 drones by default): a
+    # drone's first plan is its one miss, every later one a cache hit.
     cache = rep.get("planner_map_cache", {})
-    check(cache.get("miss", 0) >= 1 and r["cache_hit_rate"] is not None and r["cache_hit_rate"] >= 0.8,
-          "%s: planner cache %s" % (d, cache))
+    hits = cache.get("updated", 0) + cache.get("reused", 0)
+    check(cache.get("miss", 0) == 1 and cache.get("off", 0) == 0 and cache.get("unknown", 0) == 0 and hits >= 1,
+          "%s: planner cache %s (one miss, then hits)" % (d, cache))
     check(r["coverage"] == rep["coverage"] and r["path_length_m"] == rep["path_length_m"],
           "%s: the summary's figures are the report's" % d)
     check(os.path.isfile(os.path.join(r["out"], "fly.log")), "%s: its log kept" % d)
