@@ -210,6 +210,12 @@ def cache_hit_rate(report):
     return None if total == 0 else hits / total
 
 
+def short(text, n=60):
+    """A stop reason cut to fit a table cell (fleet.json keeps it whole)."""
+    text = (text or "").replace("|", "/")
+    return text if len(text) <= n else text[:n - 1] + "…"
+
+
 def fmt(v, spec="{:.1f}"):
     return "–" if v is None else spec.format(v)
 
@@ -307,7 +313,7 @@ def main(argv):
     for r in rows:
         pl, pr = r["plan_rpc_ms"] or {}, r["predict_rpc_ms"] or {}
         md.append("| %s | %s | %s | %s | %s | %s | %s | %s | %s | %s | %s / %s / %s | %s / %s | %s | %s |" % (
-            r["drone_id"], r["scene"], "yes" if r["completed"] else "no", r["stop_reason"],
+            r["drone_id"], r["scene"], "yes" if r["completed"] else "no", short(r["stop_reason"]),
             fmt(r["path_length_m"]), fmt(r["flight_time_s"]), fmt(r["images"], "{}"),
             fmt(None if r["coverage"] is None else 100 * r["coverage"]), fmt(r["collisions"], "{}"),
             fmt(r["failed_cycles"], "{}"), fmt(pl.get("p50")), fmt(pl.get("p95")), fmt(pl.get("max")),
