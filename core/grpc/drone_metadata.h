@@ -8,20 +8,17 @@
 
 #include <string>
 
+#include "core/validation.h"
+
 namespace predrecon {
 
 inline constexpr char kDroneIdMetadataKey[] = "x-drone-id";
 
-// Whether `drone_id` can travel as that header's value: not empty, printable
-// ASCII (what validation asks of a drone_id; gRPC refuses other bytes in
-// metadata). A request whose id cannot is sent without the header, and
-// validation answers it.
+// Whether `drone_id` can travel as that header's value: a valid drone_id
+// (ValidateId: printable ASCII, which gRPC also asks of metadata). A request
+// whose id is not is sent without the header, and validation answers it.
 inline bool DroneIdFitsMetadata(const std::string& drone_id) {
-  if (drone_id.empty() || drone_id.size() > 128) return false;
-  for (char c : drone_id) {
-    if (c < 0x20 || c > 0x7e) return false;
-  }
-  return true;
+  return ValidateId(drone_id, "drone_id", RequestLimits().max_id_chars, /*required=*/true).ok();
 }
 
 }  // namespace predrecon
