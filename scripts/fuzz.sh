@@ -8,7 +8,7 @@
 #
 #   scripts/fuzz.sh [--seconds=60] [--targets=a,b,...] [--dir=build-fuzz] [--jobs=N]
 #                   [--build-only] [--if-available] [--fresh-corpus] [--summary=FILE]
-#                   [--seed=N] [--workers=N]
+#                   [--seed=N] [--workers=N] [--rounds=N]
 #
 #   FUZZ_SECONDS, FUZZ_TARGETS, FUZZ_JOBS   the same as the flags (flags win)
 #   --if-available   exit 0 with a note when clang or libFuzzer is missing
@@ -20,6 +20,12 @@
 #                    (each its own seed and log, <target>.<i>.log; they pick up
 #                    each other's new inputs as libFuzzer rereads the folder):
 #                    the summary adds their executions and rates (default 1)
+#   --rounds=N       N runs of --seconds each per target, one after the other, each
+#                    with its own seeds (with --fresh-corpus each starts again from
+#                    the committed seeds); the summary has a row per round and their
+#                    total (default 1). plan_request slows from ~150 to ~10 inputs/s
+#                    per worker as its working corpus fills with large maps:
+#                    fresh rounds keep its rate up for long campaigns
 #   --seed=N         libFuzzer's random seed (default 0: a new one per run). `make
 #                    test` fixes it: a fresh clone tries the same mutations in the
 #                    same order every time (as far as the time limit lets it get)
@@ -44,6 +50,7 @@ FRESH=0
 SUMMARY=""
 SEED=0
 WORKERS=1
+ROUNDS=1
 for a in "$@"; do
   case "$a" in
     --seconds=*) SECONDS_PER_TARGET=${a#*=} ;;
@@ -56,7 +63,8 @@ for a in "$@"; do
     --summary=*) SUMMARY=${a#*=} ;;
     --seed=*) SEED=${a#*=} ;;
     --workers=*) WORKERS=${a#*=} ;;
-    -h|--help) sed -n '2,35p' "$0"; exit 0 ;;
+    --rounds=*) ROUNDS=${a#*=} ;;
+    -h|--help) sed -n '2,41p' "$0"; exit 0 ;;
     *) echo "fuzz.sh: unknown argument $a" >&2; exit 2 ;;
   esac
 done
@@ -128,36 +136,42 @@ mkdir -p "$(dirname "$SUMMARY")"
 } >"$SUMMARY"
 failed=0
 for t in $TARGETS; do
-  work="$DIR/corpus/$t"
-  if ((FRESH)); then
-    work="$DIR/corpus-fresh/$t"
-    rm -rf "$work"
-  fi
-  art="$DIR/artifacts/$t"
-  log="$DIR/logs/$t.log"
-  mkdir -p "$work" "$art" "$(dirname "$log")"
-  c=${CORPUS[$t]:-$t}
-  seeds=("fuzz/corpus/$c")
-  [[ -d "fuzz/regressions/$c" ]] && seeds+=("fuzz/regressions/$c")
-  workers_note=""
-  ((WORKERS > 1)) && workers_note=", $WORKERS workers"
-  echo "[fuzz] $t: ${SECONDS_PER_TARGET} s, -max_len=${MAX_LEN[$t]}$workers_note"
-  start=$(date +%s)
-  rc=0
-  pids=()
-  logs=()
-  for ((w = 0; w < WORKERS; ++w)); do
-    wlog=$log
-    ((WORKERS > 1)) && wlog="$DIR/logs/$t.$w.log"
-    wseed=$SEED
-    ((SEED != 0)) && wseed=$((SEED + w))
-    logs+=("$wlog")
-    # -reload: each worker rereads the corpus folder now and then and so picks
-    # up what the others found.
-    "$DIR/bin/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -max_len="${MAX_LEN[$t]}" -timeout="$TIMEOUT_S" \
-      -rss_limit_mb="$RSS_LIMIT_MB" -seed="$wseed" -reload=1 -print_final_stats=1 -artifact_prefix="$art/" \
-      "$work" "${seeds[@]}" >"$wlog" 2>&1 &
-    pids+=($!)
+  total_execs=0
+  total_took=0
+  for ((round = 0; round < ROUNDS; ++round)); do
+    work="$DIR/corpus/$t"
+    if ((FRESH)); then
+      work="$DIR/corpus-fresh/$t"
+      rm -rf "$work"
+    fi
+    art="$DIR/artifacts/$t"
+    log="$DIR/logs/$t.log"
+    mkdir -p "$work" "$art" "$(dirname "$log")"
+    c=${CORPUS[$t]:-$t}
+    seeds=("fuzz/corpus/$c")
+    [[ -d "fuzz/regressions/$c" ]] && seeds+=("fuzz/regressions/$c")
+    workers_note=""
+    ((WORKERS > 1)) && workers_note=", $WORKERS workers"
+    round_note=""
+    ((ROUNDS > 1)) && round_note=", round $((round + 1))/$ROUNDS"
+    echo "[fuzz] $t: ${SECONDS_PER_TARGET} s, -max_len=${MAX_LEN[$t]}$workers_note$round_note ($(date -u +%H:%M:%S))"
+    start=$(date +%s)
+    rc=0
+    pids=()
+    logs=()
+    for ((w = 0; w < WORKERS; ++w)); do
+      wlog=$log
+      ((WORKERS > 1)) && wlog="$DIR/logs/$t.$w.log"
+      ((ROUNDS > 1)) && wlog="${wlog%.log}.r$round.log"
+      wseed=$SEED
+      ((SEED != 0)) && wseed=$((SEED + round * WORKERS + w))
+      logs+=("$wlog")
+      # -reload: each worker rereads the corpus folder now and then and so picks
+      # up what the others found.
+      "$DIR/bin/fuzz_$t" -max_total_time="$SECONDS_PER_TARGET" -max_len="${MAX_LEN[$t]}" -timeout="$TIMEOUT_S" \
+        -rss_limit_mb="$RSS_LIMIT_MB" -seed="$wseed" -reload=1 -print_final_stats=1 -artifact_prefix="$art/" \
+        "$work" "${seeds[@]}" >"$wlog" 2>&1 &
+      pids+=($!)
   done
   for pid in "${pids[@]}"; do wait "$pid" || rc=$?; done
   took=$(( $(date +%s) - start ))
@@ -169,18 +183,31 @@ for t in $TARGETS; do
   for l in "${logs[@]}"; do grep -q -E 'ERROR: |runtime error: ' "$l" && log=$l && break; done
   corpus=$(find "$work" -type f | wc -l)
   result="ok"
+  stop=0
   if ((rc == 72)) && grep -q "libFuzzer: run interrupted" "${logs[@]}"; then
     # SIGINT/SIGTERM: stopped early, by hand or by a session's end; no finding.
     result="interrupted (no finding)"
+    stop=1
   elif ((rc != 0)); then
     failed=1
+    stop=1
     finding=$(ls -t "$art" 2>/dev/null | grep -E '^(crash|timeout|leak|oom)-' | head -1 || true)
     kind=$(grep -m1 -o -E 'ERROR: (AddressSanitizer|LeakSanitizer|UndefinedBehaviorSanitizer|libFuzzer): [a-zA-Z-]+' \
       "$log" || grep -m1 -o -E 'runtime error: .{0,60}' "$log" || echo "exit $rc")
     result="**${kind}** ${finding:+$art/$finding}"
     echo "[fuzz] $t: $kind; log: $log"
   fi
-  echo "| $t | $took | ${execs:-?} | ${rate:-?} | $corpus | ${rss:-?} | $result |" >>"$SUMMARY"
+  label=$t
+  ((ROUNDS > 1)) && label="$t (round $((round + 1)))"
+  echo "| $label | $took | ${execs:-?} | ${rate:-?} | $corpus | ${rss:-?} | $result |" >>"$SUMMARY"
+  echo "[fuzz] $t: ${execs:-?} executions in $took s, $result"
+  total_execs=$((total_execs + ${execs:-0}))
+  total_took=$((total_took + took))
+  ((stop)) && break
+  done
+  if ((ROUNDS > 1)); then
+    echo "| $t (total) | $total_took | $total_execs | $((total_execs / (total_took > 0 ? total_took : 1))) | | | |" >>"$SUMMARY"
+  fi
 done
 echo "[fuzz] summary ($SUMMARY):"
 cat "$SUMMARY"
