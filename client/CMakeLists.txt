@@ -8,11 +8,18 @@ add_library(predrecon_client STATIC
   coverage.cc
   dataset.cc
   mission.cc
+  mission_options.cc
+  mission_planning.cc
+  mission_prediction.cc
+  mission_report.cc
+  mission_resume.cc
+  motion.cc
   offline_plan.cc
   oracle_predictor.cc
   report.cc
   safety_monitor.cc
   services.cc
+  sim_platform.cc
   trajectory_follower.cc)
 target_include_directories(predrecon_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(predrecon_client SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

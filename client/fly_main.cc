@@ -21,6 +21,7 @@
 #include "absl/flags/flag.h"
 #include "absl/strings/str_cat.h"
 #include "client/mission.h"
+#include "client/sim_platform.h"
 #include "client/oracle_predictor.h"
 #include "spm_service/inference_engine.h"
 #include "client/services.h"

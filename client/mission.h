@@ -1,13 +1,16 @@
-// The flight client's mission loop (predrecon-fly): one simulated drone flies
-// around a scene, mapping, predicting, planning and capturing, until the
-// planner says the building is covered or a budget runs out.
+// The flight client's mission loop (predrecon-fly, predrecon-ros): one drone
+// flies around a building, mapping, predicting, planning and capturing, until
+// the planner says the building is covered or a budget runs out. The loop
+// runs against small interfaces (client/vehicle.h: the vehicle, its clock,
+// depth and capture cameras, an optional evaluator); the simulator is one
+// implementation (client/sim_platform.h: RunMission).
 //
 // The loop, in simulated (mission) time:
 //  1. Take-off and an initial look: climb in front of the building and sweep
 //     the camera, so the first map is not empty.
-//  2. Every depth_period_s the depth camera renders at the drone's pose and
-//     the frame is integrated into the VoxelMap; every capture the colour
-//     camera renders an image for the dataset (CapturePolicy).
+//  2. Every depth frame the depth source delivers (the simulator renders one
+//     every depth_period_s) is integrated into the VoxelMap; every capture
+//     (CapturePolicy) the capture camera takes an image for the dataset.
 //  3. Every predict_period_s the map's surface (down-sampled to N_C points)
 //     goes to SurfacePrediction.Predict. UNIMPLEMENTED or UNAVAILABLE: the
 //     planner explores instead (PLAN_MODE_EXPLORATION), said once;
@@ -41,11 +44,13 @@
 #include "absl/status/statusor.h"
 #include "client/coverage.h"
 #include "client/dataset.h"
+#include "client/motion.h"
 #include "client/report.h"
 #include "client/safety_monitor.h"
+#include "client/vehicle.h"
+#include "core/camera.h"
 #include "core/geometry.h"
 #include "predrecon/v1/planner.pb.h"
-#include "sim/scene.h"
 
 namespace predrecon::client {
 
@@ -66,17 +71,6 @@ enum class PriorSource {
   kOrbitMap,
 };
 const char* PriorSourceName(PriorSource source);
-
-// A predefined orbit around the target: a loop at standoff_m from its
-// footprint (straight along the sides, quarter circles round the corners),
-// at height_share of the building's height, facing the building, at
-// speed_share of the velocity limit. It starts at the loop's point nearest
-// the drone after the take-off and goes once round, anticlockwise.
-struct OrbitOptions {
-  double standoff_m = 6.0;
-  double height_share = 0.6;
-  double speed_share = 0.8;
-};
 
 struct MissionOptions {
   std::string drone_id = "drone-1";
@@ -197,11 +191,15 @@ struct MissionOptions {
   absl::Status Validate() const;
 };
 
-// `base` with the scene's target bounds and flight bounds around them: the
-// target bounds grown by margin_xy_m horizontally and up to margin_z_m above
-// the top, from the ground.
-v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m = 8.0,
-                                        double margin_z_m = 4.0);
+// The config a mission flies with: options.config with the capture camera at
+// the capture resolution (options.capture) and, with depth_fov_from_capture,
+// the depth camera's field of view and pitch the capture camera's (square
+// pixels at the depth camera's width). What every PlanRequest carries and the
+// recording's header holds.
+v1::MissionConfig MissionConfigAsFlown(const MissionOptions& options);
+
+// The capture camera's intrinsics in a config as flown.
+PinholeCamera CaptureCameraModel(const v1::MissionConfig& flown);
 
 // The mission map's extent: the flight bounds grown by `margin_m`, not below.
 Bounds3d MissionMapBounds(const v1::MissionConfig& config, double margin_m);
@@ -231,12 +229,14 @@ struct MissionResult {
   std::string report_path;
 };
 
-// Flies one mission in `scene` with `services`. Errors: kInvalidArgument for
-// bad options; kUnavailable when outputs cannot be written; a planner that
-// rejects the requests (INVALID_ARGUMENT, UNIMPLEMENTED) ends the mission with
-// that error after writing what was collected. Budgets and repeated planning
-// failures end it normally (see MissionResult::stop_reason).
-absl::StatusOr<MissionResult> RunMission(const sim::Scene& scene, const MissionOptions& options,
+// Flies one mission with `platform` (client/vehicle.h: the simulator's,
+// client/sim_platform.h, or a real vehicle's) and `services`. Errors:
+// kInvalidArgument for bad options or an incomplete platform; kUnavailable
+// when outputs cannot be written; a planner that rejects the requests
+// (INVALID_ARGUMENT, UNIMPLEMENTED) ends the mission with that error after
+// writing what was collected. Budgets and repeated planning failures end it
+// normally (see MissionResult::stop_reason).
+absl::StatusOr<MissionResult> FlyMission(const MissionPlatform& platform, const MissionOptions& options,
                                          MissionServices* services);
 
 }  // namespace predrecon::client

@@ -11,6 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "client/dataset.h"
 #include "client/mission.h"
+#include "client/sim_platform.h"
 #include "core/esdf.h"
 #include "core/point_cloud_io.h"
 #include "core/proto_convert.h"

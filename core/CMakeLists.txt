@@ -9,7 +9,9 @@ add_library(predrecon_core STATIC
   camera.cc
   voxel_map.cc
   depth_integrator.cc
-  esdf.cc)
+  esdf.cc
+  file_io.cc
+  reference.cc)
 target_include_directories(predrecon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_core PUBLIC
   predrecon_proto Eigen3::Eigen absl::flat_hash_map absl::synchronization absl::status absl::statusor absl::strings absl::time
@@ -33,6 +35,14 @@ if(NOT git_rc EQUAL 0 OR PREDRECON_GIT_REV STREQUAL "")
 endif()
 target_compile_definitions(predrecon_cli PRIVATE PREDRECON_VERSION="${PROJECT_VERSION}"
   PREDRECON_GIT_REV="${PREDRECON_GIT_REV}")
+
+# Image files (PNG) through OpenCV; a library of its own so that only what
+# writes images links OpenCV.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+add_library(predrecon_image_io STATIC image_io.cc)
+target_include_directories(predrecon_image_io PUBLIC ${PROJECT_SOURCE_DIR})
+target_include_directories(predrecon_image_io SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+target_link_libraries(predrecon_image_io PUBLIC predrecon_core absl::status PRIVATE ${OpenCV_LIBS})
 
 # Point-cloud files through PCL's I/O; a library of its own so that only what
 # writes or reads files links PCL.

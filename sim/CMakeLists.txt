@@ -15,5 +15,5 @@ add_library(predrecon_sim STATIC
 target_include_directories(predrecon_sim PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(predrecon_sim SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(predrecon_sim
-  PUBLIC predrecon_core Eigen3::Eigen absl::status absl::statusor absl::strings
+  PUBLIC predrecon_core predrecon_image_io Eigen3::Eigen absl::status absl::statusor absl::strings
   PRIVATE embree ${OpenCV_LIBS} Threads::Threads)

@@ -358,49 +358,6 @@ std::optional<RayHit> Renderer::Raycast(const Eigen::Vector3d& origin_W, const E
   return hit;
 }
 
-absl::Status WritePng(const std::string& path, const ColorImage& image) {
-  if (image.width_px <= 0 || image.height_px <= 0 ||
-      image.rgb.size() != static_cast<std::size_t>(image.width_px) * image.height_px * 3) {
-    return absl::InvalidArgumentError(absl::StrCat(path, ": not written: the image is empty or its size (",
-                                                   image.rgb.size(), " bytes) does not match ", image.width_px,
-                                                   " x ", image.height_px, " x 3"));
-  }
-  std::vector<uchar> png;
-  try {
-    const cv::Mat rgb(image.height_px, image.width_px, CV_8UC3, const_cast<uint8_t*>(image.rgb.data()));
-    cv::Mat bgr;
-    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-    if (!cv::imencode(".png", bgr, png)) return absl::InternalError(absl::StrCat(path, ": cannot encode the PNG"));
-  } catch (const cv::Exception& e) {
-    return absl::InternalError(absl::StrCat(path, ": cannot encode the PNG: ", e.what()));
-  }
-  return WriteFileAtomically(path, png.data(), png.size());
-}
-
-absl::Status WriteFileAtomically(const std::string& path, const void* data, std::size_t size) {
-  // A hidden temporary beside the file, renamed over it once complete.
-  const std::size_t slash = path.rfind('/');
-  const std::string tmp = slash == std::string::npos ? "." + path
-                                                     : path.substr(0, slash + 1) + "." + path.substr(slash + 1);
-  std::FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (f == nullptr) return absl::UnavailableError(absl::StrCat(path, ": cannot write: ", std::strerror(errno)));
-  const bool written = std::fwrite(data, 1, size, f) == size && std::fflush(f) == 0;
-  const int write_errno = errno;
-  const bool closed = std::fclose(f) == 0;
-  const int close_errno = errno;
-  if (!written || !closed) {
-    std::remove(tmp.c_str());
-    return absl::UnavailableError(
-        absl::StrCat(path, ": cannot write: ", std::strerror(!written ? write_errno : close_errno)));
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    const int rename_errno = errno;
-    std::remove(tmp.c_str());
-    return absl::UnavailableError(absl::StrCat(path, ": cannot write: ", std::strerror(rename_errno)));
-  }
-  return absl::OkStatus();
-}
-
 absl::Status WriteDepthPng(const std::string& path, const DepthFrame& frame) {
   const auto& c = frame.camera;
   if (c.width_px <= 0 || c.height_px <= 0 || frame.depth_m.size() != static_cast<std::size_t>(c.pixel_count())) {

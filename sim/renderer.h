@@ -18,18 +18,18 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/camera.h"
+#include "core/file_io.h"
+#include "core/image.h"
+#include "core/image_io.h"
 #include "sim/scene.h"
 
 namespace predrecon::sim {
 
-// An 8-bit RGB image, row-major, 3 bytes per pixel (R, G, B).
-struct ColorImage {
-  int width_px = 0;
-  int height_px = 0;
-  std::vector<uint8_t> rgb;
-
-  const uint8_t* at(int col, int row) const { return &rgb[(static_cast<std::size_t>(row) * width_px + col) * 3]; }
-};
+// The image type, PNG and atomic file writing live in core (core/image.h,
+// core/image_io.h, core/file_io.h); these names keep the simulator's callers.
+using predrecon::ColorImage;
+using predrecon::WriteFileAtomically;
+using predrecon::WritePng;
 
 // Gaussian depth noise with standard deviation sigma_per_m2 * z^2 (metres,
 // z the true depth), as a stereo / structured-light sensor has. Seeded per
@@ -103,17 +103,6 @@ class Renderer {
   explicit Renderer(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
-
-// Writes an RGB image as PNG, atomically (WriteFileAtomically). Errors:
-// kInvalidArgument for an empty or inconsistent image, kUnavailable when the
-// file cannot be written (the message names the path and the system's reason,
-// e.g. "No space left on device").
-absl::Status WritePng(const std::string& path, const ColorImage& image);
-
-// Writes `size` bytes to a hidden temporary beside `path` and renames it over
-// `path` once complete: a crash or a full disk leaves the old file or none,
-// never a truncated one. kUnavailable naming the path and the reason.
-absl::Status WriteFileAtomically(const std::string& path, const void* data, std::size_t size);
 
 // Writes a depth frame as a 16-bit grey PNG in millimetres (0: no depth;
 // depths beyond 65.535 m are clamped). Errors as WritePng.

@@ -15,6 +15,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "core/geometry.h"
+#include "core/reference.h"
 #include "sim/renderer.h"
 
 namespace predrecon::sim {
@@ -39,28 +40,12 @@ struct UavState {
   Pose4 pose() const { return {position_m, yaw_rad}; }
 };
 
-// Where the drone should be at one time; velocity_mps is a feed-forward term
-// (zero when unknown).
-struct ReferencePoint {
-  Eigen::Vector3d position_m = Eigen::Vector3d::Zero();
-  double yaw_rad = 0.0;
-  Eigen::Vector3d velocity_mps = Eigen::Vector3d::Zero();
-};
-
-// A reference trajectory: the reference point at simulated time t (seconds).
-using Reference = std::function<ReferencePoint(double time_s)>;
-
-struct TimedPose {
-  double time_s = 0.0;
-  Pose4 pose;
-};
-
-// A reference through time-stamped poses: positions interpolated linearly
-// (with the segment's velocity as feed-forward), yaw along the shorter way;
-// held at the first pose before it and the last after it. Errors:
-// kInvalidArgument for no poses, non-finite values or times that do not
-// strictly increase.
-absl::StatusOr<Reference> MakeReference(std::vector<TimedPose> poses);
+// The reference types and MakeReference live in core/reference.h (a real
+// vehicle tracks the same form); these names keep the simulator's callers.
+using predrecon::MakeReference;
+using predrecon::Reference;
+using predrecon::ReferencePoint;
+using predrecon::TimedPose;
 
 struct Collision {
   double time_s = 0.0;                                       // end of the step that collided

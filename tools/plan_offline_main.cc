@@ -22,6 +22,7 @@
 #include "absl/strings/numbers.h"
 #include "absl/strings/str_format.h"
 #include "client/mission.h"
+#include "client/sim_platform.h"
 #include "client/offline_plan.h"
 #include "client/report.h"
 #include "core/cli.h"

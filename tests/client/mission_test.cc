@@ -3,6 +3,7 @@
 // is not there; the dataset (COLMAP model and manifest) and the recording
 // read back; clear errors for unreachable services.
 #include "client/mission.h"
+#include "client/sim_platform.h"
 
 #include <google/protobuf/struct.pb.h>
 #include <google/protobuf/util/json_util.h>

@@ -10,6 +10,7 @@
 #include <gtest/gtest.h>
 
 #include "client/mission.h"
+#include "client/sim_platform.h"
 #include "client/services.h"
 #include "core/mission_config.h"
 #include "core/proto_convert.h"
