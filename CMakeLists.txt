@@ -84,6 +84,7 @@ add_subdirectory(sim)
 add_subdirectory(spm_service)
 add_subdirectory(planner_service)
 add_subdirectory(server)
+add_subdirectory(eval)
 add_subdirectory(client)
 add_subdirectory(tools)
 # The Python client generated from proto/ (build/python/, docs/python.md).

@@ -5,7 +5,6 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc)
 
 add_library(predrecon_client STATIC
   colmap.cc
-  coverage.cc
   dataset.cc
   mission.cc
   mission_options.cc
@@ -15,7 +14,6 @@ add_library(predrecon_client STATIC
   mission_resume.cc
   motion.cc
   offline_plan.cc
-  oracle_predictor.cc
   report.cc
   safety_monitor.cc
   services.cc
@@ -24,7 +22,7 @@ add_library(predrecon_client STATIC
 target_include_directories(predrecon_client PUBLIC ${PROJECT_SOURCE_DIR})
 target_include_directories(predrecon_client SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 target_link_libraries(predrecon_client
-  PUBLIC predrecon_core predrecon_sim predrecon_offline predrecon_spm predrecon_server_lib predrecon_grpc predrecon_pcl_io
+  PUBLIC predrecon_core predrecon_image_io predrecon_eval predrecon_sim predrecon_offline predrecon_spm predrecon_server_lib predrecon_grpc predrecon_pcl_io
          predrecon_channel_security
          absl::status absl::statusor absl::strings absl::str_format absl::time absl::flat_hash_map
   PRIVATE ${OpenCV_LIBS} gRPC::grpc++ Threads::Threads)

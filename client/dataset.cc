@@ -13,6 +13,8 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_split.h"
 #include "client/colmap.h"
+#include "core/file_io.h"
+#include "core/image_io.h"
 #include "core/status_macros.h"
 
 namespace predrecon::client {
@@ -79,7 +81,7 @@ absl::StatusOr<DatasetWriter> DatasetWriter::Resume(const std::string& folder, c
     content += r.line.empty() ? FormatManifestRow(c, pitch_rad) : r.line + "\n";  // as written: byte for byte
     w.images_.push_back(std::move(c));
   }
-  RETURN_IF_ERROR(sim::WriteFileAtomically(w.manifest_path(), content.data(), content.size()));
+  RETURN_IF_ERROR(WriteFileAtomically(w.manifest_path(), content.data(), content.size()));
   w.manifest_ = std::make_unique<std::ofstream>(w.manifest_path(), std::ios::app);
   if (!*w.manifest_) return absl::UnavailableError(absl::StrCat("cannot append to ", w.manifest_path()));
   return w;
@@ -100,7 +102,7 @@ std::string DatasetWriter::FormatManifestRow(const CapturedImage& c, double pitc
                          c.pose.yaw_rad, pitch_rad, cam.x(), cam.y(), cam.z(), q.w(), q.x(), q.y(), q.z());
 }
 
-absl::StatusOr<CapturedImage> DatasetWriter::Add(double time_s, const Pose4& pose, const sim::ColorImage* image) {
+absl::StatusOr<CapturedImage> DatasetWriter::Add(double time_s, const Pose4& pose, const ColorImage* image) {
   CapturedImage c;
   c.image_id = static_cast<uint32_t>(images_.size() + 1);
   c.name = absl::StrFormat("%06u.png", c.image_id);
@@ -109,7 +111,7 @@ absl::StatusOr<CapturedImage> DatasetWriter::Add(double time_s, const Pose4& pos
   c.T_W_C = CameraPoseInWorld(pose, pitch_rad_);
   if (write_images_) {
     if (image == nullptr) return absl::InvalidArgumentError("DatasetWriter::Add: no image to write");
-    if (absl::Status s = sim::WritePng(image_folder() + "/" + c.name, *image); !s.ok()) {
+    if (absl::Status s = WritePng(image_folder() + "/" + c.name, *image); !s.ok()) {
       return absl::UnavailableError(absl::StrCat("the dataset in ", folder_, " stops at ", images_.size(),
                                                  " images: ", s.message()));
     }

@@ -19,7 +19,7 @@
 #include "absl/status/statusor.h"
 #include "core/camera.h"
 #include "core/geometry.h"
-#include "sim/renderer.h"
+#include "core/image.h"
 
 namespace predrecon::client {
 
@@ -97,7 +97,7 @@ class DatasetWriter {
   // gets a row only once its image is there. Errors: kUnavailable naming the
   // file and the reason ("No space left on device"); the picture is then not
   // recorded.
-  absl::StatusOr<CapturedImage> Add(double time_s, const Pose4& pose, const sim::ColorImage* image);
+  absl::StatusOr<CapturedImage> Add(double time_s, const Pose4& pose, const ColorImage* image);
 
   // Closes manifest.csv and writes colmap/{cameras,images,points3D}.txt.
   absl::Status Finish();

@@ -22,7 +22,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/mission.h"
 #include "client/sim_platform.h"
-#include "client/oracle_predictor.h"
+#include "eval/oracle_predictor.h"
 #include "spm_service/inference_engine.h"
 #include "client/services.h"
 #include "core/cli.h"
@@ -230,7 +230,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   std::unique_ptr<predrecon::sim::Renderer> oracle_world;
-  std::unique_ptr<predrecon::client::OraclePredictor> oracle;
+  std::unique_ptr<predrecon::eval::OraclePredictor> oracle;
   if (service_options.spm_address == "oracle") {
     service_options.spm_address.clear();
     auto world = predrecon::sim::Renderer::Create(*scene);
@@ -240,7 +240,7 @@ int main(int argc, char** argv) {
     sampling.seed = 7;
     auto truth = predrecon::sim::SampleExteriorSurface(*world, scene->target, sampling);
     if (!truth.ok()) return Fail(truth.status());
-    oracle = std::make_unique<predrecon::client::OraclePredictor>(std::move(*truth));
+    oracle = std::make_unique<predrecon::eval::OraclePredictor>(std::move(*truth));
     service_options.predictor = oracle.get();
   }
   // The embedded SPM: the inference engine over the shipped weights.

@@ -42,7 +42,6 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "client/coverage.h"
 #include "client/dataset.h"
 #include "client/motion.h"
 #include "client/report.h"
@@ -50,6 +49,7 @@
 #include "client/vehicle.h"
 #include "core/camera.h"
 #include "core/geometry.h"
+#include "eval/options.h"
 #include "predrecon/v1/planner.pb.h"
 
 namespace predrecon::client {
@@ -174,12 +174,12 @@ struct MissionOptions {
   double initial_look_rad = 1.6;        // yaw sweep (total) after the climb
 
   CaptureOptions capture;
-  CoverageOptions coverage;
+  eval::CoverageOptions coverage;
 
   // Outputs.
   bool record = true;                   // mission.prmission
   bool write_pictures = true;
-  PictureOptions pictures;
+  eval::PictureOptions pictures;
   int prediction_every = 1;             // write every n-th prediction as PLY (0: none)
   double trajectory_period_s = 0.1;     // rows of trajectory.csv
   double progress_period_s = 10.0;      // mission time between progress lines (0: none)

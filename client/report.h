@@ -1,7 +1,6 @@
-// The mission report's pieces: latency statistics (p50 / p95 per stage), a
-// small ordered JSON writer for report.json, and the pictures (the executed
-// path drawn over renders of the scene from the top, the side and obliquely;
-// the ground-truth coverage coloured on the building).
+// The mission report's pieces: latency statistics (p50 / p95 per stage) and a
+// small ordered JSON writer for report.json. The pictures of a flight over the
+// true scene are evaluation (eval/pictures.h).
 //
 // Frames: world W, metres. Thread-safety: one thread per object.
 #pragma once
@@ -13,9 +12,6 @@
 #include <Eigen/Core>
 
 #include "absl/status/status.h"
-#include "client/coverage.h"
-#include "sim/renderer.h"
-#include "sim/scene.h"
 
 namespace predrecon::client {
 
@@ -62,28 +58,5 @@ class JsonWriter {
   std::string out_;
   std::vector<bool> first_;  // per open container: no element yet
 };
-
-struct PictureOptions {
-  int width_px = 1280;
-  int height_px = 960;
-  double hfov_rad = 70.0 * M_PI / 180.0;
-};
-
-// path_top.png, path_side.png, path_oblique.png in `folder`: the scene
-// rendered from overview poses that frame the building and the path, the path
-// drawn on it (bright where visible, dim where the building hides it; blue at
-// the start to red at the end), the capture positions as white dots, the start and
-// end marked, and `caption` written in a corner.
-absl::Status WritePathPictures(const sim::Renderer& renderer, const sim::Scene& scene,
-                               const std::vector<Eigen::Vector3d>& path_m,
-                               const std::vector<Eigen::Vector3d>& captures_m, const std::string& caption,
-                               const std::string& folder, const PictureOptions& options = {});
-
-// coverage_top.png, coverage_front.png, coverage_back.png in `folder`: the
-// building rendered (desaturated) with every visible ground-truth sample
-// drawn green when covered and red when not.
-absl::Status WriteCoveragePictures(const sim::Renderer& renderer, const sim::Scene& scene,
-                                   const CoverageEvaluator& coverage, const std::string& caption,
-                                   const std::string& folder, const PictureOptions& options = {});
 
 }  // namespace predrecon::client

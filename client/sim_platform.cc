@@ -7,6 +7,7 @@
 #include "core/proto_convert.h"
 #include "core/status_macros.h"
 #include "core/validation.h"
+#include "eval/pictures.h"
 
 namespace predrecon::client {
 
@@ -86,9 +87,9 @@ absl::StatusOr<std::optional<ColorImage>> SimVehicle::Take(const Pose4& pose, bo
 
 absl::StatusOr<std::unique_ptr<SimEvaluator>> SimEvaluator::Create(const sim::Renderer* world, const sim::Scene& scene,
                                                                    const PinholeCamera& capture_camera,
-                                                                   const CoverageOptions& coverage,
-                                                                   const PictureOptions& pictures) {
-  auto evaluator = CoverageEvaluator::Create(world, scene, capture_camera, coverage);
+                                                                   const eval::CoverageOptions& coverage,
+                                                                   const eval::PictureOptions& pictures) {
+  auto evaluator = eval::CoverageEvaluator::Create(world, scene, capture_camera, coverage);
   if (!evaluator.ok()) return evaluator.status();
   return std::unique_ptr<SimEvaluator>(new SimEvaluator(world, scene, std::move(*evaluator), pictures));
 }
@@ -109,7 +110,7 @@ void SimEvaluator::Report(double min_viewable_normal_z, JsonWriter* json) const 
   json->Add("coverage_viewable", viewable > 0 ? static_cast<double>(viewable_covered) / viewable : 0.0);
   json->BeginObject("coverage_details");
   json->Add("viewable_samples", viewable).Add("viewable_min_normal_z", min_nz);
-  const CoverageOptions& co = coverage_.options();
+  const eval::CoverageOptions& co = coverage_.options();
   json->Add("definition",
         "share of ground-truth exterior surface samples seen by >= min_views captured images (in the frustum, "
         "within range, facing the camera within max_incidence_deg, unoccluded by ray cast) with two of them at "
@@ -126,8 +127,8 @@ void SimEvaluator::Report(double min_viewable_normal_z, JsonWriter* json) const 
 absl::Status SimEvaluator::WritePictures(const std::vector<Eigen::Vector3d>& path_m,
                                          const std::vector<Eigen::Vector3d>& captures_m, const std::string& caption,
                                          const std::string& folder) {
-  absl::Status first = WritePathPictures(*world_, scene_, path_m, captures_m, caption, folder, pictures_);
-  absl::Status second = WriteCoveragePictures(*world_, scene_, coverage_, caption, folder, pictures_);
+  absl::Status first = eval::WritePathPictures(*world_, scene_, path_m, captures_m, caption, folder, pictures_);
+  absl::Status second = eval::WriteCoveragePictures(*world_, scene_, coverage_, caption, folder, pictures_);
   return first.ok() ? second : first;
 }
 

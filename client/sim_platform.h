@@ -14,11 +14,12 @@
 #include <vector>
 
 #include "absl/status/statusor.h"
-#include "client/coverage.h"
 #include "client/mission.h"
 #include "client/report.h"
 #include "client/vehicle.h"
 #include "core/camera.h"
+#include "eval/coverage.h"
+#include "eval/options.h"
 #include "sim/renderer.h"
 #include "sim/scene.h"
 #include "sim/uav.h"
@@ -79,11 +80,11 @@ class SimVehicle : public Vehicle, public MissionClock, public DepthSource, publ
 class SimEvaluator : public MissionEvaluator {
  public:
   // `world` and `scene` (borrowed) outlive the evaluator. Errors: those of
-  // CoverageEvaluator::Create.
+  // eval::CoverageEvaluator::Create.
   static absl::StatusOr<std::unique_ptr<SimEvaluator>> Create(const sim::Renderer* world, const sim::Scene& scene,
                                                               const PinholeCamera& capture_camera,
-                                                              const CoverageOptions& coverage,
-                                                              const PictureOptions& pictures);
+                                                              const eval::CoverageOptions& coverage,
+                                                              const eval::PictureOptions& pictures);
 
   void AddView(const Eigen::Isometry3d& T_W_C) override { coverage_.AddView(T_W_C); }
   double coverage() const override { return coverage_.coverage(); }
@@ -91,17 +92,17 @@ class SimEvaluator : public MissionEvaluator {
   absl::Status WritePictures(const std::vector<Eigen::Vector3d>& path_m, const std::vector<Eigen::Vector3d>& captures_m,
                              const std::string& caption, const std::string& folder) override;
 
-  const CoverageEvaluator& evaluator() const { return coverage_; }
+  const eval::CoverageEvaluator& evaluator() const { return coverage_; }
 
  private:
-  SimEvaluator(const sim::Renderer* world, const sim::Scene& scene, CoverageEvaluator coverage,
-               const PictureOptions& pictures)
+  SimEvaluator(const sim::Renderer* world, const sim::Scene& scene, eval::CoverageEvaluator coverage,
+               const eval::PictureOptions& pictures)
       : world_(world), scene_(scene), coverage_(std::move(coverage)), pictures_(pictures) {}
 
   const sim::Renderer* world_;
   const sim::Scene& scene_;
-  CoverageEvaluator coverage_;
-  PictureOptions pictures_;
+  eval::CoverageEvaluator coverage_;
+  eval::PictureOptions pictures_;
 };
 
 // `base` with the scene's target bounds and flight bounds around them: the

@@ -124,8 +124,8 @@ double TrajectoryReference::SplineYaw(double tau) const {
   return EvaluateUniformBSpline(cp, yaw_degree_, knot_span_s_, tau).x();
 }
 
-sim::ReferencePoint TrajectoryReference::At(double time_s) const {
-  sim::ReferencePoint ref;
+ReferencePoint TrajectoryReference::At(double time_s) const {
+  ReferencePoint ref;
   if (!positions_m_.empty()) {
     const int last = static_cast<int>(positions_m_.size()) - 1;
     const double u = (time_s - start_s_) / period_s_;

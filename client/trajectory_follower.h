@@ -16,7 +16,7 @@
 
 #include "absl/status/statusor.h"
 #include "predrecon/v1/geometry.pb.h"
-#include "sim/uav.h"
+#include "core/reference.h"
 
 namespace predrecon::client {
 
@@ -30,7 +30,7 @@ class TrajectoryReference {
   // A reference that holds `position_m` and `yaw_rad` (hovering).
   static TrajectoryReference Hold(const Eigen::Vector3d& position_m, double yaw_rad);
 
-  sim::ReferencePoint At(double time_s) const;
+  ReferencePoint At(double time_s) const;
   double start_time_s() const { return start_s_; }
   double end_time_s() const { return start_s_ + duration_s_; }
   // Where the trajectory ends (the local goal).

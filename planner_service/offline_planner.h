@@ -73,7 +73,7 @@ struct OfflinePlannerOptions {
   int roof_azimuth_samples = 8;                       // all round a roof (normal within 60 deg of up)
   int elevation_samples = 3;                          // across elevation_share of the vertical FOV
   double elevation_share = 0.7;
-  // The coverage model (client/coverage.h measures 2 views >= 5 deg apart at
+  // The coverage model (eval/coverage.h measures 2 views >= 5 deg apart at
   // <= 75 deg incidence; the plan asks for a margin on both).
   double min_triangulation_angle_rad = 6.0 * M_PI / 180.0;
   double max_incidence_angle_rad = 73.0 * M_PI / 180.0;

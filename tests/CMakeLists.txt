@@ -59,6 +59,7 @@ add_subdirectory(spm_service)
 predrecon_add_test(spm_server_test server/spm_server_test.cc predrecon_server_lib predrecon_spm_engine predrecon_grpc_std)
 
 # Tests of client/ (issue 6): the mission loop, capture, COLMAP, reports.
+add_subdirectory(eval)
 add_subdirectory(client)
 
 # Tests of tools/ (issue 7): reconstruction metrics and the CPU MVS.

@@ -51,7 +51,6 @@ target_link_libraries(predrecon-bench-planner PRIVATE predrecon_hierarchical_pla
   predrecon_cli absl::str_format)
 
 # Reconstruction quality: CPU MVS and Tanks-and-Temples scores (issue 7).
-add_subdirectory(recon)
 add_executable(predrecon-eval-recon eval_recon_main.cc)
 target_link_libraries(predrecon-eval-recon PRIVATE predrecon_recon predrecon_sim predrecon_cli absl::strings
   absl::str_format)

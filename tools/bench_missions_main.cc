@@ -55,8 +55,8 @@
 #include "absl/strings/str_join.h"
 #include "absl/strings/str_split.h"
 #include "core/cli.h"
-#include "tools/recon/plot.h"
-#include "tools/recon/report_json.h"
+#include "eval/recon/plot.h"
+#include "eval/recon/report_json.h"
 
 ABSL_FLAG(std::string, scenes, "palace,village_house",
           "comma-separated scenes: built-in names, seed:N (procedural buildings) or .obj / .ply mesh paths");

@@ -1,7 +1,7 @@
 // predrecon-eval-recon: how good a reconstruction a mission's images give
-// (issue 7). Dense MVS on the CPU with the known poses (tools/recon/mvs.h),
+// (issue 7). Dense MVS on the CPU with the known poses (eval/recon/mvs.h),
 // then the Tanks-and-Temples scores against the simulator's ground truth
-// (tools/recon/metrics.h: 0.05 m resampling, 0.1 m threshold, as the paper).
+// (eval/recon/metrics.h: 0.05 m resampling, 0.1 m threshold, as the paper).
 //
 //   predrecon-eval-recon --dataset=out/palace/dataset --scene=palace --out=out/palace/recon
 //                        [--threads=2] [--scale=0.5] [--max_images=120]
@@ -34,12 +34,12 @@
 #include "sim/ground_truth.h"
 #include "sim/renderer.h"
 #include "sim/scene.h"
-#include "tools/recon/cloud.h"
-#include "tools/recon/dataset.h"
-#include "tools/recon/metrics.h"
-#include "tools/recon/mvs.h"
-#include "tools/recon/orbit.h"
-#include "tools/recon/report_json.h"
+#include "eval/recon/cloud.h"
+#include "eval/recon/dataset.h"
+#include "eval/recon/metrics.h"
+#include "eval/recon/mvs.h"
+#include "eval/recon/orbit.h"
+#include "eval/recon/report_json.h"
 
 ABSL_FLAG(std::string, dataset, "", "mission dataset folder (images/, colmap/; predrecon-fly writes it)");
 ABSL_FLAG(std::string, scene, "", "ground truth: built-in scene (palace, village_house, box_house) or seed:N (a procedural building)");
@@ -64,7 +64,7 @@ ABSL_FLAG(double, threshold_m, 0.1, "distance threshold of precision and recall,
 ABSL_FLAG(int, icp_iterations, 20, "ICP refinement iterations (0: trust the poses as they are)");
 ABSL_FLAG(double, icp_max_distance_m, 0.2, "ICP's largest correspondence distance, metres");
 ABSL_FLAG(bool, orbit, false,
-          "first render an ideal orbit of the ground-truth scene into --dataset (tools/recon/orbit.h), then score it");
+          "first render an ideal orbit of the ground-truth scene into --dataset (eval/recon/orbit.h), then score it");
 ABSL_FLAG(int, orbit_width, 320, "--orbit: image width, pixels (80 x 60 degree field of view)");
 ABSL_FLAG(int, orbit_height, 240, "--orbit: image height, pixels");
 ABSL_FLAG(int, orbit_views, 16, "--orbit: views per ring (two rings, at 0.4 and 1.5 building heights)");

@@ -23,6 +23,7 @@
 #include "absl/strings/str_format.h"
 #include "client/mission.h"
 #include "client/sim_platform.h"
+#include "eval/pictures.h"
 #include "client/offline_plan.h"
 #include "client/report.h"
 #include "core/cli.h"
@@ -145,7 +146,7 @@ int main(int argc, char** argv) {
     for (const auto& v : plan->views()) views.push_back(predrecon::FromProto(v.pose().position_m()));
     const std::string caption = absl::StrFormat("offline plan, %s: %d views, %.0f m, %.0f s", scene->name,
                                                 plan->views_size(), st.path_length_m(), st.duration_s());
-    if (absl::Status s = predrecon::client::WritePathPictures(*world, *scene, path, views, caption, out + "/pictures");
+    if (absl::Status s = predrecon::eval::WritePathPictures(*world, *scene, path, views, caption, out + "/pictures");
         !s.ok()) {
       return Fail(s);
     }

@@ -17,14 +17,15 @@
 
 #include "absl/strings/str_cat.h"
 #include "client/colmap.h"
+#include "core/image_io.h"
 
 namespace predrecon::client {
 namespace {
 
 using ::testing::HasSubstr;
 
-sim::ColorImage Gradient(int w, int h, int seed) {
-  sim::ColorImage img;
+ColorImage Gradient(int w, int h, int seed) {
+  ColorImage img;
   img.width_px = w;
   img.height_px = h;
   img.rgb.resize(static_cast<std::size_t>(w) * h * 3);
@@ -46,13 +47,13 @@ TEST(DatasetWriterTest, AFullDiskKeepsWhatWasWrittenWholeAndSaysWhere) {
   auto writer = DatasetWriter::Create(folder, camera, -0.3, /*write_images=*/true);
   ASSERT_TRUE(writer.ok()) << writer.status();
   for (int i = 0; i < 3; ++i) {
-    const sim::ColorImage img = Gradient(64, 48, i);
+    const ColorImage img = Gradient(64, 48, i);
     ASSERT_TRUE(writer->Add(1.0 + i, PoseAt(i), &img).ok());
   }
   // The disk is full for the 4th image: its temporary (a hidden file beside
   // it) is /dev/full, where every write fails with ENOSPC.
   ASSERT_EQ(symlink("/dev/full", (folder + "/images/.000004.png").c_str()), 0);
-  const sim::ColorImage img = Gradient(64, 48, 3);
+  const ColorImage img = Gradient(64, 48, 3);
   auto full = writer->Add(4.0, PoseAt(3), &img);
   ASSERT_FALSE(full.ok());
   EXPECT_EQ(full.status().code(), absl::StatusCode::kUnavailable);
@@ -71,7 +72,7 @@ TEST(DatasetWriterTest, AFullDiskKeepsWhatWasWrittenWholeAndSaysWhere) {
     EXPECT_EQ((*rows)[i].name, absl::StrCat("00000", i + 1, ".png"));
     const cv::Mat back = cv::imread(folder + "/images/" + (*rows)[i].name, cv::IMREAD_COLOR);
     ASSERT_FALSE(back.empty()) << (*rows)[i].name;
-    const sim::ColorImage expected = Gradient(64, 48, i);
+    const ColorImage expected = Gradient(64, 48, i);
     EXPECT_EQ(back.at<cv::Vec3b>(5, 7)[2], expected.rgb[(5 * 64 + 7) * 3]);  // OpenCV reads BGR
   }
   // The mission ends there; the model of what was kept is still written.
@@ -94,7 +95,7 @@ TEST(DatasetWriterTest, ResumeGoesOnAfterTheImagesAlreadyWritten) {
     auto writer = DatasetWriter::Create(folder, camera, -0.3, /*write_images=*/true);
     ASSERT_TRUE(writer.ok()) << writer.status();
     for (int i = 0; i < 3; ++i) {
-      const sim::ColorImage img = Gradient(64, 48, i);
+      const ColorImage img = Gradient(64, 48, i);
       ASSERT_TRUE(writer->Add(1.0 + i, PoseAt(i), &img).ok());
     }
     std::ifstream in(writer->manifest_path());
@@ -110,7 +111,7 @@ TEST(DatasetWriterTest, ResumeGoesOnAfterTheImagesAlreadyWritten) {
     auto writer = DatasetWriter::Resume(folder, camera, -0.3, true, *rows);
     ASSERT_TRUE(writer.ok()) << writer.status();
     EXPECT_EQ(writer->images().size(), 3u);
-    const sim::ColorImage img = Gradient(64, 48, 9);
+    const ColorImage img = Gradient(64, 48, 9);
     auto added = writer->Add(5.0, PoseAt(4), &img);
     ASSERT_TRUE(added.ok()) << added.status();
     EXPECT_EQ(added->image_id, 4u);
@@ -136,8 +137,8 @@ TEST(DatasetWriterTest, ResumeGoesOnAfterTheImagesAlreadyWritten) {
 
 TEST(DatasetWriterTest, WritingAnImageReplacesItWhole) {
   const std::string path = ::testing::TempDir() + "/dataset_test_atomic_" + std::to_string(getpid()) + ".png";
-  ASSERT_TRUE(sim::WritePng(path, Gradient(32, 16, 1)).ok());
-  ASSERT_TRUE(sim::WritePng(path, Gradient(32, 16, 2)).ok());
+  ASSERT_TRUE(WritePng(path, Gradient(32, 16, 1)).ok());
+  ASSERT_TRUE(WritePng(path, Gradient(32, 16, 2)).ok());
   const cv::Mat back = cv::imread(path, cv::IMREAD_COLOR);
   ASSERT_EQ(back.cols, 32);
   EXPECT_EQ(back.at<cv::Vec3b>(0, 0)[2], Gradient(32, 16, 2).rgb[0]);
@@ -145,7 +146,7 @@ TEST(DatasetWriterTest, WritingAnImageReplacesItWhole) {
   const std::filesystem::path p(path);
   EXPECT_FALSE(std::filesystem::exists(p.parent_path() / ("." + p.filename().string())));
   std::filesystem::remove(path);
-  EXPECT_THAT(std::string(sim::WritePng("/nonexistent/folder/x.png", Gradient(32, 16, 1)).message()),
+  EXPECT_THAT(std::string(WritePng("/nonexistent/folder/x.png", Gradient(32, 16, 1)).message()),
               HasSubstr("/nonexistent/folder/x.png: cannot write: No such file or directory"));
 }
 

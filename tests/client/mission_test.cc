@@ -25,7 +25,7 @@
 #include "absl/strings/str_cat.h"
 #include "client/colmap.h"
 #include "client/dataset.h"
-#include "client/oracle_predictor.h"
+#include "eval/oracle_predictor.h"
 #include "client/services.h"
 #include "core/camera.h"
 #include "core/mission_config.h"
@@ -318,7 +318,7 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
   o.max_stall_s = 120;
   const PointCloud3f truth = TrueSurface(scene, 8192);
   ASSERT_FALSE(truth.empty());
-  OraclePredictor predictor(truth);
+  eval::OraclePredictor predictor(truth);
   ServiceOptions s;
   s.predictor = &predictor;
   auto services = MissionServices::Connect(s);
@@ -576,7 +576,7 @@ TEST(MissionTest, AnSpmRestartedMidMissionIsUsedAgain) {
   o.predict_period_s = 0.5;
   const PointCloud3f truth = TrueSurface(scene, 2000);
   ASSERT_FALSE(truth.empty());
-  OraclePredictor oracle(truth);
+  eval::OraclePredictor oracle(truth);
   CountingPredictor predictor(&oracle);
   ServerOptions so;
   so.listen = "127.0.0.1:0";
@@ -731,7 +731,7 @@ void ExpectCompleteMission(const sim::Scene& scene, const std::string& folder) {
   o.max_flight_time_s = 900;
   const PointCloud3f truth = TrueSurface(scene, 8192);
   ASSERT_FALSE(truth.empty());
-  OraclePredictor predictor(truth);
+  eval::OraclePredictor predictor(truth);
   auto result = FlyWith(scene, o, nullptr, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();
   std::cout << scene.name << ": " << result->stop_reason << ", coverage " << result->coverage << ", path "
@@ -777,7 +777,7 @@ TEST(MissionTest, TheSameMissionGivesTheSameFigures) {
     o.write_pictures = false;
     o.capture.write_images = false;
     o.max_flight_time_s = 45;
-    OraclePredictor predictor(truth);
+    eval::OraclePredictor predictor(truth);
     auto result = FlyWith(scene, o, nullptr, &predictor);
     ASSERT_TRUE(result.ok()) << result.status();
     EXPECT_GT(result->planning_cycles, 3);
@@ -882,7 +882,7 @@ TEST(MissionTest, SendsThePredictionInCoverageMode) {
   o.capture.write_images = false;
   const PointCloud3f truth = TrueSurface(scene, 2000);
   ASSERT_FALSE(truth.empty());
-  OraclePredictor predictor(truth);
+  eval::OraclePredictor predictor(truth);
   ScriptedPlanner planner(0, 2);
   auto result = FlyWith(scene, o, &planner, &predictor);
   ASSERT_TRUE(result.ok()) << result.status();

@@ -28,7 +28,7 @@ TEST(TrajectoryFollowerTest, EvaluatesUniformBSplines) {
   ASSERT_TRUE(r.ok()) << r.status();
   EXPECT_DOUBLE_EQ(r->end_time_s(), 10.0 + 5 * 0.5);
   for (double tau : {0.0, 0.3, 1.0, 2.49}) {
-    const sim::ReferencePoint p = r->At(10.0 + tau);
+    const ReferencePoint p = r->At(10.0 + tau);
     EXPECT_NEAR(p.position_m.x(), 0.2 * (tau / 0.5 + 1.0), 1e-9) << tau;
     EXPECT_NEAR(p.position_m.y(), 1.0, 1e-12);
     EXPECT_NEAR(p.velocity_mps.x(), 0.2 / 0.5, 1e-9);

@@ -1,13 +1,4 @@
 # Tests of tools/ (tests/tools/<module>_test.cc), with predrecon_add_test from tests/CMakeLists.txt.
-# Reconstruction quality (issue 7): metrics and the CPU MVS on a rendered orbit.
-predrecon_add_test(recon_metrics_test recon_metrics_test.cc predrecon_recon predrecon_sim)
-predrecon_add_test(recon_mvs_test recon_mvs_test.cc predrecon_recon predrecon_sim predrecon_client)
-# The benchmark's report merging and plots.
-predrecon_add_test(report_json_test report_json_test.cc predrecon_recon)
-find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
-predrecon_add_test(plot_test plot_test.cc predrecon_recon ${OpenCV_LIBS})
-target_include_directories(plot_test SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
-
 # predrecon-eval-recon end to end: a clear error for a missing dataset, and a
 # small ideal orbit of box_house scored (160 x 120, 2 x 12 views).
 add_test(NAME eval_recon_missing_dataset

@@ -4,7 +4,7 @@
 # options.
 add_library(predrecon_loadtest STATIC workload.cc report.cc)
 target_include_directories(predrecon_loadtest PUBLIC ${PROJECT_SOURCE_DIR})
-# client/report.h: JsonWriter and Percentile; tools/recon/plot.h: the PNG plot.
+# client/report.h: JsonWriter and Percentile; eval/recon/plot.h: the PNG plot.
 target_link_libraries(predrecon_loadtest PUBLIC predrecon_core absl::status absl::statusor
   PRIVATE predrecon_client predrecon_recon absl::strings absl::str_format)
 

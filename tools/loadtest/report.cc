@@ -11,7 +11,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "client/report.h"
-#include "tools/recon/plot.h"
+#include "eval/recon/plot.h"
 
 namespace predrecon::loadtest {
 

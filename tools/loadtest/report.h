@@ -2,7 +2,7 @@
 // p99, p99.9, max), throughput, errors by status code and latency over time,
 // from a run's call records; written as JSON (report.json), Markdown
 // (report.md), a PNG plot of latency over time (latency.png, with
-// tools/recon/plot.h) and one CSV row per call (calls.csv).
+// eval/recon/plot.h) and one CSV row per call (calls.csv).
 //
 // Latency is of the calls that returned OK, measured from the scheduled send
 // time (runner.h); failed calls are counted by code, not in the percentiles.

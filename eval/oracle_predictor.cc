@@ -1,7 +1,7 @@
 // The ground-truth "prediction".
-#include "client/oracle_predictor.h"
+#include "eval/oracle_predictor.h"
 
-namespace predrecon::client {
+namespace predrecon::eval {
 
 absl::StatusOr<spm::Prediction> OraclePredictor::Predict(const spm::PredictionInput& input,
                                                          const StopCondition& stop) {
@@ -34,4 +34,4 @@ absl::StatusOr<spm::ModelDescription> OraclePredictor::Describe() const {
   return d;
 }
 
-}  // namespace predrecon::client
+}  // namespace predrecon::eval

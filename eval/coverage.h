@@ -25,27 +25,11 @@
 #include "absl/status/statusor.h"
 #include "core/camera.h"
 #include "core/geometry.h"
+#include "eval/options.h"
 #include "sim/renderer.h"
 #include "sim/scene.h"
 
-namespace predrecon::client {
-
-struct CoverageOptions {
-  double points_per_m2 = 10.0;  // ground-truth sample density on the exterior surface
-  uint64_t seed = 1;
-  int min_views = 2;
-  double min_triangulation_angle_rad = 5.0 * M_PI / 180.0;
-  double max_incidence_angle_rad = 75.0 * M_PI / 180.0;
-  // Depth range of a usable observation; max_range_m <= 0 takes the capture
-  // camera's max_range_m.
-  double min_range_m = 0.25;
-  double max_range_m = 0.0;
-  double occlusion_tolerance_m = 0.05;
-  // Directions kept per sample to test the triangulation angle against.
-  int max_directions = 16;
-
-  absl::Status Validate() const;
-};
+namespace predrecon::eval {
 
 class CoverageEvaluator {
  public:
@@ -88,4 +72,4 @@ class CoverageEvaluator {
   double cos_max_incidence_ = 0.0;
 };
 
-}  // namespace predrecon::client
+}  // namespace predrecon::eval

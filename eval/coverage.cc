@@ -1,11 +1,11 @@
 // Ground-truth coverage of the captured images.
-#include "client/coverage.h"
+#include "eval/coverage.h"
 
 #include <cmath>
 
 #include "sim/ground_truth.h"
 
-namespace predrecon::client {
+namespace predrecon::eval {
 
 absl::Status CoverageOptions::Validate() const {
   if (!(points_per_m2 > 0) || !std::isfinite(points_per_m2)) {
@@ -91,4 +91,4 @@ int64_t CoverageEvaluator::AddView(const Eigen::Isometry3d& T_W_C) {
   return newly;
 }
 
-}  // namespace predrecon::client
+}  // namespace predrecon::eval

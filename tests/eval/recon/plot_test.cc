@@ -1,4 +1,4 @@
-#include "tools/recon/plot.h"
+#include "eval/recon/plot.h"
 
 #include <filesystem>
 

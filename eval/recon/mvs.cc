@@ -1,6 +1,6 @@
 // Dense MVS with known poses: neighbour selection, rectified SGBM per pair,
 // multi-pair depth consistency, voxel fusion, outlier removal.
-#include "tools/recon/mvs.h"
+#include "eval/recon/mvs.h"
 
 #include <algorithm>
 #include <atomic>

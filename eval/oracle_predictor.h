@@ -14,7 +14,7 @@
 #include "core/geometry.h"
 #include "spm_service/surface_predictor.h"
 
-namespace predrecon::client {
+namespace predrecon::eval {
 
 class OraclePredictor final : public spm::SurfacePredictor {
  public:
@@ -29,4 +29,4 @@ class OraclePredictor final : public spm::SurfacePredictor {
   PointCloud3f surface_;
 };
 
-}  // namespace predrecon::client
+}  // namespace predrecon::eval

@@ -13,7 +13,7 @@
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
 #include "sim/scene.h"
-#include "tools/recon/dataset.h"
+#include "eval/recon/dataset.h"
 
 namespace predrecon::recon {
 

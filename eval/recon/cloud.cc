@@ -1,5 +1,5 @@
 // Voxel resampling, outlier removal, coloured PLY and splat pictures.
-#include "tools/recon/cloud.h"
+#include "eval/recon/cloud.h"
 
 #include <algorithm>
 #include <cmath>
@@ -14,7 +14,7 @@
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
-#include "tools/recon/internal/nearest.h"
+#include "eval/recon/internal/nearest.h"
 
 namespace predrecon::recon {
 namespace {

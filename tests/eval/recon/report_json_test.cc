@@ -1,4 +1,4 @@
-#include "tools/recon/report_json.h"
+#include "eval/recon/report_json.h"
 
 #include <filesystem>
 #include <fstream>

@@ -42,8 +42,8 @@
 
 #include "absl/status/status.h"
 #include "absl/status/statusor.h"
-#include "tools/recon/cloud.h"
-#include "tools/recon/dataset.h"
+#include "eval/recon/cloud.h"
+#include "eval/recon/dataset.h"
 
 namespace predrecon::recon {
 

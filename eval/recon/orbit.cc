@@ -1,5 +1,5 @@
 // Ideal orbit datasets rendered with the simulator.
-#include "tools/recon/orbit.h"
+#include "eval/recon/orbit.h"
 
 #include <cmath>
 #include <filesystem>

@@ -1,5 +1,5 @@
 // Tanks-and-Temples precision, recall and F-score, with ICP refinement.
-#include "tools/recon/metrics.h"
+#include "eval/recon/metrics.h"
 
 #include <algorithm>
 #include <cmath>
@@ -8,8 +8,8 @@
 #include <Eigen/Geometry>
 
 #include "absl/strings/str_cat.h"
-#include "tools/recon/cloud.h"
-#include "tools/recon/internal/nearest.h"
+#include "eval/recon/cloud.h"
+#include "eval/recon/internal/nearest.h"
 
 namespace predrecon::recon {
 namespace {

@@ -1,5 +1,5 @@
 // Reading a mission dataset through client/colmap.h.
-#include "tools/recon/dataset.h"
+#include "eval/recon/dataset.h"
 
 #include <cmath>
 #include <filesystem>

@@ -1,8 +1,8 @@
-// Tests of tools/recon/metrics.h and cloud.h: a ground truth against itself
+// Tests of eval/recon/metrics.h and cloud.h: a ground truth against itself
 // scores 100 %, a shifted copy about 0 % (ICP off) and 100 % again when the
 // ICP may reach it; empty and partial clouds; cropping of the ground;
 // resampling, outlier removal and the files.
-#include "tools/recon/metrics.h"
+#include "eval/recon/metrics.h"
 
 #include <cstdio>
 #include <filesystem>
@@ -12,7 +12,7 @@
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
 #include "sim/renderer.h"
-#include "tools/recon/cloud.h"
+#include "eval/recon/cloud.h"
 
 namespace predrecon::recon {
 namespace {

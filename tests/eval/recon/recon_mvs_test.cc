@@ -1,11 +1,11 @@
-// Tests of tools/recon/mvs.h, dataset.h and orbit.h on an ideal orbit of
+// Tests of eval/recon/mvs.h, dataset.h and orbit.h on an ideal orbit of
 // box_house rendered with the simulator (320 x 240, 16 views on each of two
 // rings), written and read back as a mission dataset through
 // client/colmap.h (the malformed-dataset cases edit its COLMAP text and
 // images): neighbour selection,
 // a high F-score from all views, a lower one from 4, reduced resolution,
 // and clear errors for missing or malformed datasets.
-#include "tools/recon/mvs.h"
+#include "eval/recon/mvs.h"
 
 #include <unistd.h>
 
@@ -21,9 +21,9 @@
 #include "sim/building_generator.h"
 #include "sim/ground_truth.h"
 #include "sim/renderer.h"
-#include "tools/recon/dataset.h"
-#include "tools/recon/metrics.h"
-#include "tools/recon/orbit.h"
+#include "eval/recon/dataset.h"
+#include "eval/recon/metrics.h"
+#include "eval/recon/orbit.h"
 
 namespace predrecon::recon {
 namespace {

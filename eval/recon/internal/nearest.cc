@@ -1,5 +1,5 @@
 // Nearest neighbours on pcl::KdTreeFLANN, and a small parallel-for.
-#include "tools/recon/internal/nearest.h"
+#include "eval/recon/internal/nearest.h"
 
 #include <algorithm>
 #include <thread>
