@@ -37,7 +37,7 @@ option(PREDRECON_FUZZ "Build the libFuzzer targets of fuzz/ (clang; scripts/fuzz
 # Sanitizer builds (`make test-asan`: address,undefined into build-asan/;
 # `make test-tsan`: thread into build-tsan/; docs/reliability.md). Tests run
 # slower under them: their ctest timeouts are multiplied by
-# PREDRECON_TIMEOUT_SCALE (PREDRECON_T60/T120/T300 below).
+# PREDRECON_TIMEOUT_SCALE (PREDRECON_T60/T120/T300/T600 below).
 set(PREDRECON_SANITIZE "" CACHE STRING "Sanitizers to build with: address,undefined or thread (empty: none)")
 if(PREDRECON_SANITIZE)
   add_compile_options(-fsanitize=${PREDRECON_SANITIZE} -fno-omit-frame-pointer -fno-sanitize-recover=all)
@@ -67,7 +67,7 @@ else()
   set(PREDRECON_TIMEOUT_SCALE_DEFAULT 1)
 endif()
 set(PREDRECON_TIMEOUT_SCALE ${PREDRECON_TIMEOUT_SCALE_DEFAULT} CACHE STRING "Multiplier of every test's ctest timeout")
-foreach(seconds 60 120 300)
+foreach(seconds 60 120 300 600)
   math(EXPR PREDRECON_T${seconds} "${seconds} * ${PREDRECON_TIMEOUT_SCALE}")
 endforeach()
 
@@ -87,6 +87,7 @@ add_subdirectory(server)
 add_subdirectory(eval)
 add_subdirectory(client)
 add_subdirectory(tools)
+add_subdirectory(ros_bridge)
 # The Python client generated from proto/ (build/python/, docs/python.md).
 add_subdirectory(python)
 

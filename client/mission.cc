@@ -344,9 +344,11 @@ void Mission::Progress() {
                      : o_.plan                      ? "offline plan"
                      : have_prediction_             ? "covering"
                                                     : "exploring";
-  Log(absl::StrFormat("t %6.1f s | path %6.1f m | images %4d | coverage %5.1f %% | cycle %3d | %s | wall %.0f s",
-                      now(), path_length_, static_cast<int>(dataset_->images().size()), 100.0 * coverage(),
-                      cycles_, what, MsSince(wall_start_) / 1000.0));
+  const std::string covered =
+      evaluator_ != nullptr ? absl::StrFormat(" | coverage %5.1f %%", 100.0 * coverage()) : std::string();
+  Log(absl::StrFormat("t %6.1f s | path %6.1f m | images %4d%s | cycle %3d | %s | wall %.0f s", now(), path_length_,
+                      static_cast<int>(dataset_->images().size()), covered, cycles_, what,
+                      MsSince(wall_start_) / 1000.0));
 }
 
 absl::Status Mission::Loop() {

@@ -198,6 +198,12 @@ struct MissionOptions {
 // recording's header holds.
 v1::MissionConfig MissionConfigAsFlown(const MissionOptions& options);
 
+// `base` with `target` as its target bounds and flight bounds around them:
+// the target grown by margin_xy_m horizontally and up to margin_z_m above its
+// top, from the ground (base.ground_height_m).
+v1::MissionConfig MissionConfigForTarget(const Bounds3d& target, v1::MissionConfig base, double margin_xy_m = 8.0,
+                                         double margin_z_m = 4.0);
+
 // The capture camera's intrinsics in a config as flown.
 PinholeCamera CaptureCameraModel(const v1::MissionConfig& flown);
 

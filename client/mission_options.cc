@@ -137,6 +137,15 @@ v1::MissionConfig MissionConfigAsFlown(const MissionOptions& options) {
   return config;
 }
 
+v1::MissionConfig MissionConfigForTarget(const Bounds3d& b, v1::MissionConfig base, double margin_xy_m,
+                                         double margin_z_m) {
+  *base.mutable_target_bounds() = ToProto(b);
+  const Eigen::Vector3d lo(b.min().x() - margin_xy_m, b.min().y() - margin_xy_m, base.ground_height_m());
+  const Eigen::Vector3d hi(b.max().x() + margin_xy_m, b.max().y() + margin_xy_m, b.max().z() + margin_z_m);
+  *base.mutable_flight_bounds() = ToProto(Bounds3d(lo, hi));
+  return base;
+}
+
 PinholeCamera CaptureCameraModel(const v1::MissionConfig& flown) {
   const v1::CameraModel& cap = flown.capture_camera();
   return PinholeCamera::FromFov(static_cast<int>(cap.width_px()), static_cast<int>(cap.height_px()), cap.hfov_rad(),

@@ -170,6 +170,7 @@ absl::Status Mission::Cycle() {
       Failed(cycle, absl::StrCat(PlanStatusName(response->status()), ": ", response->message()));
     }
   }
+  if (platform_.listener != nullptr) platform_.listener->OnCycle(*map_, response.ok() ? &*response : nullptr);
   if (recorder_) {
     v1::RecordedPlanningCycle record;
     record.set_cycle(cycle);

@@ -119,6 +119,7 @@ absl::Status Mission::Accept(PointCloud3f cloud) {
                                         UnmatchedShare(prediction_cloud_, PredictionCells(cloud)))
                              : 1.0;
   if (changed > o_.prediction_change_share) prediction_changed_ = true;
+  if (platform_.listener != nullptr) platform_.listener->OnPrediction(cloud);
   prediction_cloud_ = std::move(cloud);
   have_prediction_ = true;
   if (o_.prediction_every > 0 && (predictions_written_++ % o_.prediction_every) == 0) {

@@ -64,11 +64,11 @@ absl::Status Mission::Finish() {
   result_.wall_time_s = MsSince(wall_start_) / 1000.0;
   keep(WriteReport(wall_s));
   Log(absl::StrFormat(
-      "%s: %s. path %.1f m, flight %.1f s, %d images, coverage %.1f %%, %d planning cycles (%d without a "
-      "trajectory), %d collisions, wall %.1f s",
+      "%s: %s. path %.1f m, flight %.1f s, %d images%s, %d planning cycles (%d without a trajectory), %d "
+      "collisions, wall %.1f s",
       complete_ ? "complete" : "stopped", stop_reason_, path_length_, now(), static_cast<int>(result_.images),
-      100.0 * coverage(), cycles_, static_cast<int>(failed_cycles_), static_cast<int>(collisions_.size()),
-      result_.wall_time_s));
+      evaluator_ != nullptr ? absl::StrFormat(", coverage %.1f %%", 100.0 * coverage()) : std::string(), cycles_,
+      static_cast<int>(failed_cycles_), static_cast<int>(collisions_.size()), result_.wall_time_s));
   Log(absl::StrCat("outputs in ", o_.out_dir, " (report.json, images/, colmap/, pictures/)"));
   return first;
 }

@@ -134,12 +134,7 @@ absl::Status SimEvaluator::WritePictures(const std::vector<Eigen::Vector3d>& pat
 
 v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m,
                                         double margin_z_m) {
-  const Bounds3d& b = scene.target_bounds;
-  *base.mutable_target_bounds() = ToProto(b);
-  const Eigen::Vector3d lo(b.min().x() - margin_xy_m, b.min().y() - margin_xy_m, base.ground_height_m());
-  const Eigen::Vector3d hi(b.max().x() + margin_xy_m, b.max().y() + margin_xy_m, b.max().z() + margin_z_m);
-  *base.mutable_flight_bounds() = ToProto(Bounds3d(lo, hi));
-  return base;
+  return MissionConfigForTarget(scene.target_bounds, std::move(base), margin_xy_m, margin_z_m);
 }
 
 absl::StatusOr<MissionResult> RunMission(const sim::Scene& scene, const MissionOptions& options,

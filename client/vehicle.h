@@ -22,6 +22,11 @@
 #include "core/geometry.h"
 #include "core/image.h"
 #include "core/reference.h"
+#include "predrecon/v1/planner.pb.h"
+
+namespace predrecon {
+class VoxelMap;
+}  // namespace predrecon
 
 namespace predrecon::client {
 
@@ -116,6 +121,18 @@ class MissionEvaluator {
                                      const std::string& folder) = 0;
 };
 
+// Told what the mission knows as it goes (a ROS bridge publishes it for
+// RViz); every method may be left as it is.
+class MissionListener {
+ public:
+  virtual ~MissionListener() = default;
+  // A new surface M_P for the planner (a prediction, or the map's surface).
+  virtual void OnPrediction(const PointCloud3f& surface) {}
+  // The map as the planner got it in the cycle just done, and its answer
+  // (null when the call failed).
+  virtual void OnCycle(const VoxelMap& map, const v1::PlanResponse* response) {}
+};
+
 // What one mission flies with; borrowed, they outlive the mission.
 struct MissionPlatform {
   std::string world;  // what is flown around (a scene's name, a site): logs, report, recording
@@ -124,6 +141,7 @@ struct MissionPlatform {
   DepthSource* depth = nullptr;
   CaptureCamera* camera = nullptr;
   MissionEvaluator* evaluator = nullptr;  // null: no ground truth (a real vehicle)
+  MissionListener* listener = nullptr;    // null: nobody listens
 };
 
 }  // namespace predrecon::client

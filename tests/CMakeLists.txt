@@ -64,6 +64,7 @@ add_subdirectory(client)
 
 # Tests of tools/ (issue 7): reconstruction metrics and the CPU MVS.
 add_subdirectory(tools)
+add_subdirectory(ros_bridge)
 
 # With predrecon-fly built, `make mission`'s script flies; the smoke test asks
 # for a short, low-resolution box-house mission (scripts/mission.sh).
