@@ -7,7 +7,6 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
-#include <tuple>
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
@@ -16,7 +15,6 @@
 #include "client/motion.h"
 #include "client/safety_monitor.h"
 #include "client/services.h"
-#include "core/file_io.h"
 #include "core/proto_convert.h"
 #include "core/status_macros.h"
 #include "core/validation.h"
@@ -111,44 +109,6 @@ absl::Status Mission::Setup() {
     recorder_ = std::move(*writer);
   }
   return OpenLogs(kTrajectoryHeader, "");
-}
-
-// trajectory.csv and collisions.csv, written from `trajectory` and
-// `collisions` (whole files: the header and any rows kept from an
-// interrupted run), then appended to and flushed row by row.
-absl::Status Mission::OpenLogs(const std::string& trajectory, const std::string& collisions) {
-  for (const auto& [stream, name, content] :
-       {std::tuple<std::ofstream*, const char*, std::string>{&trajectory_csv_, "trajectory.csv", trajectory},
-        {&collisions_csv_, "collisions.csv", collisions.empty() ? kCollisionsHeader : collisions}}) {
-    const std::string path = absl::StrCat(o_.out_dir, "/", name);
-    RETURN_IF_ERROR(WriteFileAtomically(path, content.data(), content.size()));
-    stream->open(path, std::ios::app);
-    if (!*stream) return absl::UnavailableError(absl::StrCat("cannot write ", path));
-  }
-  if (o_.prediction_every > 0) {
-    std::error_code ec;
-    std::filesystem::create_directories(o_.out_dir + "/predictions", ec);
-    if (ec) return absl::UnavailableError(absl::StrCat("cannot create ", o_.out_dir, "/predictions"));
-  }
-  return absl::OkStatus();
-}
-
-// Images and predictions of an earlier mission in the same folder (our own
-// file names only), so the folder describes this mission alone.
-void Mission::RemoveStaleOutputs() {
-  std::error_code ec;
-  for (const auto& [folder, prefix, ext] : {std::tuple<std::string, std::string, std::string>{"images", "", ".png"},
-                                            {"predictions", "prediction_", ".ply"}}) {
-    const std::filesystem::path dir = std::filesystem::path(o_.out_dir) / folder;
-    if (!std::filesystem::is_directory(dir, ec)) continue;
-    for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
-      const std::string name = entry.path().filename().string();
-      const bool ours = entry.is_regular_file(ec) && entry.path().extension() == ext &&
-                        name.rfind(prefix, 0) == 0 &&
-                        (!prefix.empty() || std::all_of(name.begin(), name.end() - ext.size(), ::isdigit));
-      if (ours) std::filesystem::remove(entry.path(), ec);
-    }
-  }
 }
 
 absl::Status Mission::TakeOff() {

@@ -11,14 +11,11 @@
 #include "absl/strings/str_format.h"
 #include "client/dataset.h"
 #include "client/mission.h"
-#include "client/sim_platform.h"
 #include "core/esdf.h"
 #include "core/point_cloud_io.h"
 #include "core/proto_convert.h"
 #include "core/status_macros.h"
 #include "core/voxel_map.h"
-#include "sim/ground_truth.h"
-#include "sim/renderer.h"
 
 namespace predrecon::client {
 namespace {
@@ -83,39 +80,32 @@ double Share(const std::vector<uint8_t>& flags) {
 
 }  // namespace
 
-absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, const v1::MissionConfig& config,
-                                                     const OfflineFlightOptions& options) {
-  if (!(options.map_resolution_m >= 0.05 && options.map_resolution_m <= 1.0)) {
-    return absl::InvalidArgumentError("map_resolution_m: must be in [0.05, 1]");
-  }
-  if (!(options.surface_density_per_m2 > 0 && options.surface_density_per_m2 <= 100)) {
-    return absl::InvalidArgumentError("surface_density_per_m2: must be in (0, 100]");
-  }
-  if (!(options.time_budget_s >= 0)) return absl::InvalidArgumentError("time_budget_s: must be >= 0");
+absl::StatusOr<v1::CoveragePlan> PlanOfflineForSurface(const std::vector<Eigen::Vector3f>& occupied_m,
+                                                       PointCloud3f surface, const std::string& name,
+                                                       const v1::MissionConfig& config,
+                                                       const OfflineFlightOptions& options) {
+  RETURN_IF_ERROR(options.Validate());
   const StopCondition stop = Budget(options);
-  auto world = sim::Renderer::Create(scene);
-  if (!world.ok()) return world.status();
-  // Occupancy: the whole mesh, densely enough that its voxels leave no gaps.
-  sim::SurfaceSamplingOptions dense;
-  dense.points_per_m2 = 1.0 / std::pow(0.4 * options.map_resolution_m, 2);
-  dense.seed = options.seed;
-  auto all = sim::SampleSurface(scene.target, dense);
-  if (!all.ok()) return all.status();
-  auto known = MapOfPoints(all->points_m, config, options);
+  auto known = MapOfPoints(occupied_m, config, options);
   if (!known.ok()) return known.status();
-  // What to cover: the exterior surface, as the mission's coverage measures it.
-  sim::SurfaceSamplingOptions sampling;
-  sampling.points_per_m2 = options.surface_density_per_m2;
-  sampling.seed = options.seed;
-  auto surface = sim::SampleExteriorSurface(*world, scene.target, sampling);
-  if (!surface.ok()) return surface.status();
   planner::OfflinePlanProblem problem = Problem(config, *known, options);
-  problem.surface = std::move(*surface);
+  problem.surface = std::move(surface);
   auto plan = planner::PlanOfflineCoverage(problem, options.planner, stop);
   if (!plan.ok()) return plan.status();
-  v1::CoveragePlan out = Finish(*plan, problem, config, absl::StrCat("mesh of ", scene.name));
+  v1::CoveragePlan out = Finish(*plan, problem, config, name);
   out.mutable_stats()->set_expected_covered_share(Share(plan->covered));
   return out;
+}
+
+absl::Status OfflineFlightOptions::Validate() const {
+  if (!(map_resolution_m >= 0.05 && map_resolution_m <= 1.0)) {
+    return absl::InvalidArgumentError("map_resolution_m: must be in [0.05, 1]");
+  }
+  if (!(surface_density_per_m2 > 0 && surface_density_per_m2 <= 100)) {
+    return absl::InvalidArgumentError("surface_density_per_m2: must be in (0, 100]");
+  }
+  if (!(time_budget_s >= 0)) return absl::InvalidArgumentError("time_budget_s: must be >= 0");
+  return absl::OkStatus();
 }
 
 absl::StatusOr<v1::CoveragePlan> PlanReflight(const std::string& mission_dir, const v1::MissionConfig& config,

@@ -16,7 +16,6 @@
 #include "planner_service/offline_planner.h"
 #include "predrecon/v1/offline.pb.h"
 #include "predrecon/v1/planner.pb.h"
-#include "sim/scene.h"
 
 namespace predrecon::client {
 
@@ -35,13 +34,21 @@ struct OfflineFlightOptions {
   // Wall-clock budget of the planning, seconds (0: none): past it the plan
   // fails with DEADLINE_EXCEEDED (never a worse plan, so plans stay repeatable).
   double time_budget_s = 0.0;
+
+  // kInvalidArgument naming the first field out of range.
+  absl::Status Validate() const;
 };
 
-// The plan for `scene`'s building with full knowledge of its true mesh.
-// `config` as the mission will fly it (MissionConfigForScene and any
-// --config); its capture camera's field of view and pitch are used.
-absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, const v1::MissionConfig& config,
-                                                     const OfflineFlightOptions& options);
+// The plan for a building known in full: `occupied_m`, points on all of its
+// surface dense enough that their voxels leave no gaps (the obstacles), and
+// `surface`, the exterior surface to cover, with normals (as a mission's
+// coverage measures it); `name` says where they come from. `config` as the
+// mission will fly it; its capture camera's field of view and pitch are used.
+// For a simulator scene: PlanOfflineForScene (client/sim_platform.h).
+absl::StatusOr<v1::CoveragePlan> PlanOfflineForSurface(const std::vector<Eigen::Vector3f>& occupied_m,
+                                                       PointCloud3f surface, const std::string& name,
+                                                       const v1::MissionConfig& config,
+                                                       const OfflineFlightOptions& options);
 
 // The re-flight after a first mission written to `mission_dir` (map.ply and
 // manifest.csv of predrecon-fly): the map's surface that the first flight's

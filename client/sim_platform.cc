@@ -8,6 +8,7 @@
 #include "core/status_macros.h"
 #include "core/validation.h"
 #include "eval/pictures.h"
+#include "sim/ground_truth.h"
 
 namespace predrecon::client {
 
@@ -135,6 +136,27 @@ absl::Status SimEvaluator::WritePictures(const std::vector<Eigen::Vector3d>& pat
 v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m,
                                         double margin_z_m) {
   return MissionConfigForTarget(scene.target_bounds, std::move(base), margin_xy_m, margin_z_m);
+}
+
+absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, const v1::MissionConfig& config,
+                                                     const OfflineFlightOptions& options) {
+  RETURN_IF_ERROR(options.Validate());
+  auto world = sim::Renderer::Create(scene);
+  if (!world.ok()) return world.status();
+  // Occupancy: the whole mesh, densely enough that its voxels leave no gaps.
+  sim::SurfaceSamplingOptions dense;
+  dense.points_per_m2 = 1.0 / std::pow(0.4 * options.map_resolution_m, 2);
+  dense.seed = options.seed;
+  auto all = sim::SampleSurface(scene.target, dense);
+  if (!all.ok()) return all.status();
+  // What to cover: the exterior surface, as the mission's coverage measures it.
+  sim::SurfaceSamplingOptions sampling;
+  sampling.points_per_m2 = options.surface_density_per_m2;
+  sampling.seed = options.seed;
+  auto surface = sim::SampleExteriorSurface(*world, scene.target, sampling);
+  if (!surface.ok()) return surface.status();
+  return PlanOfflineForSurface(all->points_m, std::move(*surface), absl::StrCat("mesh of ", scene.name), config,
+                               options);
 }
 
 absl::StatusOr<MissionResult> RunMission(const sim::Scene& scene, const MissionOptions& options,

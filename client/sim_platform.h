@@ -15,6 +15,7 @@
 
 #include "absl/status/statusor.h"
 #include "client/mission.h"
+#include "client/offline_plan.h"
 #include "client/report.h"
 #include "client/vehicle.h"
 #include "core/camera.h"
@@ -110,6 +111,12 @@ class SimEvaluator : public MissionEvaluator {
 // the top, from the ground.
 v1::MissionConfig MissionConfigForScene(const sim::Scene& scene, v1::MissionConfig base, double margin_xy_m = 8.0,
                                         double margin_z_m = 4.0);
+
+// The offline plan for `scene`'s building with full knowledge of its true
+// mesh (PlanOfflineForSurface over samples of it). `config` as the mission
+// will fly it (MissionConfigForScene and any --config).
+absl::StatusOr<v1::CoveragePlan> PlanOfflineForScene(const sim::Scene& scene, const v1::MissionConfig& config,
+                                                     const OfflineFlightOptions& options);
 
 // Flies one mission in `scene` with `services`: the simulated drone starts on
 // the ground at options.start_pose, or MissionStartPose's default, and the

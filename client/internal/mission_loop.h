@@ -4,7 +4,8 @@
 //   mission_prediction.cc  the surface prediction client (M_P, change detection)
 //   mission_planning.cc    the planning cycle (request, response, outages)
 //   mission_resume.cc      going on with an interrupted mission
-//   mission_report.cc      the outputs: report.json, timeline, pictures
+//   mission_report.cc      the outputs: trajectory.csv, collisions.csv, report.json,
+//                          the timeline, the pictures
 // The motion primitives (take-off, orbit) are free functions (motion.h).
 // Internal to predrecon_client.
 #pragma once

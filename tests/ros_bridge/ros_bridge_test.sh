@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # predrecon-ros end to end (issue 16, item 2): a real roscore, the simulator as
-# a ROS vehicle (predrecon-ros-sim: /clock at 4x the wall clock, odometry,
+# a ROS vehicle (predrecon-ros-sim: /clock at 2x the wall clock, odometry,
 # depth + camera_info, following the setpoints) and the bridge flying a
-# box_house mission through it with embedded services, for at most 480 s of
-# simulated flight. Passes when the mission ends normally (COMPLETE, or a
+# box_house mission through it with embedded services, for at most 600 s of
+# simulated flight (2x: a plan's compute time, about 0.2 s of wall time, is
+# 0.4 s of flight; at 4x, 0.8 s, one run in five collided: docs/onboard.md). Passes when the mission ends normally (COMPLETE, or a
 # budget: whether the planner says COMPLETE on its own is issue 12's), with no
 # collision, >= 90 % of the true surface covered by the capture triggers, the
 # depth stream in the map and no coverage figure the bridge cannot know.
@@ -31,7 +32,7 @@ pids+=($!)
 for _ in $(seq 100); do rosparam list >/dev/null 2>&1 && break; sleep 0.2; done
 rosparam set /use_sim_time true
 
-"$BIN/predrecon-ros-sim" _scene:=box_house _speed:=4 _summary:="$WORK/sim.json" >"$WORK/sim.log" 2>&1 &
+"$BIN/predrecon-ros-sim" _scene:=box_house _speed:=2 _summary:="$WORK/sim.json" >"$WORK/sim.log" 2>&1 &
 sim=$!
 pids+=($sim)
 for _ in $(seq 100); do rosparam get /predrecon_sim/target_max >/dev/null 2>&1 && break; sleep 0.2; done
@@ -40,17 +41,17 @@ lo=$(vec /predrecon_sim/target_min)
 hi=$(vec /predrecon_sim/target_max)
 echo "[ros_test] box_house target bounds $lo .. $hi; roscore on port $PORT; work in $WORK"
 
-# The first 20 s of wall time (about 80 s of flight) recorded with rosbag's
+# The first 35 s of wall time (about 70 s of flight) recorded with rosbag's
 # record, for predrecon-replan-bag below.
 /usr/lib/rosbag/record -O "$WORK/flight.bag" /odometry /depth/image /depth/camera_info >"$WORK/record.log" 2>&1 &
 recorder=$!
 pids+=($recorder)
 
 cd "$SRC"  # models/spm.weights
-timeout 360 "$BIN/predrecon-ros" _target_min:="$lo" _target_max:="$hi" _out_dir:="$WORK/out" \
-    _max_flight_time_s:=480 >"$WORK/bridge.log" 2>&1 &
+timeout 420 "$BIN/predrecon-ros" _target_min:="$lo" _target_max:="$hi" _out_dir:="$WORK/out" \
+    _max_flight_time_s:=600 >"$WORK/bridge.log" 2>&1 &
 bridge=$!
-sleep 20
+sleep 35
 kill -INT "$recorder"
 wait "$recorder" || true
 if ! wait "$bridge"; then
