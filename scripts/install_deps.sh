@@ -47,8 +47,9 @@ FUZZ_PACKAGES=(clang libclang-rt-dev)
 # colmap_triangulation test, which skips without it.
 COLMAP_PACKAGES=(colmap)
 # Optional: ROS 1 (Noetic-era packages from Debian) for the ROS bridge and
-# rosbag import of issue 16: roscore, roscpp, the standard messages, tf2, rosbag.
-ROS_PACKAGES=(ros-core-dev libtf2-ros-dev librosbag-dev)
+# bag tools of issue 16 (docs/onboard.md): roscore, roscpp, the standard messages, tf2, rosbag
+# (its record, which the ros_bridge_mission test uses to write a bag).
+ROS_PACKAGES=(ros-core-dev libtf2-ros-dev librosbag-dev python3-rosbag)
 # Optional: Prometheus (19 MB to download, 96 MB installed) for the
 # prometheus_scrape test of --metrics_listen (docs/ops.md), which skips without it.
 PROMETHEUS_PACKAGES=(prometheus)
