@@ -12,6 +12,19 @@
 
 namespace predrecon::client {
 
+SimVehicle::Options SimVehicle::OptionsFor(const v1::MissionConfig& flown, const MissionOptions& options) {
+  Options o;
+  o.limits.v_max_mps = flown.limits().max_velocity_mps();
+  o.limits.a_max_mps2 = flown.limits().max_acceleration_mps2();
+  o.limits.yaw_rate_max_radps = flown.limits().max_yaw_rate_radps();
+  o.depth_camera = PinholeCamera::FromProto(flown.depth_camera());
+  o.depth_pitch_rad = flown.depth_camera().pitch_rad();
+  o.depth_period_s = options.depth_period_s;
+  o.capture_camera = CaptureCameraModel(flown);
+  o.capture_pitch_rad = flown.capture_camera().pitch_rad();
+  return o;
+}
+
 absl::StatusOr<std::unique_ptr<SimVehicle>> SimVehicle::Create(const sim::Renderer* world, const Options& options,
                                                                const Pose4& start) {
   std::unique_ptr<SimVehicle> vehicle(new SimVehicle(world, options));
@@ -170,15 +183,7 @@ absl::StatusOr<MissionResult> RunMission(const sim::Scene& scene, const MissionO
   if (!renderer.ok()) return renderer.status();
   const sim::Renderer world = std::move(*renderer);
 
-  SimVehicle::Options drone;
-  drone.limits.v_max_mps = config.limits().max_velocity_mps();
-  drone.limits.a_max_mps2 = config.limits().max_acceleration_mps2();
-  drone.limits.yaw_rate_max_radps = config.limits().max_yaw_rate_radps();
-  drone.depth_camera = PinholeCamera::FromProto(config.depth_camera());
-  drone.depth_pitch_rad = config.depth_camera().pitch_rad();
-  drone.depth_period_s = options.depth_period_s;
-  drone.capture_camera = CaptureCameraModel(config);
-  drone.capture_pitch_rad = config.capture_camera().pitch_rad();
+  const SimVehicle::Options drone = SimVehicle::OptionsFor(config, options);
   // The start: on the ground, in front of the building, facing it.
   const Pose4 start =
       options.start_pose ? *options.start_pose

@@ -42,6 +42,10 @@ class SimVehicle : public Vehicle, public MissionClock, public DepthSource, publ
     PinholeCamera capture_camera;
     double capture_pitch_rad = 0.0;
   };
+  // The vehicle a mission with `options` flies: `flown` its config as flown
+  // (MissionConfigAsFlown).
+  static Options OptionsFor(const v1::MissionConfig& flown, const MissionOptions& options);
+
   // `world` (borrowed) renders the scene and checks collisions; the drone
   // starts at rest at `start`, at time 0. Errors: those of sim::Uav::Create.
   static absl::StatusOr<std::unique_ptr<SimVehicle>> Create(const sim::Renderer* world, const Options& options,

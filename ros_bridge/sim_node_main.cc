@@ -84,21 +84,13 @@ int main(int argc, char** argv) {
   client::MissionOptions options;
   options.config = client::MissionConfigForScene(*scene, predrecon::DefaultMissionConfig());
   const predrecon::v1::MissionConfig config = client::MissionConfigAsFlown(options);
-  const predrecon::PinholeCamera depth_camera = predrecon::PinholeCamera::FromProto(config.depth_camera());
-  const predrecon::PinholeCamera capture_camera = client::CaptureCameraModel(config);
-  auto coverage = predrecon::eval::CoverageEvaluator::Create(&*world, *scene, capture_camera, options.coverage);
+  const client::SimVehicle::Options drone = client::SimVehicle::OptionsFor(config, options);
+  auto coverage = predrecon::eval::CoverageEvaluator::Create(&*world, *scene, drone.capture_camera, options.coverage);
   if (!coverage.ok()) return Fail(coverage.status());
-
   const predrecon::Pose4 start = client::MissionStartPose(config, options.start_azimuth_rad, options.start_standoff_m);
-  predrecon::sim::UavState initial;
-  initial.position_m = start.position_m;
-  initial.yaw_rad = start.yaw_rad;
-  predrecon::sim::UavLimits limits;
-  limits.v_max_mps = config.limits().max_velocity_mps();
-  limits.a_max_mps2 = config.limits().max_acceleration_mps2();
-  limits.yaw_rate_max_radps = config.limits().max_yaw_rate_radps();
-  auto uav = predrecon::sim::Uav::Create(initial, limits, &*world);
-  if (!uav.ok()) return Fail(uav.status());
+  auto vehicle = client::SimVehicle::Create(&*world, drone, start);
+  if (!vehicle.ok()) return Fail(vehicle.status());
+  client::SimVehicle& sim = **vehicle;
 
   const predrecon::Bounds3d& b = scene->target_bounds;
   node.setParam("/predrecon_sim/target_min", std::vector<double>{b.min().x(), b.min().y(), b.min().z()});
@@ -108,8 +100,13 @@ int main(int argc, char** argv) {
   command.position_m = start.position_m;
   command.yaw_rad = start.yaw_rad;
   double command_time_s = 0.0;
-  double t = 0.0;
   int64_t captures = 0;
+  // A setpoint older than 0.25 s is held still: its feed-forward is stale.
+  sim.Track([&](double t) {
+    ReferencePoint r = command;
+    if (t - command_time_s > 0.25) r.velocity_mps.setZero();
+    return r;
+  });
   auto on_command = [&](const trajectory_msgs::MultiDOFJointTrajectory::ConstPtr& msg) {
     if (msg->points.empty() || msg->points[0].transforms.empty()) return;
     const auto& p = msg->points[0];
@@ -117,12 +114,12 @@ int main(int argc, char** argv) {
     command.yaw_rad = predrecon::ros_bridge::YawOf(p.transforms[0].rotation);
     command.velocity_mps.setZero();
     if (!p.velocities.empty()) command.velocity_mps = {p.velocities[0].linear.x, p.velocities[0].linear.y, p.velocities[0].linear.z};
-    command_time_s = t;
+    command_time_s = sim.now_s();
   };
   auto on_capture = [&](const geometry_msgs::PoseStamped::ConstPtr& msg) {
     const predrecon::Pose4 pose{{msg->pose.position.x, msg->pose.position.y, msg->pose.position.z},
                                 predrecon::ros_bridge::YawOf(msg->pose.orientation)};
-    coverage->AddView(predrecon::CameraPoseInWorld(pose, config.capture_camera().pitch_rad()));
+    coverage->AddView(predrecon::CameraPoseInWorld(pose, drone.capture_pitch_rad));
     ++captures;
   };
   ros::Subscriber command_sub =
@@ -133,24 +130,20 @@ int main(int argc, char** argv) {
   ros::Publisher depth_pub = node.advertise<sensor_msgs::Image>("depth/image", 4);
   ros::Publisher info_pub = node.advertise<sensor_msgs::CameraInfo>("depth/camera_info", 4);
 
-  const double dt = options.sim_step_s, depth_period = options.depth_period_s;
-  double next_depth = 0.0, path_m = 0.0;
+  const double dt = options.sim_step_s;
+  double path_m = 0.0;
   auto wall_next = std::chrono::steady_clock::now();
-  while (ros::ok() && (duration_s <= 0 || t < duration_s)) {
+  while (ros::ok() && (duration_s <= 0 || sim.now_s() < duration_s)) {
     ros::spinOnce();
-    // A setpoint older than 0.25 s is held still: its feed-forward is stale.
-    ReferencePoint r = command;
-    if (t - command_time_s > 0.25) r.velocity_mps.setZero();
-    const Eigen::Vector3d before = uav->state().position_m;
-    if (absl::Status s = uav->Step(dt, r); !s.ok()) return Fail(s);
-    t = uav->time_s();
-    path_m += (uav->state().position_m - before).norm();
-    const ros::Time stamp(t);
+    const Eigen::Vector3d before = sim.state().position_m;
+    if (absl::Status s = sim.Advance(dt); !s.ok()) return Fail(s);
+    const client::VehicleState s = sim.state();
+    path_m += (s.position_m - before).norm();
+    const ros::Time stamp(s.time_s);
     rosgraph_msgs::Clock clock;
     clock.clock = stamp;
     clock_pub.publish(clock);
 
-    const predrecon::sim::UavState& s = uav->state();
     nav_msgs::Odometry odometry;
     odometry.header.stamp = stamp;
     odometry.header.frame_id = "world";
@@ -158,19 +151,18 @@ int main(int argc, char** argv) {
     odometry.pose.pose.position.x = s.position_m.x();
     odometry.pose.pose.position.y = s.position_m.y();
     odometry.pose.pose.position.z = s.position_m.z();
-    odometry.pose.pose.orientation.w = std::cos(0.5 * s.yaw_rad);
-    odometry.pose.pose.orientation.z = std::sin(0.5 * s.yaw_rad);
+    odometry.pose.pose.orientation = predrecon::ros_bridge::YawQuaternion(s.yaw_rad);
     const Eigen::Vector3d v_body = Eigen::AngleAxisd(-s.yaw_rad, Eigen::Vector3d::UnitZ()) * s.velocity_mps;
     odometry.twist.twist.linear.x = v_body.x();
     odometry.twist.twist.linear.y = v_body.y();
     odometry.twist.twist.linear.z = v_body.z();
     odometry_pub.publish(odometry);
 
-    if (t >= next_depth - 1e-9) {
-      next_depth = std::max(next_depth + depth_period, t + 0.5 * depth_period);
-      auto frame =
-          world->RenderDepth(depth_camera, predrecon::CameraPoseInWorld(s.pose(), config.depth_camera().pitch_rad()));
-      if (!frame.ok()) return Fail(frame.status());
+    auto frames = sim.TakeFrames();  // one every depth_period_s
+    if (!frames.ok()) return Fail(frames.status());
+    for (const predrecon::DepthFrame& f : *frames) {
+      const predrecon::DepthFrame* frame = &f;
+      const predrecon::PinholeCamera& depth_camera = f.camera;
       sensor_msgs::CameraInfo info;
       info.header = odometry.header;
       info.header.frame_id = "depth_optical";
@@ -202,7 +194,7 @@ int main(int argc, char** argv) {
   if (!summary_path.empty()) {
     std::ofstream out(summary_path);
     std::string list;
-    for (const predrecon::sim::Collision& c : uav->collisions()) {
+    for (const predrecon::sim::Collision& c : sim.uav().collisions()) {
       absl::StrAppendFormat(&list, "%s{\"time_s\": %.2f, \"x_m\": %.3f, \"y_m\": %.3f, \"z_m\": %.3f, \"with\": \"%s\"}",
                             list.empty() ? "" : ", ", c.time_s, c.position_m.x(), c.position_m.y(), c.position_m.z(),
                             c.is_ground ? "ground" : "building");
@@ -210,10 +202,11 @@ int main(int argc, char** argv) {
     out << absl::StrFormat(
         "{\n  \"scene\": \"%s\",\n  \"collisions\": %d,\n  \"collision_list\": [%s],\n  \"coverage\": %.5f,\n"
         "  \"captures\": %d,\n  \"path_length_m\": %.3f,\n  \"sim_time_s\": %.2f\n}\n",
-        scene->name, uav->collision_count(), list, coverage->coverage(), static_cast<int>(captures), path_m, t);
+        scene->name, sim.uav().collision_count(), list, coverage->coverage(), static_cast<int>(captures), path_m,
+        sim.now_s());
   }
   std::cout << absl::StrFormat("predrecon-ros-sim: %.1f s simulated, path %.1f m, %d collisions, %d captures, "
                                "coverage %.1f %%\n",
-                               t, path_m, uav->collision_count(), static_cast<int>(captures), 100 * coverage->coverage());
+                               sim.now_s(), path_m, sim.uav().collision_count(), static_cast<int>(captures), 100 * coverage->coverage());
   return 0;
 }
