@@ -306,6 +306,12 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
   }
   RETURN_IF_ERROR(ValidateFinite(state.frontier_gain_time_s(), Sub(field, "frontier_gain_time_s")));
   RETURN_IF_ERROR(ValidateFinite(state.coverage_gain_time_s(), Sub(field, "coverage_gain_time_s")));
+  if (state.views_taken_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "views_taken"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
+  }
+  for (int i = 0; i < state.views_taken_size(); ++i) {
+    RETURN_IF_ERROR(ValidatePose(state.views_taken(i), absl::StrCat(Sub(field, "views_taken"), "[", i, "]")));
+  }
   return absl::OkStatus();
 }
 

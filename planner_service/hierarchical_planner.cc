@@ -199,6 +199,7 @@ constexpr uint32_t kPlansBeforeGivingUp = 5;           // plans in a row with th
 constexpr double kCoverageTimeWithoutGain_s = 120.0;    // flight without 0.5 % more surface: COMPLETE
 constexpr uint32_t kAttemptsBeforeGivingUp = 8;        // plans with the same target in all, still uncovered
 constexpr int kAttemptsKept = 32;                      // recent targets whose plans are counted
+constexpr int kViewsTakenKept = 64;                    // reached target views kept (MissionState.views_taken)
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
 constexpr double kCommittedMatch_m = 1.5;              // a committed tour target matches a cluster this near
 constexpr double kTourHysteresis = 0.15;               // a new tour replaces the committed one when this much cheaper
@@ -490,6 +491,8 @@ class HierarchicalPlanner final : public Planner {
     int64_t outside_map = 0;
     const PointCloud3f predicted = WithinMap(in.predicted_surface, *map, &outside_map);
     const bool explore = Explores(in);
+    const bool frontier_in_coverage =
+        !explore && !frontier_pass && (!p.has_enable_frontier_in_coverage() || p.enable_frontier_in_coverage());
     UncoveredOptions uncovered_options;
     uncovered_options.ground_height_m = config.ground_height_m();
     // Surfaces the capture camera sees only at grazing angles (> 60 deg off
@@ -503,6 +506,10 @@ class HierarchicalPlanner final : public Planner {
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
     } else if (frontier_pass) {
       uncovered.points = Frontier(*map, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
+    } else if (frontier_in_coverage) {
+      std::vector<UncoveredPoint> frontier =
+          Frontier(*map, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
+      uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
     }
     // The mission so far: regions given up on are not asked for again.
     v1::MissionState& next = *response.mutable_state();
@@ -615,7 +622,33 @@ class HierarchicalPlanner final : public Planner {
       cluster_options.max_clusters = 60;
     }
     if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
-    const std::vector<SurfaceClusterInfo> clusters = ClusterSurface(uncovered.points, cluster_options);
+    std::vector<SurfaceClusterInfo> clusters;
+    std::vector<char> frontier_cluster;  // a cluster of frontier points (the rest: surface)
+    if (frontier_in_coverage) {
+      // Surface and frontier apart: the frontier is sparser (one point per
+      // 0.4 m cell) and clusters like the frontier pass's.
+      ClusteringOptions frontier_options = cluster_options;
+      frontier_options.neighbour_radius_m = 0.8;
+      frontier_options.min_points = kFrontierClusterPoints;
+      frontier_options.max_clusters = 60;
+      for (const bool frontier : {false, true}) {
+        std::vector<UncoveredPoint> part;
+        std::vector<uint32_t> index;
+        for (std::size_t i = 0; i < uncovered.points.size(); ++i) {
+          if (uncovered.points[i].frontier != frontier) continue;
+          part.push_back(uncovered.points[i]);
+          index.push_back(static_cast<uint32_t>(i));
+        }
+        for (SurfaceClusterInfo& c : ClusterSurface(part, frontier ? frontier_options : cluster_options)) {
+          for (uint32_t& m : c.members) m = index[m];
+          clusters.push_back(std::move(c));
+          frontier_cluster.push_back(frontier);
+        }
+      }
+    } else {
+      clusters = ClusterSurface(uncovered.points, cluster_options);
+      frontier_cluster.assign(clusters.size(), frontier_pass);
+    }
     timings->set_clustering_ms(Ms(t, Clock::now()));
     const std::string given_up_note =
         given_up_points > 0 ? absl::StrCat("; ", GivenUpSummary(prev), ", ", given_up_points, " points in them") : "";
@@ -636,7 +669,8 @@ class HierarchicalPlanner final : public Planner {
       same_target = NearestCluster(clusters, FromProto(prev.target_centroid_m()), kSameTarget_m);
       if (same_target >= 0 && Reached(prev.target_view(), in.pose)) {
         next.set_target_views_reached(prev.target_views_reached() + 1);
-        if (next.target_views_reached() >= (frontier_pass ? kFrontierViewsBeforeGivingUp : kViewsBeforeGivingUp)) {
+        if (next.target_views_reached() >=
+            (frontier_pass || frontier_cluster[same_target] ? kFrontierViewsBeforeGivingUp : kViewsBeforeGivingUp)) {
           GiveUp(clusters[same_target], uncovered.points, v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
           excluded[same_target] = 1;
         }
@@ -655,10 +689,25 @@ class HierarchicalPlanner final : public Planner {
     }
     vp.clearance_m = config.safety_margin_m();
     vp.min_height_m = config.ground_height_m() + config.min_height_m();
-    // Where the drone is, its views are taken: a viewpoint there adds nothing.
-    vp.avoid_pose = in.pose;
+    // Where the drone is, and the target views it has reached, its views are
+    // taken: a viewpoint there adds nothing.
     vp.avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
     vp.avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
+    if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
+      const Pose4 view = FromProto(prev.target_view());
+      bool known = false;
+      for (const v1::Pose& q : next.views_taken()) {
+        const Pose4 taken = FromProto(q);
+        known = known || ((taken.position_m - view.position_m).norm() < vp.avoid_radius_m &&
+                          YawDistance(taken.yaw_rad, view.yaw_rad) < vp.avoid_yaw_rad);
+      }
+      if (!known) {
+        if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
+        *next.add_views_taken() = prev.target_view();
+      }
+    }
+    vp.avoid_poses = {in.pose};
+    for (const v1::Pose& q : next.views_taken()) vp.avoid_poses.push_back(FromProto(q));
     if (config.has_flight_bounds()) vp.flight_bounds_m = FromProto(config.flight_bounds());
     const PinholeCamera camera = PinholeCamera::FromProto(config.capture_camera());
     std::function<bool(const Eigen::Vector3d&)> inside, occluder;
@@ -992,7 +1041,12 @@ class HierarchicalPlanner final : public Planner {
                                           : frontier_pass ? "surface covered, the frontier next to the building: "
                                                           : "",
                                           uncovered.points.size(),
-                                          " uncovered points in ", clusters.size(), " clusters (", uncovered.hidden_points,
+                                          " uncovered points in ", clusters.size(), " clusters (",
+                                          frontier_in_coverage
+                                              ? absl::StrCat(std::count(frontier_cluster.begin(), frontier_cluster.end(), 1),
+                                                             " of the frontier next to the building; ")
+                                              : "",
+                                          uncovered.hidden_points,
                                           " predicted points hidden behind the map's surface and ",
                                           uncovered.unviewable_points, " facing the ground left out",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",

@@ -47,6 +47,17 @@ bool ViewpointSampler::Admissible(const Eigen::Vector3d& p) const {
   return !(internal_ && internal_(p));
 }
 
+bool ViewpointSampler::Taken(const Pose4& v) const {
+  if (options_.avoid_radius_m <= 0) return false;
+  for (const Pose4& a : options_.avoid_poses) {
+    if ((v.position_m - a.position_m).norm() < options_.avoid_radius_m &&
+        YawDistance(v.yaw_rad, a.yaw_rad) < options_.avoid_yaw_rad) {
+      return true;
+    }
+  }
+  return false;
+}
+
 bool ViewpointSampler::LineOfSight(const Eigen::Vector3d& from, const Eigen::Vector3d& to) const {
   const Eigen::Vector3d d = to - from;
   const double len = d.norm();
@@ -121,10 +132,7 @@ std::vector<Pose4> ViewpointSampler::CandidatesIn(const SurfaceClusterInfo& clus
         Pose4 v;
         v.position_m = p;
         v.yaw_rad = std::atan2(c.y() - p.y(), c.x() - p.x());  // centre the cluster
-        if (options_.avoid_radius_m > 0 && (p - options_.avoid_pose.position_m).norm() < options_.avoid_radius_m &&
-            YawDistance(v.yaw_rad, options_.avoid_pose.yaw_rad) < options_.avoid_yaw_rad) {
-          continue;  // where the drone is: no new view
-        }
+        if (Taken(v)) continue;  // where the drone is or has been: no new view
         out.push_back(v);
       }
     }

@@ -40,10 +40,11 @@ struct ViewpointOptions {
   // Surface points within this distance of the end of a sight line do not
   // occlude it (the point's own voxel and its neighbours).
   double occlusion_tolerance_m = 0.25;
-  // A view that adds nothing: candidates within avoid_radius_m and
-  // avoid_yaw_rad of this pose (where the drone is: its views are taken) are
-  // not viewpoints; avoid_radius_m 0 turns it off.
-  Pose4 avoid_pose;
+  // Views that add nothing: candidates within avoid_radius_m and
+  // avoid_yaw_rad of one of these poses (where the drone is, and the views it
+  // has already flown to: their images are taken) are not viewpoints;
+  // avoid_radius_m 0 turns it off.
+  std::vector<Pose4> avoid_poses;
   double avoid_radius_m = 0.0;
   double avoid_yaw_rad = 0.0;
   // When the fan-shaped cylinder has no admissible candidate (a narrow
@@ -71,6 +72,9 @@ class ViewpointSampler {
 
   // Whether a drone may be at `p` (in bounds, high enough, free with clearance, not in S_I).
   bool Admissible(const Eigen::Vector3d& p) const;
+  // Whether `v` is within avoid_radius_m and avoid_yaw_rad of one of the
+  // options' avoid_poses: a view already taken.
+  bool Taken(const Pose4& v) const;
   // r(v, s): the visible share of `points`.
   double VisibilityRatio(const Pose4& v, const std::vector<Eigen::Vector3f>& points) const;
   bool Visible(const Pose4& v, const Eigen::Isometry3d& T_C_W, const Eigen::Vector3f& point) const;

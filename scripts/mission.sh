@@ -5,8 +5,13 @@
 # outputs are. Extra arguments after the build folder go to predrecon-fly,
 # e.g. `bash scripts/mission.sh build --scene=palace --out=out/palace`.
 #
+# After the flight, predrecon-eval-recon scores the images (CPU MVS over 400
+# evenly spaced images at half scale, about 30 s here) and writes the
+# precision, recall and F-score into report.json ("reconstruction").
+# PREDRECON_MISSION_RECON=0 skips it.
+#
 # PREDRECON_MISSION_SMOKE=1 (the mission_script_smoke test) flies a short,
-# low-resolution mission around the box house instead.
+# low-resolution mission around the box house instead (not scored).
 #
 # Without a predrecon-fly binary it falls back to what it did before the
 # client existed: start predrecon-server on a free loopback port, check both
@@ -25,22 +30,38 @@ if [[ -x "$BIN/predrecon-fly" ]]; then
     args=(--scene=box_house --max_flight_time_s=30 --image_width=160 --image_height=90 --coverage_density=4
           --pictures=false --progress_period_s=10 "--out=$out")
   fi
+  scene=""
   for a in "${@:2}"; do
     [[ "$a" == --out=* ]] && out="${a#--out=}"
+    [[ "$a" == --scene=* ]] && scene="${a#--scene=}"
+    [[ "$a" == --seed=* ]] && seed="${a#--seed=}"
   done
+  [[ -n "${seed:-}" && "${seed}" != -* ]] && scene="seed:$seed"  # --seed=N wins over --scene, as in predrecon-fly
   echo "[mission] predrecon-fly ${args[*]} ${*:2}"
   start=$(date +%s)
   "$BIN/predrecon-fly" "${args[@]}" "${@:2}"
-  end=$(date +%s)
   report="$out/report.json"
   if [[ ! -f "$report" ]]; then
     echo "[mission] error: no report at $report" >&2
     exit 1
   fi
   field() { sed -n "s/^  \"$1\": \(.*\),\$/\1/p" "$report" | head -n 1; }
+  recon="not scored"
+  if [[ "${PREDRECON_MISSION_SMOKE:-0}" != 1 && "${PREDRECON_MISSION_RECON:-1}" != 0 ]]; then
+    [[ -n "$scene" ]] || scene=$(field scene | tr -d '"')
+    echo "[mission] scoring the reconstruction: predrecon-eval-recon (400 images, scale 0.5)"
+    if "$BIN/predrecon-eval-recon" "--dataset=$out" "--scene=$scene" "--out=$out/recon" "--report=$report" \
+         --max_images=400 --scale=0.5 --threads=2 >"$out/recon.log" 2>&1; then
+      recon=$(grep -m1 '^precision' "$out/recon.log")
+    else
+      recon="predrecon-eval-recon failed (see $out/recon.log)"
+    fi
+  fi
+  end=$(date +%s)
   echo "[mission] summary: scene $(field scene), completed $(field completed) ($(field stop_reason))"
   echo "[mission]   path $(field path_length_m) m, flight $(field flight_time_s) s, images $(field images)," \
        "coverage $(field coverage), planning cycles $(field planning_cycles), collisions $(field collisions)"
+  echo "[mission]   reconstruction: $recon"
   echo "[mission]   wall time $((end - start)) s on $(nproc) cores (load average $(cut -d' ' -f1-3 /proc/loadavg))"
   echo "[mission] outputs: $out (report.json, images/, colmap/, manifest.csv, pictures/, mission.prmission)"
   exit 0

@@ -149,6 +149,14 @@ TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
   p.mutable_state()->set_frontier_gain_time_s(std::nan(""));
   ExpectInvalid(ValidatePlanRequest(p), "state.frontier_gain_time_s");
   p = ValidPlanRequest();
+  p.mutable_state()->add_views_taken()->mutable_position_m()->set_x(2.0);
+  EXPECT_TRUE(ValidatePlanRequest(p).ok());
+  p.mutable_state()->add_views_taken()->set_yaw_rad(std::nan(""));
+  ExpectInvalid(ValidatePlanRequest(p), "state.views_taken[1].yaw_rad");
+  p = ValidPlanRequest();
+  for (int i = 0; i < 100000; ++i) p.mutable_state()->add_views_taken();
+  ExpectInvalid(ValidatePlanRequest(p), "state.views_taken");
+  p = ValidPlanRequest();
   p.mutable_state()->set_coverage_gain_time_s(std::numeric_limits<double>::infinity());
   ExpectInvalid(ValidatePlanRequest(p), "state.coverage_gain_time_s");
 }

@@ -252,6 +252,8 @@ TEST_F(HierarchicalPlannerTest, ADroneInUnseenSpaceIsNotHeldThere) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
   input_.params.set_known_free_radius_m(30.0);
+  // The prediction's targets only: the frontier next to the wall has views in seen space.
+  input_.params.set_enable_frontier_in_coverage(false);
   auto plan = MakeHierarchicalPlanner(options)->Plan(input_, Budget(120));
   ASSERT_TRUE(plan.ok()) << plan.status();
   EXPECT_EQ(plan->status(), v1::PLAN_STATUS_OK) << plan->message();
@@ -301,6 +303,7 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete)
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
   input_.predicted_surface = PointCloud3f();
+  input_.params.set_enable_frontier_in_coverage(false);  // the fallback alone
   input_.params.set_enable_frontier_fallback(false);
   auto without = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(without.ok()) << without.status();
@@ -320,6 +323,46 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete)
   EXPECT_GT(plan->trajectory().duration_s(), 0);
 }
 
+
+// A prediction that misses part of the building (here: only the wall the
+// map has seen is predicted) does not end the coverage there: the frontier
+// next to the mapped wall (round its corners, above its top) is asked for in
+// the same plans as the surface, and the views of the missed sides come
+// from it (procedural seed 11: 48.6 % coverage and the stall rule without it).
+TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingIsAskedForBesideThePrediction) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  PointCloud3f seen_side;
+  for (std::size_t i = 0; i < input_.predicted_surface.size(); ++i) {
+    if (input_.predicted_surface.points_m[i].y() < -2.0f) {
+      seen_side.points_m.push_back(input_.predicted_surface.points_m[i]);
+      seen_side.normals.push_back(input_.predicted_surface.normals[i]);
+    }
+  }
+  ASSERT_GT(seen_side.size(), 100u);
+  input_.predicted_surface = seen_side;
+  input_.params.set_enable_frontier_in_coverage(false);
+  auto without = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(without.ok()) << without.status();
+  EXPECT_THAT(without->message(), ::testing::Not(::testing::HasSubstr("of the frontier next to the building")));
+  input_.params.clear_enable_frontier_in_coverage();
+  auto with = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(with.ok()) << with.status();
+  EXPECT_EQ(with->status(), v1::PLAN_STATUS_OK) << with->message();
+  const std::string message = with->message();
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(message, m, std::regex("([0-9]+) of the frontier next to the building"))) << message;
+  EXPECT_GE(std::stoi(m[1].str()), 1);
+  EXPECT_GT(with->clusters_size(), without->clusters_size());
+  EXPECT_GT(with->uncovered().total_points(), without->uncovered().total_points());
+  // The frontier clusters are next to the house (|x| <= 3.15, |y| <= 2.6, z <= 4.9), not in the open.
+  for (const auto& c : with->clusters()) {
+    EXPECT_LT(std::abs(c.centroid_m().x()), 3.15 + 1.5) << c.ShortDebugString();
+    EXPECT_LT(std::abs(c.centroid_m().y()), 2.6 + 1.5) << c.ShortDebugString();
+    EXPECT_LT(c.centroid_m().z(), 4.9 + 1.5) << c.ShortDebugString();
+  }
+}
 
 // The internal space S_I is built from the predicted points the map has not
 // seen free: a prediction that fills the free space in front of a wall (the
@@ -417,6 +460,7 @@ TEST_F(HierarchicalPlannerTest, TheFrontierIsGivenUpWhenItsViewsShowNothingNew) 
   options.cache_drones = 0;
   auto planner = MakeHierarchicalPlanner(options);
   input_.predicted_surface = PointCloud3f();
+  input_.params.set_enable_frontier_in_coverage(false);  // the fallback alone
   v1::MissionState state;
   state.set_has_target(true);
   state.set_target_is_frontier(true);
@@ -476,6 +520,45 @@ TEST_F(HierarchicalPlannerTest, ATargetIsGivenUpAfterEightPlansInAll) {
   EXPECT_EQ(eighth->state().given_up(0).reason(), v1::GIVE_UP_REASON_NO_PROGRESS);
   EXPECT_EQ(eighth->state().attempts(0).plans(), 8u);
   EXPECT_FALSE(eighth->state().has_target());
+}
+
+// A target view the drone reached is taken: once it has left, the same
+// view is not a viewpoint again (it drew drones back to views already flown).
+TEST_F(HierarchicalPlannerTest, AViewReachedIsNotAViewpointAgain) {
+  HierarchicalPlannerOptions options;
+  options.cache_drones = 0;
+  auto planner = MakeHierarchicalPlanner(options);
+  auto first = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
+  ASSERT_TRUE(first->state().has_target());
+  EXPECT_EQ(first->state().views_taken_size(), 0);
+  const v1::Pose view = first->state().target_view();
+  const auto near_view = [&view](const v1::PlanResponse& plan) {
+    int n = 0;
+    for (const auto& v : plan.global_viewpoints()) {
+      const Pose4 a = FromProto(v.pose()), b = FromProto(view);
+      if ((a.position_m - b.position_m).norm() < 0.5 && YawDistance(a.yaw_rad, b.yaw_rad) < 10.0 * M_PI / 180) ++n;
+    }
+    return n;
+  };
+  ASSERT_EQ(near_view(*first), 1);  // the target is one of the plan's viewpoints
+  // The drone at the view: it is taken.
+  PlanInput at_view = input_;
+  at_view.pose = FromProto(view);
+  at_view.state = first->state();
+  auto second = planner->Plan(at_view, Budget(60));
+  ASSERT_TRUE(second.ok()) << second.status();
+  ASSERT_EQ(second->state().views_taken_size(), 1) << second->message();
+  EXPECT_EQ(second->state().views_taken(0).ShortDebugString(), view.ShortDebugString());
+  // Back where it started, with the same map: the view is not asked for again.
+  PlanInput back = input_;
+  back.state = second->state();
+  auto third = planner->Plan(back, Budget(60));
+  ASSERT_TRUE(third.ok()) << third.status();
+  EXPECT_GT(third->global_viewpoints_size(), 0) << third->message();
+  EXPECT_EQ(near_view(*third), 0);
+  EXPECT_EQ(third->state().views_taken_size(), 1);  // kept, not taken twice
 }
 
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
