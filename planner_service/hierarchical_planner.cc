@@ -455,7 +455,6 @@ class HierarchicalPlanner final : public Planner {
     *prev.mutable_given_up() = plan->state().given_up();
     prev.set_best_covered_voxels(plan->state().best_covered_voxels());
     prev.set_best_observed_voxels(plan->state().best_observed_voxels());
-    prev.set_best_uncovered_points(plan->state().best_uncovered_points());
     prev.set_coverage_gain_time_s(plan->state().coverage_gain_time_s());
     absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, decode_ms, stop, *state);
     if (!frontier.ok()) return frontier.status();
@@ -527,33 +526,31 @@ class HierarchicalPlanner final : public Planner {
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
     if (!frontier_pass && !explore) {
       // Coverage progress (MissionState.best_*): kCoverageTimeWithoutGain_s of
-      // flight in which what is left never shrank 2 % below its smallest and
-      // the covered surface never grew 0.5 % beyond its largest end the
-      // mission, whatever is left. The client's stall rule measures the same
-      // over a longer time, so the mission ends here, on COMPLETE. (Counting
-      // gains against the level at the last gain, lowered whenever the map's
-      // counts fell as it refined, let the counts' ups and downs pass for
-      // progress: on procedural seed 7001 the drone flew 150 m for 0.8 points
-      // of coverage until the stall rule ended it.)
+      // flight without 0.5 % more surface covered or observed than at the last
+      // gain end the mission, whatever is left. The counts also fall as the
+      // map refines (grazing surface voxels settle free): a fall lowers the
+      // reference, so only new surface counts, not the peak's noise.
       const auto covered = static_cast<uint32_t>(uncovered.covered_surface_voxels);
       const auto observed = static_cast<uint32_t>(uncovered.observed_surface_voxels);
-      const auto left = static_cast<uint32_t>(uncovered.points.size());
-      const bool first = prev.best_covered_voxels() == 0 && prev.best_uncovered_points() == 0;
-      if (first || left < 0.98 * prev.best_uncovered_points() || covered > 1.005 * prev.best_covered_voxels() + 10) {
+      const bool first = prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0;
+      if (first || covered >= 1.005 * prev.best_covered_voxels() + 10 ||
+          observed >= 1.005 * prev.best_observed_voxels() + 10) {
         next.set_coverage_gain_time_s(in.time_s);
+        next.set_best_covered_voxels(covered);
+        next.set_best_observed_voxels(observed);
+      } else {
+        next.set_best_covered_voxels(std::min(covered, prev.best_covered_voxels()));
+        next.set_best_observed_voxels(std::min(observed, prev.best_observed_voxels()));
       }
-      next.set_best_uncovered_points(first ? left : std::min(left, prev.best_uncovered_points()));
-      next.set_best_covered_voxels(std::max(covered, prev.best_covered_voxels()));
-      next.set_best_observed_voxels(std::max(observed, prev.best_observed_voxels()));
       const double since_gain_s = in.time_s - next.coverage_gain_time_s();
       if (since_gain_s >= kCoverageTimeWithoutGain_s) {
         next.set_has_target(false);
         response.set_status(v1::PLAN_STATUS_COMPLETE);
         response.set_complete(true);
         response.set_message(absl::StrFormat(
-            "no more surface covered in %.0f s of flight (%zu points left uncovered, never 2 %% below %u; covered "
-            "never 0.5 %% beyond %u voxels): what is left did not come into view",
-            since_gain_s, uncovered.points.size(), next.best_uncovered_points(), next.best_covered_voxels()));
+            "no more surface covered or observed in %.0f s of flight (%zu points left uncovered): what is left did "
+            "not come into view",
+            since_gain_s, uncovered.points.size()));
         if (final_complete != nullptr) *final_complete = true;
         return response;
       }

@@ -398,12 +398,11 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
   EXPECT_LE(left_out(plan->message()) - truth, blob);
 }
 
-// Coverage progress is the planner's: 120 s of flight in which what is left
-// never shrank 2 % below its smallest and the covered surface never grew
-// 0.5 % beyond its largest end the mission COMPLETE, whatever targets are
-// left (a prediction that moves each cycle keeps new ones coming); a gain
-// restarts the clock, and counts that fell and came back (a map refining) are
-// no gain.
+// Coverage progress is the planner's: 120 s of flight without 0.5 % more
+// surface covered or observed than at the last gain end the mission COMPLETE,
+// whatever targets are left (a prediction that moves each cycle keeps new
+// ones coming); more surface restarts the clock, and a map whose counts fell
+// (it refined) gains from where it fell to.
 TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   HierarchicalPlannerOptions options;
   options.cache_drones = 0;
@@ -413,9 +412,8 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
   EXPECT_EQ(first->state().coverage_gain_time_s(), 500.0);  // the first plan starts the clock
-  const uint32_t covered = first->state().best_covered_voxels(), left = first->state().best_uncovered_points();
-  EXPECT_GT(covered, 0u);
-  EXPECT_EQ(left, first->uncovered().total_points());
+  const uint32_t covered = first->state().best_covered_voxels(), observed = first->state().best_observed_voxels();
+  EXPECT_GT(observed, 0u);
   // The same map 100 s later: no gain, but not long enough.
   input_.state = first->state();
   input_.time_s = 600.0;
@@ -429,37 +427,29 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   auto done = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(done.ok()) << done.status();
   EXPECT_EQ(done->status(), v1::PLAN_STATUS_COMPLETE) << done->message();
-  EXPECT_THAT(done->message(), ::testing::HasSubstr("no more surface covered in 120 s of flight"));
+  EXPECT_THAT(done->message(), ::testing::HasSubstr("no more surface covered or observed in 120 s of flight"));
   EXPECT_THAT(done->message(), ::testing::Not(::testing::HasSubstr("frontier")));
-  // Had less been covered before (a drone that has just seen more), the clock restarts.
+  // Had the map held less at the last gain (a drone that has just seen more), the clock restarts.
   v1::MissionState smaller = later->state();
   smaller.set_best_covered_voxels(covered / 2);
+  smaller.set_best_observed_voxels(observed / 2);
   input_.state = smaller;
   auto gained = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(gained.ok()) << gained.status();
   EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
   EXPECT_EQ(gained->state().coverage_gain_time_s(), 620.0);
-  EXPECT_EQ(gained->state().best_covered_voxels(), covered);
-  // So it does when more was left before (2 % fewer points now).
-  v1::MissionState more_left = later->state();
-  more_left.set_best_uncovered_points(left * 2);
-  input_.state = more_left;
-  auto shrank = planner->Plan(input_, Budget(60));
-  ASSERT_TRUE(shrank.ok()) << shrank.status();
-  EXPECT_EQ(shrank->state().coverage_gain_time_s(), 620.0);
-  EXPECT_EQ(shrank->state().best_uncovered_points(), left);
-  // Counts below the best ever (the map covered more before, then refined):
-  // no gain, and the bests stay.
+  EXPECT_EQ(gained->state().best_observed_voxels(), observed);
+  // A map whose counts fell below the reference lowers it (no gain, no restart).
   v1::MissionState higher = later->state();
   higher.set_best_covered_voxels(covered * 2);
-  higher.set_best_uncovered_points(left / 2);
+  higher.set_best_observed_voxels(observed * 2);
   input_.state = higher;
   input_.time_s = 560.0;
   auto fell = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(fell.ok()) << fell.status();
   EXPECT_EQ(fell->state().coverage_gain_time_s(), 500.0);
-  EXPECT_EQ(fell->state().best_covered_voxels(), covered * 2);
-  EXPECT_EQ(fell->state().best_uncovered_points(), left / 2);
+  EXPECT_EQ(fell->state().best_observed_voxels(), observed);
+  EXPECT_EQ(fell->state().best_covered_voxels(), covered);
 }
 
 // The frontier is asked for while its views show more of the building:
