@@ -45,10 +45,14 @@ if [[ -x "$BIN/predrecon-fly" ]]; then
     echo "[mission] error: no report at $report" >&2
     exit 1
   fi
+  # The figures as predrecon-fly wrote them (predrecon-eval-recon rewrites
+  # report.json in its own layout when it adds the scores).
   field() { sed -n "s/^  \"$1\": \(.*\),\$/\1/p" "$report" | head -n 1; }
+  summary="scene $(field scene), completed $(field completed) ($(field stop_reason))"
+  figures="path $(field path_length_m) m, flight $(field flight_time_s) s, images $(field images), coverage $(field coverage), planning cycles $(field planning_cycles), collisions $(field collisions)"
+  [[ -n "$scene" ]] || scene=$(field scene | tr -d '"')
   recon="not scored"
   if [[ "${PREDRECON_MISSION_SMOKE:-0}" != 1 && "${PREDRECON_MISSION_RECON:-1}" != 0 ]]; then
-    [[ -n "$scene" ]] || scene=$(field scene | tr -d '"')
     echo "[mission] scoring the reconstruction: predrecon-eval-recon (400 images, scale 0.5)"
     if "$BIN/predrecon-eval-recon" "--dataset=$out" "--scene=$scene" "--out=$out/recon" "--report=$report" \
          --max_images=400 --scale=0.5 --threads=2 >"$out/recon.log" 2>&1; then
@@ -58,12 +62,11 @@ if [[ -x "$BIN/predrecon-fly" ]]; then
     fi
   fi
   end=$(date +%s)
-  echo "[mission] summary: scene $(field scene), completed $(field completed) ($(field stop_reason))"
-  echo "[mission]   path $(field path_length_m) m, flight $(field flight_time_s) s, images $(field images)," \
-       "coverage $(field coverage), planning cycles $(field planning_cycles), collisions $(field collisions)"
+  echo "[mission] summary: $summary"
+  echo "[mission]   $figures"
   echo "[mission]   reconstruction: $recon"
   echo "[mission]   wall time $((end - start)) s on $(nproc) cores (load average $(cut -d' ' -f1-3 /proc/loadavg))"
-  echo "[mission] outputs: $out (report.json, images/, colmap/, manifest.csv, pictures/, mission.prmission)"
+  echo "[mission] outputs: $out (report.json, images/, colmap/, manifest.csv, pictures/, recon/, mission.prmission)"
   exit 0
 fi
 
