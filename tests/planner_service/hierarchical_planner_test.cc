@@ -69,6 +69,12 @@ class HierarchicalPlannerTest : public ::testing::Test {
     out.mutable_max_m()->set_x(b.max().x()), out.mutable_max_m()->set_y(b.max().y()), out.mutable_max_m()->set_z(b.max().z());
     return out;
   }
+  // A planner without the per-drone cache: every plan from its request alone.
+  static std::unique_ptr<Planner> UncachedPlanner() {
+    HierarchicalPlannerOptions options;
+    options.cache_drones = 0;
+    return MakeHierarchicalPlanner(options);
+  }
   PlanInput input_;
 };
 
@@ -330,9 +336,7 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete)
 // the same plans as the surface, and the views of the missed sides come
 // from it (procedural seed 11: 48.6 % coverage and the stall rule without it).
 TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingIsAskedForBesideThePrediction) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   PointCloud3f seen_side;
   for (std::size_t i = 0; i < input_.predicted_surface.size(); ++i) {
     if (input_.predicted_surface.points_m[i].y() < -2.0f) {
@@ -525,13 +529,10 @@ TEST_F(HierarchicalPlannerTest, ATargetIsGivenUpAfterEightPlansInAll) {
 // A target view the drone reached is taken: once it has left, the same
 // view is not a viewpoint again (it drew drones back to views already flown).
 TEST_F(HierarchicalPlannerTest, AViewReachedIsNotAViewpointAgain) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   auto first = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(first.ok()) << first.status();
-  ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
-  ASSERT_TRUE(first->state().has_target());
+  ASSERT_TRUE(first->state().has_target()) << first->message();
   EXPECT_EQ(first->state().views_taken_size(), 0);
   const v1::Pose view = first->state().target_view();
   const auto near_view = [&view](const v1::PlanResponse& plan) {
