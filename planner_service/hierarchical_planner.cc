@@ -207,6 +207,7 @@ constexpr double kKnownFreeRadius_m = 1.0;             // paths this near the dr
 // The coverage fallback (Plan): frontier next to the mapped building.
 constexpr double kStructureReach_m = 1.0;              // frontier this near occupied voxels ...
 constexpr double kStructureAboveGround_m = 1.2;        // ... and this high (the ground is occupied too)
+constexpr double kFrontierNeighbour_m = 0.8;           // frontier cells (one per 0.4 m) this near cluster together
 constexpr int kFrontierClusterPoints = 15;             // frontier cells (0.4 m) a cluster needs to be asked for
 constexpr uint32_t kFrontierViewsBeforeGivingUp = 1;   // one view reached: what it shows is mapped or never will be
 constexpr uint32_t kFrontierViewsWithoutGain = 3;      // its views reached in a row that add under 1 % to the surface
@@ -617,7 +618,7 @@ class HierarchicalPlanner final : public Planner {
     if (p.has_cluster_normal_angle_rad()) cluster_options.normal_angle_rad = p.cluster_normal_angle_rad();
     if (explore || frontier_pass) {
       // Frontier points are sparse (one per 0.4 m cell): neighbours lie further apart.
-      cluster_options.neighbour_radius_m = 0.8;
+      cluster_options.neighbour_radius_m = kFrontierNeighbour_m;
       cluster_options.min_points = frontier_pass ? kFrontierClusterPoints : 4;
       cluster_options.max_clusters = 60;
     }
@@ -628,7 +629,7 @@ class HierarchicalPlanner final : public Planner {
       // Surface and frontier apart: the frontier is sparser (one point per
       // 0.4 m cell) and clusters like the frontier pass's.
       ClusteringOptions frontier_options = cluster_options;
-      frontier_options.neighbour_radius_m = 0.8;
+      frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
       frontier_options.min_points = kFrontierClusterPoints;
       frontier_options.max_clusters = 60;
       for (const bool frontier : {false, true}) {
@@ -696,11 +697,8 @@ class HierarchicalPlanner final : public Planner {
     if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
       const Pose4 view = FromProto(prev.target_view());
       bool known = false;
-      for (const v1::Pose& q : next.views_taken()) {
-        const Pose4 taken = FromProto(q);
-        known = known || ((taken.position_m - view.position_m).norm() < vp.avoid_radius_m &&
-                          YawDistance(taken.yaw_rad, view.yaw_rad) < vp.avoid_yaw_rad);
-      }
+      for (const v1::Pose& q : next.views_taken())
+        known = known || SameView(view, FromProto(q), vp.avoid_radius_m, vp.avoid_yaw_rad);
       if (!known) {
         if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
         *next.add_views_taken() = prev.target_view();

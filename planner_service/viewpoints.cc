@@ -47,13 +47,14 @@ bool ViewpointSampler::Admissible(const Eigen::Vector3d& p) const {
   return !(internal_ && internal_(p));
 }
 
+bool SameView(const Pose4& v, const Pose4& taken, double radius_m, double yaw_rad) {
+  return (v.position_m - taken.position_m).norm() < radius_m && YawDistance(v.yaw_rad, taken.yaw_rad) < yaw_rad;
+}
+
 bool ViewpointSampler::Taken(const Pose4& v) const {
   if (options_.avoid_radius_m <= 0) return false;
   for (const Pose4& a : options_.avoid_poses) {
-    if ((v.position_m - a.position_m).norm() < options_.avoid_radius_m &&
-        YawDistance(v.yaw_rad, a.yaw_rad) < options_.avoid_yaw_rad) {
-      return true;
-    }
+    if (SameView(v, a, options_.avoid_radius_m, options_.avoid_yaw_rad)) return true;
   }
   return false;
 }

@@ -60,6 +60,9 @@ struct ScoredViewpoint {
   double visibility_ratio = 0.0;  // r(v, s) in [0, 1]
 };
 
+// Whether `v` lies within `radius_m` and `yaw_rad` of `taken`: no new view.
+bool SameView(const Pose4& v, const Pose4& taken, double radius_m, double yaw_rad);
+
 class ViewpointSampler {
  public:
   // Borrows everything; `camera` is the capture camera, mounted with `pitch_rad`.
