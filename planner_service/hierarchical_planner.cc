@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <iterator>
 #include <cmath>
 #include <limits>
 
@@ -12,6 +13,7 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/camera.h"
+#include "core/cell_set.h"
 #include "core/esdf.h"
 #include "core/proto_convert.h"
 #include "core/voxel_map.h"
@@ -212,6 +214,47 @@ constexpr int kFrontierClusterPoints = 15;             // frontier cells (0.4 m)
 constexpr uint32_t kFrontierViewsBeforeGivingUp = 1;   // one view reached: what it shows is mapped or never will be
 constexpr uint32_t kFrontierViewsWithoutGain = 3;      // its views reached in a row that add under 1 % to the surface
 constexpr double kFrontierTimeWithoutGain_s = 50.0;    // or its flight (mission time) that does
+
+// The cells of MissionState's coverage progress: 0.5 m, a few surface voxels across.
+constexpr double kCoverageCell_m = 0.5;
+
+struct CoverageCells {
+  uint32_t covered = 0;
+  uint32_t observed = 0;
+};
+
+// `prev`'s cells of surface ever covered and ever observed, with the map's
+// occupied voxels above `ground_m` now (covered: seen from two distinct
+// viewpoints) added, into `next`. Sets of another cell size start over.
+CoverageCells GrowCoverageCells(const VoxelMap& map, double ground_m, const v1::MissionState& prev,
+                                v1::MissionState* next) {
+  std::vector<uint64_t> covered, observed;
+  for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
+    const Eigen::Vector3d p = map.VoxelCenter(v);
+    uint64_t key;
+    if (p.z() < ground_m || !CellKey(p, kCoverageCell_m, &key)) continue;
+    observed.push_back(key);
+    if (map.ObservationCount(v) >= 2) covered.push_back(key);
+  }
+  const auto grow = [](std::vector<uint64_t>* now, const v1::CellSet& before, v1::CellSet* out) {
+    std::sort(now->begin(), now->end());
+    now->erase(std::unique(now->begin(), now->end()), now->end());
+    // (Validated with the request: it decodes.)
+    absl::StatusOr<std::vector<uint64_t>> old = DecodeCellSet(before, "state");
+    if (old.ok() && !old->empty() && before.cell_m() == kCoverageCell_m) {
+      std::vector<uint64_t> both;
+      both.reserve(now->size() + old->size());
+      std::set_union(now->begin(), now->end(), old->begin(), old->end(), std::back_inserter(both));
+      now->swap(both);
+    }
+    SetCellSet(*now, kCoverageCell_m, out);
+    return static_cast<uint32_t>(now->size());
+  };
+  CoverageCells cells;
+  cells.covered = grow(&covered, prev.covered_cells(), next->mutable_covered_cells());
+  cells.observed = grow(&observed, prev.observed_cells(), next->mutable_observed_cells());
+  return cells;
+}
 
 // One more plan with the target at `centroid` (the same target as a recent
 // one within kSameTarget_m); returns its plans so far.
@@ -454,8 +497,10 @@ class HierarchicalPlanner final : public Planner {
     }
     v1::MissionState prev = in.state;
     *prev.mutable_given_up() = plan->state().given_up();
-    prev.set_best_covered_voxels(plan->state().best_covered_voxels());
-    prev.set_best_observed_voxels(plan->state().best_observed_voxels());
+    *prev.mutable_covered_cells() = plan->state().covered_cells();
+    *prev.mutable_observed_cells() = plan->state().observed_cells();
+    prev.set_covered_cells_at_gain(plan->state().covered_cells_at_gain());
+    prev.set_observed_cells_at_gain(plan->state().observed_cells_at_gain());
     prev.set_coverage_gain_time_s(plan->state().coverage_gain_time_s());
     absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, decode_ms, stop, *state);
     if (!frontier.ok()) return frontier.status();
@@ -518,6 +563,28 @@ class HierarchicalPlanner final : public Planner {
     next.set_cycle(prev.cycle() + 1);
     next.clear_no_viewpoint_m();
     const int64_t given_up_points = DropGivenUp(prev, &uncovered.points);
+    // The target view just reached joins the views taken (the last
+    // kViewsTakenKept): no viewpoint there again, and what they should have
+    // shown and did not is not asked for again.
+    const double avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
+    const double avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
+    if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
+      const Pose4 view = FromProto(prev.target_view());
+      bool known = false;
+      for (const v1::Pose& q : next.views_taken())
+        known = known || SameView(view, FromProto(q), avoid_radius_m, avoid_yaw_rad);
+      if (!known) {
+        if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
+        *next.add_views_taken() = prev.target_view();
+      }
+    }
+    ShownByViewsStats shown;
+    if (!explore) {
+      std::vector<Pose4> taken;
+      for (const v1::Pose& q : next.views_taken()) taken.push_back(FromProto(q));
+      shown = DropShownByViews(*map, PinholeCamera::FromProto(config.depth_camera()), config.depth_camera().pitch_rad(),
+                               taken, ShownByViewsOptions(), &uncovered.points);
+    }
     timings->set_uncovered_ms(Ms(t, Clock::now()));
     auto* summary = response.mutable_uncovered();
     summary->set_predicted_points(uncovered.predicted_points);
@@ -526,22 +593,21 @@ class HierarchicalPlanner final : public Planner {
     summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
     if (!frontier_pass && !explore) {
-      // Coverage progress (MissionState.best_*): kCoverageTimeWithoutGain_s of
-      // flight without 0.5 % more surface covered or observed than at the last
-      // gain end the mission, whatever is left. The counts also fall as the
-      // map refines (grazing surface voxels settle free): a fall lowers the
-      // reference, so only new surface counts, not the peak's noise.
-      const auto covered = static_cast<uint32_t>(uncovered.covered_surface_voxels);
-      const auto observed = static_cast<uint32_t>(uncovered.observed_surface_voxels);
-      const bool first = prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0;
-      if (first || covered >= 1.005 * prev.best_covered_voxels() + 10 ||
-          observed >= 1.005 * prev.best_observed_voxels() + 10) {
+      // Coverage progress (MissionState.covered_cells, observed_cells):
+      // kCoverageTimeWithoutGain_s of flight without 0.5 % more cells of
+      // surface ever covered or ever observed than at the last gain end the
+      // mission, whatever is left. The map's own counts rise and fall as it
+      // refines (grazing surface voxels settle free, 20 % of the covered
+      // voxels on the ROS box_house mission), and their noise passed for gains
+      // while the drone flew for nothing; the cells only grow.
+      const CoverageCells cells = GrowCoverageCells(*map, config.ground_height_m() + uncovered_options.ground_margin_m,
+                                                    prev, &next);
+      const bool first = prev.covered_cells().count() == 0 && prev.observed_cells().count() == 0;
+      if (first || cells.covered >= 1.005 * prev.covered_cells_at_gain() + 2 ||
+          cells.observed >= 1.005 * prev.observed_cells_at_gain() + 2) {
         next.set_coverage_gain_time_s(in.time_s);
-        next.set_best_covered_voxels(covered);
-        next.set_best_observed_voxels(observed);
-      } else {
-        next.set_best_covered_voxels(std::min(covered, prev.best_covered_voxels()));
-        next.set_best_observed_voxels(std::min(observed, prev.best_observed_voxels()));
+        next.set_covered_cells_at_gain(cells.covered);
+        next.set_observed_cells_at_gain(cells.observed);
       }
       const double since_gain_s = in.time_s - next.coverage_gain_time_s();
       if (since_gain_s >= kCoverageTimeWithoutGain_s) {
@@ -692,18 +758,8 @@ class HierarchicalPlanner final : public Planner {
     vp.min_height_m = config.ground_height_m() + config.min_height_m();
     // Where the drone is, and the target views it has reached, its views are
     // taken: a viewpoint there adds nothing.
-    vp.avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
-    vp.avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
-    if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
-      const Pose4 view = FromProto(prev.target_view());
-      bool known = false;
-      for (const v1::Pose& q : next.views_taken())
-        known = known || SameView(view, FromProto(q), vp.avoid_radius_m, vp.avoid_yaw_rad);
-      if (!known) {
-        if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
-        *next.add_views_taken() = prev.target_view();
-      }
-    }
+    vp.avoid_radius_m = avoid_radius_m;
+    vp.avoid_yaw_rad = avoid_yaw_rad;
     vp.avoid_poses = {in.pose};
     for (const v1::Pose& q : next.views_taken()) vp.avoid_poses.push_back(FromProto(q));
     if (config.has_flight_bounds()) vp.flight_bounds_m = FromProto(config.flight_bounds());
@@ -829,6 +885,21 @@ class HierarchicalPlanner final : public Planner {
         tour->order = kept;
       }
     }
+    // The target of the last plan stays the target while it is uncovered
+    // and has a viewpoint, until its view is reached (or it is given up:
+    // kPlansBeforeGivingUp). Its cluster shifts as the map grows, so the
+    // committed tour often matched nothing, and the drone turned to another
+    // target every cycle, flew back and forth and reached none (seed 11:
+    // three targets taken up and dropped again, 40 s apart).
+    bool kept_target = false;
+    if (same_target >= 0 && !excluded[same_target] && committed) {
+      const auto it = std::find_if(tour->order.begin(), tour->order.end(),
+                                   [&](int i) { return viewpoint_cluster[i] == same_target; });
+      if (it != tour->order.end() && it != tour->order.begin()) {
+        std::rotate(tour->order.begin(), it, it + 1);
+        kept_target = true;
+      }
+    }
     next.clear_tour_m();
     for (int i : tour->order) {
       response.add_global_tour(i);
@@ -848,7 +919,12 @@ class HierarchicalPlanner final : public Planner {
     const auto local_path_to = [&](int nbv) -> absl::StatusOr<std::vector<Pose4>> {
       const Pose4& goal = viewpoints[nbv];
       std::vector<Pose4> local = {in.pose, goal};
-      if (local_mvs) {
+      // The local MVS path on the first plan to a target only: replanned from
+      // wherever the drone is (a plan flies some 8 s of it), it put its
+      // sub-cluster views back in front of the drone every cycle, and the
+      // drone hovered between them and never reached the view (village_house:
+      // 60 s round two views 1.6 m up with the target view at 6.3 m).
+      if (local_mvs && viewpoint_cluster[nbv] != same_target) {
         const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
         const std::vector<SurfaceClusterInfo> subs =
             Subdivide(target, uncovered.points, 3, in.pose.position_m.cast<float>());
@@ -1047,9 +1123,14 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.hidden_points,
                                           " predicted points hidden behind the map's surface and ",
                                           uncovered.unviewable_points, " facing the ground left out",
+                                          shown.predicted + shown.frontier > 0
+                                              ? absl::StrCat(", ", shown.predicted, " predicted and ", shown.frontier,
+                                                             " frontier points the views taken showed empty left out")
+                                              : "",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints", carried ? " in the committed tour's order" : "",
+                                          kept_target ? ", the last target first" : "",
                                           "; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s",
                                           tried <= 1                                  ? ""

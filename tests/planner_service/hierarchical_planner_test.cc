@@ -10,6 +10,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "core/cell_set.h"
 #include "core/depth_integrator.h"
 #include "core/mission_config.h"
 #include "core/proto_convert.h"
@@ -416,8 +417,11 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
   EXPECT_EQ(first->state().coverage_gain_time_s(), 500.0);  // the first plan starts the clock
-  const uint32_t covered = first->state().best_covered_voxels(), observed = first->state().best_observed_voxels();
+  const uint32_t covered = first->state().covered_cells_at_gain(), observed = first->state().observed_cells_at_gain();
   EXPECT_GT(observed, 0u);
+  EXPECT_GT(covered, 0u);
+  EXPECT_EQ(first->state().observed_cells().count(), observed);
+  EXPECT_EQ(first->state().covered_cells().count(), covered);
   // The same map 100 s later: no gain, but not long enough.
   input_.state = first->state();
   input_.time_s = 600.0;
@@ -425,6 +429,7 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   ASSERT_TRUE(later.ok()) << later.status();
   EXPECT_EQ(later->status(), v1::PLAN_STATUS_OK) << later->message();
   EXPECT_EQ(later->state().coverage_gain_time_s(), 500.0);
+  EXPECT_EQ(later->state().observed_cells().keys(), first->state().observed_cells().keys());
   // 120 s after the last gain: COMPLETE, and why, with the frontier fallback left out.
   input_.state = later->state();
   input_.time_s = 620.0;
@@ -435,25 +440,34 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   EXPECT_THAT(done->message(), ::testing::Not(::testing::HasSubstr("frontier")));
   // Had the map held less at the last gain (a drone that has just seen more), the clock restarts.
   v1::MissionState smaller = later->state();
-  smaller.set_best_covered_voxels(covered / 2);
-  smaller.set_best_observed_voxels(observed / 2);
+  smaller.set_covered_cells_at_gain(covered / 2);
+  smaller.set_observed_cells_at_gain(observed / 2);
   input_.state = smaller;
   auto gained = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(gained.ok()) << gained.status();
   EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
   EXPECT_EQ(gained->state().coverage_gain_time_s(), 620.0);
-  EXPECT_EQ(gained->state().best_observed_voxels(), observed);
-  // A map whose counts fell below the reference lowers it (no gain, no restart).
-  v1::MissionState higher = later->state();
-  higher.set_best_covered_voxels(covered * 2);
-  higher.set_best_observed_voxels(observed * 2);
-  input_.state = higher;
+  EXPECT_EQ(gained->state().observed_cells_at_gain(), observed);
+  // Cells seen before and gone from the map now (its voxels settled free)
+  // stay in the sets: the counts cannot fall, and no gain comes of it.
+  std::vector<uint64_t> keys = DecodeCellSet(later->state().observed_cells(), "observed").value();
+  for (int i = 0; i < 50; ++i) {
+    uint64_t key;
+    ASSERT_TRUE(CellKey(Eigen::Vector3d(-9.75, -9.75 + 0.5 * i, 7.25), 0.5, &key));
+    keys.push_back(key);
+  }
+  std::sort(keys.begin(), keys.end());
+  v1::MissionState more = later->state();
+  SetCellSet(keys, 0.5, more.mutable_observed_cells());
+  more.set_observed_cells_at_gain(keys.size());
+  input_.state = more;
   input_.time_s = 560.0;
   auto fell = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(fell.ok()) << fell.status();
   EXPECT_EQ(fell->state().coverage_gain_time_s(), 500.0);
-  EXPECT_EQ(fell->state().best_observed_voxels(), observed);
-  EXPECT_EQ(fell->state().best_covered_voxels(), covered);
+  EXPECT_EQ(fell->state().observed_cells().count(), keys.size());
+  EXPECT_EQ(fell->state().observed_cells().keys(), more.observed_cells().keys());
+  EXPECT_EQ(fell->state().covered_cells().count(), covered);
 }
 
 // The frontier is asked for while its views show more of the building:
@@ -560,6 +574,35 @@ TEST_F(HierarchicalPlannerTest, AViewReachedIsNotAViewpointAgain) {
   EXPECT_GT(third->global_viewpoints_size(), 0) << third->message();
   EXPECT_EQ(near_view(*third), 0);
   EXPECT_EQ(third->state().views_taken_size(), 1);  // kept, not taken twice
+}
+
+// The local MVS path (the sub-cluster views on the way to the target view)
+// is planned on the first plan to a target only. Replanned from wherever the
+// drone was, it put its views back in front of the drone every cycle, and the
+// drone hovered between them without reaching the target view.
+TEST_F(HierarchicalPlannerTest, TheLocalMvsPathIsPlannedOnTheFirstPlanToATargetOnly) {
+  auto planner = UncachedPlanner();
+  auto first = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(first.ok()) << first.status();
+  ASSERT_TRUE(first->state().has_target()) << first->message();
+  ASSERT_GT(first->local_path_size(), 2) << "the first plan goes by the sub-cluster views";
+  PlanInput again = input_;
+  again.state = first->state();
+  auto second = planner->Plan(again, Budget(60));
+  ASSERT_TRUE(second.ok()) << second.status();
+  ASSERT_TRUE(second->state().has_target()) << second->message();
+  ASSERT_LE((FromProto(second->state().target_centroid_m()) - FromProto(first->state().target_centroid_m())).norm(), 1.0)
+      << "the same target";
+  EXPECT_EQ(second->state().target_plans(), 2u);
+  ASSERT_GE(second->local_path_size(), 2);
+  EXPECT_EQ(second->local_path(second->local_path_size() - 1).pose().ShortDebugString(),
+            second->state().target_view().ShortDebugString());
+  for (int k = 1; k + 1 < first->local_path_size(); ++k) {
+    const Eigen::Vector3d sub = FromProto(first->local_path(k).pose()).position_m;
+    for (const auto& w : second->local_path()) {
+      EXPECT_GT((FromProto(w.pose()).position_m - sub).norm(), 0.05) << "sub-cluster view " << k << " again";
+    }
+  }
 }
 
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
