@@ -564,8 +564,7 @@ class HierarchicalPlanner final : public Planner {
     next.clear_no_viewpoint_m();
     const int64_t given_up_points = DropGivenUp(prev, &uncovered.points);
     // The target view just reached joins the views taken (the last
-    // kViewsTakenKept): no viewpoint there again, and what they should have
-    // shown and did not is not asked for again.
+    // kViewsTakenKept): no viewpoint there again.
     const double avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
     const double avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
     if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
@@ -577,13 +576,6 @@ class HierarchicalPlanner final : public Planner {
         if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
         *next.add_views_taken() = prev.target_view();
       }
-    }
-    ShownByViewsStats shown;
-    if (!explore) {
-      std::vector<Pose4> taken;
-      for (const v1::Pose& q : next.views_taken()) taken.push_back(FromProto(q));
-      shown = DropShownByViews(*map, PinholeCamera::FromProto(config.depth_camera()), config.depth_camera().pitch_rad(),
-                               taken, ShownByViewsOptions(), &uncovered.points);
     }
     timings->set_uncovered_ms(Ms(t, Clock::now()));
     auto* summary = response.mutable_uncovered();
@@ -1123,10 +1115,6 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.hidden_points,
                                           " predicted points hidden behind the map's surface and ",
                                           uncovered.unviewable_points, " facing the ground left out",
-                                          shown.predicted + shown.frontier > 0
-                                              ? absl::StrCat(", ", shown.predicted, " predicted and ", shown.frontier,
-                                                             " frontier points the views taken showed empty left out")
-                                              : "",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints", carried ? " in the committed tour's order" : "",

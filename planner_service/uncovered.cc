@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <algorithm>
-#include <limits>
 #include <memory>
 #include <optional>
 
@@ -150,67 +149,6 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
     }
   }
   return out;
-}
-
-ShownByViewsStats DropShownByViews(const VoxelMap& map, const PinholeCamera& depth_camera, double pitch_rad,
-                                   const std::vector<Pose4>& views, const ShownByViewsOptions& options,
-                                   std::vector<UncoveredPoint>* points) {
-  ShownByViewsStats stats;
-  if (views.empty() || options.min_views < 1) return stats;
-  struct View {
-    Eigen::Isometry3d T_C_W;
-    Eigen::Vector3d origin_m;
-  };
-  std::vector<View> cams;
-  for (const Pose4& v : views) {
-    const Eigen::Isometry3d T_W_C = CameraPoseInWorld(v, pitch_rad);
-    cams.push_back({T_W_C.inverse(), T_W_C.translation()});
-  }
-  const double max_range = options.range_share * depth_camera.max_range_m;
-  const double cos_max = std::cos(options.max_angle_rad);
-  const double step = 0.5 * map.resolution();
-  // The sight line from `from` to `to` stopping `gap` short: no occupied voxel.
-  const auto clear = [&](const Eigen::Vector3d& from, const Eigen::Vector3d& to, double gap) {
-    const Eigen::Vector3d d = to - from;
-    const double len = d.norm();
-    Eigen::Vector3i last(std::numeric_limits<int>::min(), 0, 0);
-    for (double t = step; t < len - gap; t += step) {
-      const Eigen::Vector3i v = map.VoxelIndex(from + d * (t / len));
-      if (v == last) continue;
-      last = v;
-      if (map.IsOccupied(v)) return false;
-    }
-    return true;
-  };
-  const auto shown = [&](const UncoveredPoint& q) {
-    if (q.normal.squaredNorm() < 0.25f) return false;
-    const Eigen::Vector3d p = q.position_m.cast<double>();
-    const Eigen::Vector3d n = q.normal.cast<double>().normalized();
-    int count = 0;
-    for (const View& c : cams) {
-      const Eigen::Vector3d p_C = c.T_C_W * p;
-      Eigen::Vector2d uv;
-      if (p_C.z() > max_range || !depth_camera.Project(p_C, &uv)) continue;
-      const Eigen::Vector3d ray = p - c.origin_m;
-      const double dist = ray.norm();
-      if (dist < options.min_distance_m) continue;
-      // A predicted surface faces the camera; a frontier opens away from it.
-      const double facing = (q.frontier ? 1.0 : -1.0) * ray.dot(n) / dist;
-      if (facing < cos_max) continue;
-      if (!clear(c.origin_m, p, q.frontier ? 0.5 * map.resolution() : options.surface_gap_m)) continue;
-      if (++count >= options.min_views) return true;
-    }
-    return false;
-  };
-  points->erase(std::remove_if(points->begin(), points->end(),
-                               [&](const UncoveredPoint& q) {
-                                 if (!q.predicted && !q.frontier) return false;
-                                 if (!shown(q)) return false;
-                                 ++(q.frontier ? stats.frontier : stats.predicted);
-                                 return true;
-                               }),
-                points->end());
-  return stats;
 }
 
 }  // namespace predrecon::planner

@@ -16,7 +16,6 @@
 #include <vector>
 
 #include "absl/status/status.h"
-#include "core/camera.h"
 #include "core/geometry.h"
 #include "core/voxel_map.h"
 
@@ -74,29 +73,5 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
 // than 3 neighbours get the direction away from `interior_m`.
 std::vector<Eigen::Vector3f> EstimateNormals(const std::vector<Eigen::Vector3f>& points, double radius_m,
                                              const Eigen::Vector3f& interior_m);
-
-// Predicted and frontier points that views the drone has taken should have
-// shown and did not: each inside the depth camera's frustum and range at a
-// view, facing it (a predicted point's outward normal toward the camera, a
-// frontier's way into the unknown away from it, within max_angle_rad), with
-// no occupied voxel on the sight line. A point shown so by min_views views
-// and still uncovered is not where the prediction put it (the real surface
-// lies elsewhere) or cannot be shown (unknown that the camera's rays do not
-// reach): asking for it again sends the drone back to views it has flown.
-// Observed surface voxels (seen too few times) are kept.
-struct ShownByViewsOptions {
-  int min_views = 2;
-  double max_angle_rad = 60.0 * M_PI / 180.0;
-  double range_share = 0.8;      // of the depth camera's max range
-  double min_distance_m = 0.8;
-  double surface_gap_m = 0.35;   // the sight line's last stretch to a predicted point is not checked
-};
-struct ShownByViewsStats {
-  int64_t predicted = 0;  // predicted points dropped
-  int64_t frontier = 0;   // frontier points dropped
-};
-ShownByViewsStats DropShownByViews(const VoxelMap& map, const PinholeCamera& depth_camera, double pitch_rad,
-                                   const std::vector<Pose4>& views, const ShownByViewsOptions& options,
-                                   std::vector<UncoveredPoint>* points);
 
 }  // namespace predrecon::planner

@@ -143,54 +143,5 @@ TEST(UncoveredTest, DropsPredictionBehindTheObservedSurfaceAndFacingTheGround) {
   EXPECT_EQ(kept.predicted_points + kept.hidden_points + kept.unviewable_points, all.predicted_points);
 }
 
-TEST(UncoveredTest, WhatTheViewsTakenShouldHaveShownIsDroppedOnlyWhenSeenTwiceFacingAndUnoccluded) {
-  VoxelMapOptions o;
-  o.bounds_m = Bounds3d(Eigen::Vector3d(-8, -6, 0), Eigen::Vector3d(24, 6, 5));
-  auto map = VoxelMap::Create(o).value();  // all unknown
-  const PinholeCamera depth = PinholeCamera::FromFov(64, 48, M_PI / 3, 46.8 * M_PI / 180, 0.25, 11.0);
-  Pose4 a, b;
-  a.position_m = {0.05, 0.05, 2.05};
-  b.position_m = {0.05, 1.05, 2.05};
-  const auto point = [](float x, float y, const Eigen::Vector3f& n, bool predicted, bool frontier) {
-    return UncoveredPoint{Eigen::Vector3f(x, y, 2.05f), n, predicted, frontier};
-  };
-  const Eigen::Vector3f to_camera(-1, 0, 0), away(1, 0, 0);
-  const std::vector<UncoveredPoint> points = {
-      point(5.05f, 0.5f, to_camera, true, false),   // 0: predicted, facing both views: not there
-      point(5.05f, 0.5f, away, true, false),        // 1: faces away from them
-      point(-5.05f, 0.5f, away, true, false),       // 2: behind the cameras
-      point(5.05f, 0.5f, away, false, true),        // 3: frontier opening away from them: shown
-      point(5.05f, 0.5f, to_camera, false, true),   // 4: frontier opening toward them
-      point(5.05f, 0.5f, to_camera, false, false),  // 5: observed surface seen once: not this filter's
-      point(20.05f, 0.5f, to_camera, true, false),  // 6: beyond the depth camera's range
-  };
-  const auto kept_after = [&](const VoxelMap& m, const std::vector<Pose4>& views, ShownByViewsStats* stats) {
-    std::vector<UncoveredPoint> left = points;
-    *stats = DropShownByViews(m, depth, 0.0, views, ShownByViewsOptions(), &left);
-    std::vector<int> ids;
-    for (const UncoveredPoint& q : left)
-      for (std::size_t i = 0; i < points.size(); ++i)
-        if (q.position_m == points[i].position_m && q.normal == points[i].normal && q.predicted == points[i].predicted &&
-            q.frontier == points[i].frontier) {
-          ids.push_back(static_cast<int>(i));
-        }
-    return ids;
-  };
-  ShownByViewsStats stats;
-  EXPECT_EQ(kept_after(map, {a, b}, &stats), std::vector<int>({1, 2, 4, 5, 6}));
-  EXPECT_EQ(stats.predicted, 1);
-  EXPECT_EQ(stats.frontier, 1);
-  EXPECT_EQ(kept_after(map, {a}, &stats).size(), points.size()) << "one view is not enough";
-  EXPECT_EQ(kept_after(map, {}, &stats).size(), points.size());
-
-  // A wall the cameras saw at x = 3: what lies behind it was never in sight.
-  DepthIntegrator integrator;
-  for (const Pose4& v : {a, b}) {
-    DepthFrame f = WallFrame(v.position_m, 3.05);
-    for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(f, &map).ok());
-  }
-  EXPECT_EQ(kept_after(map, {a, b}, &stats).size(), points.size());
-}
-
 }  // namespace
 }  // namespace predrecon::planner
