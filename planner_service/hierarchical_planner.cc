@@ -877,21 +877,6 @@ class HierarchicalPlanner final : public Planner {
         tour->order = kept;
       }
     }
-    // The target of the last plan stays the target while it is uncovered
-    // and has a viewpoint, until its view is reached (or it is given up:
-    // kPlansBeforeGivingUp). Its cluster shifts as the map grows, so the
-    // committed tour often matched nothing, and the drone turned to another
-    // target every cycle, flew back and forth and reached none (seed 11:
-    // three targets taken up and dropped again, 40 s apart).
-    bool kept_target = false;
-    if (same_target >= 0 && !excluded[same_target] && committed) {
-      const auto it = std::find_if(tour->order.begin(), tour->order.end(),
-                                   [&](int i) { return viewpoint_cluster[i] == same_target; });
-      if (it != tour->order.end() && it != tour->order.begin()) {
-        std::rotate(tour->order.begin(), it, it + 1);
-        kept_target = true;
-      }
-    }
     next.clear_tour_m();
     for (int i : tour->order) {
       response.add_global_tour(i);
@@ -1118,7 +1103,6 @@ class HierarchicalPlanner final : public Planner {
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints", carried ? " in the committed tour's order" : "",
-                                          kept_target ? ", the last target first" : "",
                                           "; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s",
                                           tried <= 1                                  ? ""
