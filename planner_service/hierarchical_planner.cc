@@ -896,12 +896,7 @@ class HierarchicalPlanner final : public Planner {
     const auto local_path_to = [&](int nbv) -> absl::StatusOr<std::vector<Pose4>> {
       const Pose4& goal = viewpoints[nbv];
       std::vector<Pose4> local = {in.pose, goal};
-      // The local MVS path on the first plan to a target only: replanned from
-      // wherever the drone is (a plan flies some 8 s of it), it put its
-      // sub-cluster views back in front of the drone every cycle, and the
-      // drone hovered between them and never reached the view (village_house:
-      // 60 s round two views 1.6 m up with the target view at 6.3 m).
-      if (local_mvs && viewpoint_cluster[nbv] != same_target) {
+      if (local_mvs) {
         const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
         const std::vector<SurfaceClusterInfo> subs =
             Subdivide(target, uncovered.points, 3, in.pose.position_m.cast<float>());
