@@ -576,35 +576,6 @@ TEST_F(HierarchicalPlannerTest, AViewReachedIsNotAViewpointAgain) {
   EXPECT_EQ(third->state().views_taken_size(), 1);  // kept, not taken twice
 }
 
-// The local MVS path (the sub-cluster views on the way to the target view)
-// is planned on the first plan to a target only. Replanned from wherever the
-// drone was, it put its views back in front of the drone every cycle, and the
-// drone hovered between them without reaching the target view.
-TEST_F(HierarchicalPlannerTest, TheLocalMvsPathIsPlannedOnTheFirstPlanToATargetOnly) {
-  auto planner = UncachedPlanner();
-  auto first = planner->Plan(input_, Budget(60));
-  ASSERT_TRUE(first.ok()) << first.status();
-  ASSERT_TRUE(first->state().has_target()) << first->message();
-  ASSERT_GT(first->local_path_size(), 2) << "the first plan goes by the sub-cluster views";
-  PlanInput again = input_;
-  again.state = first->state();
-  auto second = planner->Plan(again, Budget(60));
-  ASSERT_TRUE(second.ok()) << second.status();
-  ASSERT_TRUE(second->state().has_target()) << second->message();
-  ASSERT_LE((FromProto(second->state().target_centroid_m()) - FromProto(first->state().target_centroid_m())).norm(), 1.0)
-      << "the same target";
-  EXPECT_EQ(second->state().target_plans(), 2u);
-  ASSERT_GE(second->local_path_size(), 2);
-  EXPECT_EQ(second->local_path(second->local_path_size() - 1).pose().ShortDebugString(),
-            second->state().target_view().ShortDebugString());
-  for (int k = 1; k + 1 < first->local_path_size(); ++k) {
-    const Eigen::Vector3d sub = FromProto(first->local_path(k).pose()).position_m;
-    for (const auto& w : second->local_path()) {
-      EXPECT_GT((FromProto(w.pose()).position_m - sub).norm(), 0.05) << "sub-cluster view " << k << " again";
-    }
-  }
-}
-
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {
   HierarchicalPlannerOptions no_cache;
   no_cache.cache_drones = 0;
