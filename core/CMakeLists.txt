@@ -11,8 +11,7 @@ add_library(predrecon_core STATIC
   depth_integrator.cc
   esdf.cc
   file_io.cc
-  reference.cc
-  cell_set.cc)
+  reference.cc)
 target_include_directories(predrecon_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(predrecon_core PUBLIC
   predrecon_proto Eigen3::Eigen absl::flat_hash_map absl::synchronization absl::status absl::statusor absl::strings absl::time

@@ -6,7 +6,6 @@
 #include <cstring>
 
 #include "absl/strings/str_cat.h"
-#include "core/cell_set.h"
 #include "core/proto_convert.h"
 #include "core/snapshot_codec.h"
 #include "core/status_macros.h"
@@ -312,15 +311,6 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
   }
   for (int i = 0; i < state.views_taken_size(); ++i) {
     RETURN_IF_ERROR(ValidatePose(state.views_taken(i), absl::StrCat(Sub(field, "views_taken"), "[", i, "]")));
-  }
-  for (const auto& [set, name] : {std::pair{&state.covered_cells(), "covered_cells"},
-                                  std::pair{&state.observed_cells(), "observed_cells"}}) {
-    if (set->keys().size() > kMaxCellSetBytes) {
-      return Invalid(Sub(field, name), absl::StrCat("more than ", kMaxCellSetBytes, " bytes of keys"));
-    }
-    if (absl::StatusOr<std::vector<uint64_t>> keys = DecodeCellSet(*set, Sub(field, name)); !keys.ok()) {
-      return keys.status();
-    }
   }
   return absl::OkStatus();
 }

@@ -80,9 +80,6 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& params, const std::s
 // The planner's per-drone state (positions within the world limit, radii in
 // (0, 100] m, at most kMaxGivenUpRegions regions).
 inline constexpr std::size_t kMaxGivenUpRegions = 4096;
-// MissionState's cell sets (covered_cells, observed_cells): at most this many
-// bytes of keys each (some 4 MiB: a million cells).
-inline constexpr std::size_t kMaxCellSetBytes = std::size_t{4} << 20;
 absl::Status ValidateMissionState(const v1::MissionState& state, const std::string& field);
 
 absl::Status ValidatePredictRequest(const v1::PredictRequest& request, const RequestLimits& limits = {});

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
-#include <iterator>
 #include <cmath>
 #include <limits>
 
@@ -13,7 +12,6 @@
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
 #include "core/camera.h"
-#include "core/cell_set.h"
 #include "core/esdf.h"
 #include "core/proto_convert.h"
 #include "core/voxel_map.h"
@@ -214,47 +212,6 @@ constexpr int kFrontierClusterPoints = 15;             // frontier cells (0.4 m)
 constexpr uint32_t kFrontierViewsBeforeGivingUp = 1;   // one view reached: what it shows is mapped or never will be
 constexpr uint32_t kFrontierViewsWithoutGain = 3;      // its views reached in a row that add under 1 % to the surface
 constexpr double kFrontierTimeWithoutGain_s = 50.0;    // or its flight (mission time) that does
-
-// The cells of MissionState's coverage progress: 0.5 m, a few surface voxels across.
-constexpr double kCoverageCell_m = 0.5;
-
-struct CoverageCells {
-  uint32_t covered = 0;
-  uint32_t observed = 0;
-};
-
-// `prev`'s cells of surface ever covered and ever observed, with the map's
-// occupied voxels above `ground_m` now (covered: seen from two distinct
-// viewpoints) added, into `next`. Sets of another cell size start over.
-CoverageCells GrowCoverageCells(const VoxelMap& map, double ground_m, const v1::MissionState& prev,
-                                v1::MissionState* next) {
-  std::vector<uint64_t> covered, observed;
-  for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
-    const Eigen::Vector3d p = map.VoxelCenter(v);
-    uint64_t key;
-    if (p.z() < ground_m || !CellKey(p, kCoverageCell_m, &key)) continue;
-    observed.push_back(key);
-    if (map.ObservationCount(v) >= 2) covered.push_back(key);
-  }
-  const auto grow = [](std::vector<uint64_t>* now, const v1::CellSet& before, v1::CellSet* out) {
-    std::sort(now->begin(), now->end());
-    now->erase(std::unique(now->begin(), now->end()), now->end());
-    // (Validated with the request: it decodes.)
-    absl::StatusOr<std::vector<uint64_t>> old = DecodeCellSet(before, "state");
-    if (old.ok() && !old->empty() && before.cell_m() == kCoverageCell_m) {
-      std::vector<uint64_t> both;
-      both.reserve(now->size() + old->size());
-      std::set_union(now->begin(), now->end(), old->begin(), old->end(), std::back_inserter(both));
-      now->swap(both);
-    }
-    SetCellSet(*now, kCoverageCell_m, out);
-    return static_cast<uint32_t>(now->size());
-  };
-  CoverageCells cells;
-  cells.covered = grow(&covered, prev.covered_cells(), next->mutable_covered_cells());
-  cells.observed = grow(&observed, prev.observed_cells(), next->mutable_observed_cells());
-  return cells;
-}
 
 // One more plan with the target at `centroid` (the same target as a recent
 // one within kSameTarget_m); returns its plans so far.
@@ -497,10 +454,8 @@ class HierarchicalPlanner final : public Planner {
     }
     v1::MissionState prev = in.state;
     *prev.mutable_given_up() = plan->state().given_up();
-    *prev.mutable_covered_cells() = plan->state().covered_cells();
-    *prev.mutable_observed_cells() = plan->state().observed_cells();
-    prev.set_covered_cells_at_gain(plan->state().covered_cells_at_gain());
-    prev.set_observed_cells_at_gain(plan->state().observed_cells_at_gain());
+    prev.set_best_covered_voxels(plan->state().best_covered_voxels());
+    prev.set_best_observed_voxels(plan->state().best_observed_voxels());
     prev.set_coverage_gain_time_s(plan->state().coverage_gain_time_s());
     absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, decode_ms, stop, *state);
     if (!frontier.ok()) return frontier.status();
@@ -563,20 +518,6 @@ class HierarchicalPlanner final : public Planner {
     next.set_cycle(prev.cycle() + 1);
     next.clear_no_viewpoint_m();
     const int64_t given_up_points = DropGivenUp(prev, &uncovered.points);
-    // The target view just reached joins the views taken (the last
-    // kViewsTakenKept): no viewpoint there again.
-    const double avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
-    const double avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
-    if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
-      const Pose4 view = FromProto(prev.target_view());
-      bool known = false;
-      for (const v1::Pose& q : next.views_taken())
-        known = known || SameView(view, FromProto(q), avoid_radius_m, avoid_yaw_rad);
-      if (!known) {
-        if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
-        *next.add_views_taken() = prev.target_view();
-      }
-    }
     timings->set_uncovered_ms(Ms(t, Clock::now()));
     auto* summary = response.mutable_uncovered();
     summary->set_predicted_points(uncovered.predicted_points);
@@ -585,21 +526,22 @@ class HierarchicalPlanner final : public Planner {
     summary->set_observed_surface_voxels(uncovered.observed_surface_voxels);
     summary->set_covered_surface_voxels(uncovered.covered_surface_voxels);
     if (!frontier_pass && !explore) {
-      // Coverage progress (MissionState.covered_cells, observed_cells):
-      // kCoverageTimeWithoutGain_s of flight without 0.5 % more cells of
-      // surface ever covered or ever observed than at the last gain end the
-      // mission, whatever is left. The map's own counts rise and fall as it
-      // refines (grazing surface voxels settle free, 20 % of the covered
-      // voxels on the ROS box_house mission), and their noise passed for gains
-      // while the drone flew for nothing; the cells only grow.
-      const CoverageCells cells = GrowCoverageCells(*map, config.ground_height_m() + uncovered_options.ground_margin_m,
-                                                    prev, &next);
-      const bool first = prev.covered_cells().count() == 0 && prev.observed_cells().count() == 0;
-      if (first || cells.covered >= 1.005 * prev.covered_cells_at_gain() + 2 ||
-          cells.observed >= 1.005 * prev.observed_cells_at_gain() + 2) {
+      // Coverage progress (MissionState.best_*): kCoverageTimeWithoutGain_s of
+      // flight without 0.5 % more surface covered or observed than at the last
+      // gain end the mission, whatever is left. The counts also fall as the
+      // map refines (grazing surface voxels settle free): a fall lowers the
+      // reference, so only new surface counts, not the peak's noise.
+      const auto covered = static_cast<uint32_t>(uncovered.covered_surface_voxels);
+      const auto observed = static_cast<uint32_t>(uncovered.observed_surface_voxels);
+      const bool first = prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0;
+      if (first || covered >= 1.005 * prev.best_covered_voxels() + 10 ||
+          observed >= 1.005 * prev.best_observed_voxels() + 10) {
         next.set_coverage_gain_time_s(in.time_s);
-        next.set_covered_cells_at_gain(cells.covered);
-        next.set_observed_cells_at_gain(cells.observed);
+        next.set_best_covered_voxels(covered);
+        next.set_best_observed_voxels(observed);
+      } else {
+        next.set_best_covered_voxels(std::min(covered, prev.best_covered_voxels()));
+        next.set_best_observed_voxels(std::min(observed, prev.best_observed_voxels()));
       }
       const double since_gain_s = in.time_s - next.coverage_gain_time_s();
       if (since_gain_s >= kCoverageTimeWithoutGain_s) {
@@ -750,8 +692,18 @@ class HierarchicalPlanner final : public Planner {
     vp.min_height_m = config.ground_height_m() + config.min_height_m();
     // Where the drone is, and the target views it has reached, its views are
     // taken: a viewpoint there adds nothing.
-    vp.avoid_radius_m = avoid_radius_m;
-    vp.avoid_yaw_rad = avoid_yaw_rad;
+    vp.avoid_radius_m = std::max(0.5, 0.5 * in.map.distinct_view_distance_m);
+    vp.avoid_yaw_rad = std::max(in.map.distinct_view_angle_rad, 10.0 * M_PI / 180.0);
+    if (prev.has_target() && Reached(prev.target_view(), in.pose)) {
+      const Pose4 view = FromProto(prev.target_view());
+      bool known = false;
+      for (const v1::Pose& q : next.views_taken())
+        known = known || SameView(view, FromProto(q), vp.avoid_radius_m, vp.avoid_yaw_rad);
+      if (!known) {
+        if (next.views_taken_size() >= kViewsTakenKept) next.mutable_views_taken()->DeleteSubrange(0, 1);
+        *next.add_views_taken() = prev.target_view();
+      }
+    }
     vp.avoid_poses = {in.pose};
     for (const v1::Pose& q : next.views_taken()) vp.avoid_poses.push_back(FromProto(q));
     if (config.has_flight_bounds()) vp.flight_bounds_m = FromProto(config.flight_bounds());

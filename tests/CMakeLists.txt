@@ -18,7 +18,6 @@ predrecon_add_test(depth_integrator_test core/depth_integrator_test.cc predrecon
 predrecon_add_test(point_cloud_io_test core/point_cloud_io_test.cc predrecon_pcl_io)
 predrecon_add_test(validation_test core/validation_test.cc predrecon_core)
 predrecon_add_test(snapshot_codec_test core/snapshot_codec_test.cc predrecon_core)
-predrecon_add_test(cell_set_test core/cell_set_test.cc predrecon_core)
 predrecon_add_test(recorded_mission_test core/recorded_mission_test.cc predrecon_core)
 predrecon_add_test(mission_config_test core/mission_config_test.cc predrecon_core)
 target_compile_definitions(mission_config_test PRIVATE

@@ -7,7 +7,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "core/cell_set.h"
 #include "core/proto_convert.h"
 #include "tests/support/requests.h"
 
@@ -160,18 +159,6 @@ TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
   p = ValidPlanRequest();
   p.mutable_state()->set_coverage_gain_time_s(std::numeric_limits<double>::infinity());
   ExpectInvalid(ValidatePlanRequest(p), "state.coverage_gain_time_s");
-  p = ValidPlanRequest();
-  SetCellSet({3, 70, 900}, 0.5, p.mutable_state()->mutable_covered_cells());
-  EXPECT_TRUE(ValidatePlanRequest(p).ok());
-  p.mutable_state()->mutable_covered_cells()->set_count(4);
-  ExpectInvalid(ValidatePlanRequest(p), "state.covered_cells.count");
-  p = ValidPlanRequest();
-  SetCellSet({3, 70}, 0.5, p.mutable_state()->mutable_observed_cells());
-  p.mutable_state()->mutable_observed_cells()->mutable_keys()->push_back('\x80');  // a varint cut short
-  ExpectInvalid(ValidatePlanRequest(p), "state.observed_cells.keys");
-  p = ValidPlanRequest();
-  SetCellSet({3}, 0.0, p.mutable_state()->mutable_observed_cells());
-  ExpectInvalid(ValidatePlanRequest(p), "state.observed_cells.cell_m");
 }
 
 TEST(ValidationTest, NormalsMustBeUnitAndOnePerPoint) {

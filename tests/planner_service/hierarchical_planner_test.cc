@@ -10,7 +10,6 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
-#include "core/cell_set.h"
 #include "core/depth_integrator.h"
 #include "core/mission_config.h"
 #include "core/proto_convert.h"
@@ -417,11 +416,8 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
   EXPECT_EQ(first->state().coverage_gain_time_s(), 500.0);  // the first plan starts the clock
-  const uint32_t covered = first->state().covered_cells_at_gain(), observed = first->state().observed_cells_at_gain();
+  const uint32_t covered = first->state().best_covered_voxels(), observed = first->state().best_observed_voxels();
   EXPECT_GT(observed, 0u);
-  EXPECT_GT(covered, 0u);
-  EXPECT_EQ(first->state().observed_cells().count(), observed);
-  EXPECT_EQ(first->state().covered_cells().count(), covered);
   // The same map 100 s later: no gain, but not long enough.
   input_.state = first->state();
   input_.time_s = 600.0;
@@ -429,7 +425,6 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   ASSERT_TRUE(later.ok()) << later.status();
   EXPECT_EQ(later->status(), v1::PLAN_STATUS_OK) << later->message();
   EXPECT_EQ(later->state().coverage_gain_time_s(), 500.0);
-  EXPECT_EQ(later->state().observed_cells().keys(), first->state().observed_cells().keys());
   // 120 s after the last gain: COMPLETE, and why, with the frontier fallback left out.
   input_.state = later->state();
   input_.time_s = 620.0;
@@ -440,34 +435,25 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   EXPECT_THAT(done->message(), ::testing::Not(::testing::HasSubstr("frontier")));
   // Had the map held less at the last gain (a drone that has just seen more), the clock restarts.
   v1::MissionState smaller = later->state();
-  smaller.set_covered_cells_at_gain(covered / 2);
-  smaller.set_observed_cells_at_gain(observed / 2);
+  smaller.set_best_covered_voxels(covered / 2);
+  smaller.set_best_observed_voxels(observed / 2);
   input_.state = smaller;
   auto gained = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(gained.ok()) << gained.status();
   EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
   EXPECT_EQ(gained->state().coverage_gain_time_s(), 620.0);
-  EXPECT_EQ(gained->state().observed_cells_at_gain(), observed);
-  // Cells seen before and gone from the map now (its voxels settled free)
-  // stay in the sets: the counts cannot fall, and no gain comes of it.
-  std::vector<uint64_t> keys = DecodeCellSet(later->state().observed_cells(), "observed").value();
-  for (int i = 0; i < 50; ++i) {
-    uint64_t key;
-    ASSERT_TRUE(CellKey(Eigen::Vector3d(-9.75, -9.75 + 0.5 * i, 7.25), 0.5, &key));
-    keys.push_back(key);
-  }
-  std::sort(keys.begin(), keys.end());
-  v1::MissionState more = later->state();
-  SetCellSet(keys, 0.5, more.mutable_observed_cells());
-  more.set_observed_cells_at_gain(keys.size());
-  input_.state = more;
+  EXPECT_EQ(gained->state().best_observed_voxels(), observed);
+  // A map whose counts fell below the reference lowers it (no gain, no restart).
+  v1::MissionState higher = later->state();
+  higher.set_best_covered_voxels(covered * 2);
+  higher.set_best_observed_voxels(observed * 2);
+  input_.state = higher;
   input_.time_s = 560.0;
   auto fell = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(fell.ok()) << fell.status();
   EXPECT_EQ(fell->state().coverage_gain_time_s(), 500.0);
-  EXPECT_EQ(fell->state().observed_cells().count(), keys.size());
-  EXPECT_EQ(fell->state().observed_cells().keys(), more.observed_cells().keys());
-  EXPECT_EQ(fell->state().covered_cells().count(), covered);
+  EXPECT_EQ(fell->state().best_observed_voxels(), observed);
+  EXPECT_EQ(fell->state().best_covered_voxels(), covered);
 }
 
 // The frontier is asked for while its views show more of the building:
