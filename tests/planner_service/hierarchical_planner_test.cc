@@ -142,9 +142,7 @@ TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
 // validation) is ignored: the plan is the one without it, and says so. At
 // x = -1e6 m such a point made Plan outlast a 20 s deadline; issue 15.
 TEST_F(HierarchicalPlannerTest, PredictedPointsOutsideTheMapAreIgnored) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   auto reference = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(reference.ok()) << reference.status();
   for (float far : {-9.9e3f, 30.0f}) {
@@ -272,9 +270,7 @@ TEST_F(HierarchicalPlannerTest, ADroneInUnseenSpaceIsNotHeldThere) {
 // third gives up the targets it tried, and the next plan leaves their points
 // out.
 TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePlans) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   input_.pose.position_m = {0.5, -2.72, 2.5};
   v1::MissionState state;
   for (int plan = 1; plan <= 3; ++plan) {
@@ -305,9 +301,7 @@ TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePla
 // next to the mapped wall (round its corners, above its top), not the open
 // space the camera did not reach.
 TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingComesBeforeComplete) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   input_.predicted_surface = PointCloud3f();
   input_.params.set_enable_frontier_in_coverage(false);  // the fallback alone
   input_.params.set_enable_frontier_fallback(false);
@@ -373,9 +367,7 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingIsAskedForBesideTheP
 // SPM filled seed 7004's courtyard, and predicted seed 7005 larger than it
 // is) does not make that space internal: the views there stay admissible.
 TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOutOfTheInternalSpace) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   auto reference = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(reference.ok()) << reference.status();
   // A block of predicted points between the drone (y = -7) and the front wall (y = -2.6).
@@ -408,9 +400,7 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
 // ones coming); more surface restarts the clock, and a map whose counts fell
 // (it refined) gains from where it fell to.
 TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   input_.time_s = 500.0;
   auto first = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(first.ok()) << first.status();
@@ -460,9 +450,7 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
 // three frontier views reached, or 50 s of flight, without 1 % more mapped
 // surface end the mission; a view that showed more does not.
 TEST_F(HierarchicalPlannerTest, TheFrontierIsGivenUpWhenItsViewsShowNothingNew) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   input_.predicted_surface = PointCloud3f();
   input_.params.set_enable_frontier_in_coverage(false);  // the fallback alone
   v1::MissionState state;
@@ -504,9 +492,7 @@ TEST_F(HierarchicalPlannerTest, TheFrontierIsGivenUpWhenItsViewsShowNothingNew) 
 // Targets that take turns are given up like one held too long: a target
 // that has been the target of 7 plans, not in a row, is given up by its 8th.
 TEST_F(HierarchicalPlannerTest, ATargetIsGivenUpAfterEightPlansInAll) {
-  HierarchicalPlannerOptions options;
-  options.cache_drones = 0;
-  auto planner = MakeHierarchicalPlanner(options);
+  auto planner = UncachedPlanner();
   auto first = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(first.ok()) << first.status();
   ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
