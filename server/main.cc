@@ -74,6 +74,9 @@ ABSL_FLAG(std::string, spm_device, "auto", "SPM device: auto (CUDA when availabl
 ABSL_FLAG(int, spm_threads, 2, "SPM LibTorch intra-op threads (fixed)");
 ABSL_FLAG(int, spm_max_batch, 8, "largest number of Predict calls the SPM runs as one batch");
 ABSL_FLAG(double, spm_batch_window_ms, 2.0, "how long a Predict call waits for others to join its batch, ms");
+ABSL_FLAG(bool, spm_fused_batch, false,
+          "run a batch as one forward pass (GPU throughput) instead of one pass per call; a drone's prediction then "
+          "differs in the last bits with what other drones asked at the same moment");
 ABSL_FLAG(int, spm_input_points, 8192, "N_C: points each partial surface is resampled to before the network");
 ABSL_FLAG(int, spm_fine_points, 8192, "points of the SPM's fine prediction (a multiple of its coarse count)");
 
@@ -180,6 +183,7 @@ int main(int argc, char** argv) {
     spm.threads = absl::GetFlag(FLAGS_spm_threads);
     spm.max_batch = absl::GetFlag(FLAGS_spm_max_batch);
     spm.batch_window_ms = absl::GetFlag(FLAGS_spm_batch_window_ms);
+    spm.fused_batch = absl::GetFlag(FLAGS_spm_fused_batch);
     spm.input_points = absl::GetFlag(FLAGS_spm_input_points);
     spm.fine_points = absl::GetFlag(FLAGS_spm_fine_points);
     if (absl::Status s = spm.Validate(); !s.ok()) {  // messages start with the field: spm_<field> is the flag

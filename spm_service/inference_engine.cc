@@ -176,9 +176,9 @@ struct InferenceEngine::Impl {
 absl::Status InferenceEngine::Impl::WarmUp() {
   const PointCloud3f cloud = WarmupCloud(options.input_points);
   for (int pass = 0; pass < options.warmup_passes; ++pass) {
-    // The last pass (of two or more) at max_batch, so the allocator holds a
-    // full batch's activations before the first real one.
-    const bool full = pass + 1 == options.warmup_passes && pass > 0;
+    // With fused batches, the last pass (of two or more) at max_batch, so the
+    // allocator holds a full batch's activations before the first real one.
+    const bool full = options.fused_batch && pass + 1 == options.warmup_passes && pass > 0;
     const std::vector<const PointCloud3f*> batch(full ? options.max_batch : 1, &cloud);
     absl::StatusOr<std::vector<CompletionResult>> r = network->Predict(batch, options.fine_points);
     if (!r.ok()) return absl::InternalError(absl::StrCat("SPM warm-up pass failed: ", r.status().message()));
@@ -233,28 +233,45 @@ void InferenceEngine::Impl::Run(std::promise<absl::Status>* ready) {
 }
 
 void InferenceEngine::Impl::RunBatch(std::vector<std::shared_ptr<Request>>& batch, absl::Time started) {
-  std::vector<const PointCloud3f*> clouds;
-  clouds.reserve(batch.size());
-  // The inputs are not written once queued: reading them unlocked is safe.
-  for (const auto& r : batch) clouds.push_back(&r->input);
-  absl::StatusOr<std::vector<CompletionResult>> results = network->Predict(clouds, options.fine_points);
-  const double inference_ms = Ms(absl::Now() - started);
-  absl::MutexLock lock(&mu);
-  for (std::size_t i = 0; i < batch.size(); ++i) {
-    Request& r = *batch[i];
-    if (results.ok()) {
-      r.result = std::move((*results)[i]);
-    } else {
-      r.status = absl::Status(results.status().code(), absl::StrCat("SPM forward pass: ", results.status().message()));
-    }
-    r.queue_ms = Ms(started - r.enqueued);
-    r.inference_ms = inference_ms;
-    r.batch_size = static_cast<uint32_t>(batch.size());
-    r.done = true;
+  {
+    absl::MutexLock lock(&mu);  // counted before the first answer, so a caller sees its own batch
+    ++stats.batches;
+    stats.requests += batch.size();
+    stats.largest_batch = std::max<uint32_t>(stats.largest_batch, static_cast<uint32_t>(batch.size()));
   }
-  ++stats.batches;
-  stats.requests += batch.size();
-  stats.largest_batch = std::max<uint32_t>(stats.largest_batch, static_cast<uint32_t>(batch.size()));
+  // The inputs are not written once queued: reading them unlocked is safe;
+  // the results are written under the lock, where the callers read them.
+  auto answer = [&](std::size_t first, std::size_t count, absl::StatusOr<std::vector<CompletionResult>>& results,
+                    absl::Time began, double inference_ms) {
+    absl::MutexLock lock(&mu);
+    for (std::size_t i = 0; i < count; ++i) {
+      Request& r = *batch[first + i];
+      if (results.ok()) {
+        r.result = std::move((*results)[i]);
+      } else {
+        r.status = absl::Status(results.status().code(), absl::StrCat("SPM forward pass: ", results.status().message()));
+      }
+      r.queue_ms = Ms(began - r.enqueued);
+      r.inference_ms = inference_ms;
+      r.batch_size = static_cast<uint32_t>(batch.size());
+      r.done = true;
+    }
+  };
+  if (options.fused_batch) {
+    std::vector<const PointCloud3f*> clouds;
+    clouds.reserve(batch.size());
+    for (const auto& r : batch) clouds.push_back(&r->input);
+    absl::StatusOr<std::vector<CompletionResult>> results = network->Predict(clouds, options.fine_points);
+    answer(0, batch.size(), results, started, Ms(absl::Now() - started));
+  } else {
+    // Batch-invariant: each request's own pass, answered as soon as it is
+    // done (the first caller does not wait for the last one's pass).
+    for (std::size_t i = 0; i < batch.size(); ++i) {
+      const absl::Time began = absl::Now();
+      absl::StatusOr<std::vector<CompletionResult>> results = network->Predict({&batch[i]->input}, options.fine_points);
+      answer(i, 1, results, began, Ms(absl::Now() - began));
+    }
+  }
 }
 
 InferenceEngine::InferenceEngine(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}

@@ -2,8 +2,8 @@
 // network once, warms it up, and serves concurrent Predict calls with
 // dynamic batching. Callers resample their clouds to N_C points (in their own
 // thread), queue, and a single worker thread gathers what arrives within
-// batch_window_ms (or until max_batch requests wait), runs them as one
-// forward pass and hands each caller its own result:
+// batch_window_ms (or until max_batch requests wait), runs them and hands
+// each caller its own result:
 // M_P = the N_C network input U the inverse-normalised fine prediction
 // (Section IV-B of the paper), 2 N_C points with the defaults.
 //
@@ -42,8 +42,16 @@ struct InferenceEngineOptions {
   std::string device = "auto";
   // LibTorch intra-op threads of the worker (fixed; the CPU's share of work).
   int threads = 2;
-  // Largest number of requests in one forward pass.
+  // Largest number of requests in one batch.
   int max_batch = 8;
+  // How a batch runs. false (the default): one forward pass per request, in
+  // queue order, so that a caller's answer is bit for bit the answer it gets
+  // alone, whoever else is in the batch (batched GEMMs and convolutions round
+  // differently with the batch's size, and a drone's mission must not depend
+  // on what other drones asked at the same moment). true: one fused forward
+  // pass for the whole batch (throughput on a GPU; answers then differ in the
+  // last bits with the batch's company).
+  bool fused_batch = false;
   // How long the first queued request waits for others to join its batch,
   // milliseconds (0: run whatever is queued at once).
   double batch_window_ms = 2.0;
@@ -60,7 +68,7 @@ struct InferenceEngineOptions {
 
 // What the engine has done since it started (for tests, benchmarks, logs).
 struct InferenceEngineStats {
-  uint64_t batches = 0;         // forward passes that served callers
+  uint64_t batches = 0;         // batches that served callers (one forward pass each when fused)
   uint64_t requests = 0;        // requests run in those passes
   uint32_t largest_batch = 0;   // most requests in one pass
   uint64_t abandoned = 0;       // callers that left (deadline, cancellation) while queued
@@ -76,7 +84,7 @@ class InferenceEngine final : public SurfacePredictor {
   // Resamples input.partial_surface to N_C points, waits for a batch and
   // returns M_P with its timings: queue_ms (queued until its batch started),
   // preprocess_ms (validation and resampling, in the caller's thread),
-  // inference_ms (the whole batch's forward pass), batch_size. Errors:
+  // inference_ms (its own forward pass; a fused batch's whole pass), batch_size. Errors:
   // INVALID_ARGUMENT naming partial_surface for an empty cloud or a
   // non-finite point; DEADLINE_EXCEEDED / CANCELLED from `stop` (checked
   // before queueing and while waiting: such a caller leaves the queue at

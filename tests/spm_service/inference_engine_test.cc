@@ -103,7 +103,8 @@ class InferenceEngineTest : public ::testing::Test {
   }
 
   // M_P is the resampled input followed by the fine prediction, within
-  // `tol_m` of the single-call reference (batched GEMMs round differently).
+  // `tol_m` of the single-call reference (this thread's LibTorch settings are
+  // not the engine worker's, and fused batched GEMMs round differently).
   void ExpectMatchesReference(const Prediction& p, const PointCloud3f& cloud, float tol_m = 1e-3f) const {
     const PointCloud3f input = ResampleCloud(cloud, kInputPoints);
     const CompletionResult ref = Reference(cloud);
@@ -118,6 +119,10 @@ class InferenceEngineTest : public ::testing::Test {
     EXPECT_LT((p.extent_m - ref.extent_m).norm(), 1e-3);
     EXPECT_NEAR(p.scale_m, ref.scale_m, 1e-3);
   }
+
+  // Six callers at once, in batches of up to eight: each gets its own cloud's
+  // answer; unless `fused`, bit for bit the engine's answer to it alone.
+  void RunBatching(bool fused);
 
   std::string path_;
   std::unique_ptr<Network> reference_;
@@ -214,17 +219,25 @@ TEST_F(InferenceEngineTest, FewerAndMoreThanNcPointsBothWork) {
   }
 }
 
-TEST_F(InferenceEngineTest, BatchingHandsEachCallerItsOwnResult) {
+void InferenceEngineTest::RunBatching(bool fused) {
   InferenceEngineOptions o = Options();
   o.max_batch = 8;
   o.batch_window_ms = 200;  // long enough for six threads to join on a loaded machine
+  o.fused_batch = fused;
   auto engine = MakeEngine(o);
-  ASSERT_TRUE(engine);
+  ASSERT_TRUE(engine != nullptr);
   constexpr int kCallers = 6;
   std::vector<PointCloud3f> clouds;
+  std::vector<PointCloud3f> alone;  // the engine's answer to each cloud, one caller at a time
   for (int i = 0; i < kCallers; ++i) {
     clouds.push_back(Box(Eigen::Vector3f(4.f + 3 * i, 12.f - i, 3.f + i), Eigen::Vector3f(5.f * i, -3.f * i, 2.f),
                          100 + 150 * i, 50 + i));  // fewer and more than N_C
+    PredictionInput input;
+    input.partial_surface = clouds.back();
+    auto p = engine->Predict(input, StopCondition::WithTimeout(absl::Seconds(60)));
+    ASSERT_TRUE(p.ok()) << p.status();
+    ASSERT_EQ(p->batch_size, 1u);
+    alone.push_back(p->predicted_surface);
   }
   std::vector<absl::StatusOr<Prediction>> results(kCallers, absl::UnknownError("not run"));
   absl::Barrier* start = new absl::Barrier(kCallers);  // deletes itself
@@ -244,13 +257,19 @@ TEST_F(InferenceEngineTest, BatchingHandsEachCallerItsOwnResult) {
     ASSERT_TRUE(results[i].ok()) << i << ": " << results[i].status();
     largest = std::max(largest, results[i]->batch_size);
     ExpectMatchesReference(*results[i], clouds[i]);
+    if (!fused) {
+      EXPECT_TRUE(results[i]->predicted_surface.points_m == alone[i].points_m) << i << ": differs from its answer alone";
+    }
   }
   EXPECT_GT(largest, 1u);
   const InferenceEngineStats stats = engine->stats();
-  EXPECT_EQ(stats.requests, static_cast<uint64_t>(kCallers));
-  EXPECT_LT(stats.batches, static_cast<uint64_t>(kCallers));
+  EXPECT_EQ(stats.requests, static_cast<uint64_t>(2 * kCallers));
+  EXPECT_LT(stats.batches, static_cast<uint64_t>(2 * kCallers));
   EXPECT_EQ(stats.largest_batch, largest);
 }
+
+TEST_F(InferenceEngineTest, BatchingHandsEachCallerItsOwnResultBitForBit) { RunBatching(/*fused=*/false); }
+TEST_F(InferenceEngineTest, FusedBatchingHandsEachCallerItsOwnResult) { RunBatching(/*fused=*/true); }
 
 TEST_F(InferenceEngineTest, MaxBatchCapsABatch) {
   InferenceEngineOptions o = Options();

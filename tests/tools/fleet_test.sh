@@ -4,7 +4,13 @@
 # three small box-house missions against it at once. Each drone must fly its
 # own mission with its own id and outputs, collide never, cover most of the
 # house, use the shared SPM, and the fleet summary must agree with the
-# drones' own reports.
+# drones' own reports. The three fly the same mission from the same start,
+# and a mission is deterministic in simulated time whoever else calls the
+# server (the SPM answers each call bit for bit as it would alone; Plan's
+# budgets are counts): their reports must agree figure for figure. The
+# server's queue wait is raised so that no call is shed: a shed call makes a
+# drone hold and retry, which is the load-dependent path the overload tests
+# cover (loadtest, server admission tests), not this one.
 #
 #   fleet_test.sh BIN_DIR [SANITIZER]
 # Under a sanitizer build (SANITIZER: address, thread) the missions are 30 s
@@ -18,7 +24,7 @@ if [[ -n "$sanitizer" ]]; then flight_s=30 min_coverage=0.1 min_plans=2; fi
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 rc=0
-"$bin/predrecon-fleet" --drones=3 --out="$out" --progress_period_s=30 -- \
+"$bin/predrecon-fleet" --drones=3 --out="$out" --progress_period_s=30 --server_args="--max_queue_wait_ms=120000" -- \
   --max_flight_time_s=$flight_s --image_width=160 --image_height=90 --coverage_density=4 --pictures=false \
   --capture_period_s=1 || rc=$?
 # 0: all completed; 3: some ended on a budget (the flight budget is short of the
@@ -64,6 +70,11 @@ for r in rows:
           "%s: the summary's figures are the report's" % d)
     check(os.path.isfile(os.path.join(r["out"], "fly.log")), "%s: its log kept" % d)
     completed += bool(rep["completed"])
+reports = [json.load(open(os.path.join(r["out"], "report.json"))) for r in rows]
+for key in ("coverage", "path_length_m", "images", "flight_time_s", "planning_cycles", "predictions", "failed_cycles"):
+    values = [rep.get(key) for rep in reports]
+    check(values[0] is not None and values.count(values[0]) == 3,
+          "the same mission flown three times against one server gives the same %s, got %s" % (key, values))
 check(f["missions_completed"] == completed, "missions_completed = %d, the reports say %d" % (f["missions_completed"], completed))
 md = open(os.path.join(out, "fleet.md")).read()
 check(all(("| %s | box_house |" % d) in md for d in ids), "fleet.md has a row per drone")
