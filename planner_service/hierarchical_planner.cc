@@ -193,7 +193,6 @@ std::vector<Pose4> LookWhereYouFly(const std::vector<Pose4>& path, const VoxelMa
 constexpr double kReachedDistance_m = 0.6;             // the drone is at its target view ...
 constexpr double kReachedYaw_rad = 20.0 * M_PI / 180;  // ... and looks its way
 constexpr double kSameTarget_m = 1.0;                  // a cluster this near the last target is that target
-constexpr double kPassedView_m = 1.0;                  // an MVS view of the local path this near the drone is passed
 constexpr uint32_t kViewsBeforeGivingUp = 2;           // views reached while it stayed uncovered
 constexpr uint32_t kFailuresBeforeGivingUp = 3;        // plans in a row without a trajectory to it
 constexpr uint32_t kPlansBeforeGivingUp = 5;           // plans in a row with the same target, still uncovered
@@ -229,34 +228,6 @@ uint32_t CountAttempt(const Eigen::Vector3d& centroid, v1::MissionState* state) 
   ToProto(centroid, a->mutable_centroid_m());
   a->set_plans(1);
   return 1;
-}
-
-// The MVS views of `path` (the poses between its first and its last) that
-// the drone at `p` has not passed yet, in order: where on the path's polyline
-// the drone is nearest tells how far along it flew; a view before that point,
-// or within kPassedView_m of the drone, is passed (its images are taken).
-std::vector<Pose4> ViewsAhead(const google::protobuf::RepeatedPtrField<v1::Pose>& path, const Eigen::Vector3d& p) {
-  const int n = path.size();
-  if (n < 3) return {};
-  int segment = 0;
-  double best = std::numeric_limits<double>::infinity();
-  for (int i = 0; i + 1 < n; ++i) {
-    const Eigen::Vector3d a = FromProto(path[i]).position_m, b = FromProto(path[i + 1]).position_m;
-    const Eigen::Vector3d ab = b - a;
-    const double t = ab.squaredNorm() > 1e-12 ? std::clamp((p - a).dot(ab) / ab.squaredNorm(), 0.0, 1.0) : 0.0;
-    const double d = (a + t * ab - p).norm();
-    if (d <= best + 1e-9) {  // ties: the later segment (the drone went on)
-      best = d;
-      segment = i;
-    }
-  }
-  std::vector<Pose4> ahead;
-  for (int j = segment + 1; j + 1 < n; ++j) {
-    const Pose4 view = FromProto(path[j]);
-    if (ahead.empty() && (view.position_m - p).norm() < kPassedView_m) continue;
-    ahead.push_back(view);
-  }
-  return ahead;
 }
 
 // The drone is at `view` and looks its way.
@@ -544,7 +515,6 @@ class HierarchicalPlanner final : public Planner {
     // The mission so far: regions given up on are not asked for again.
     v1::MissionState& next = *response.mutable_state();
     next = prev;
-    next.clear_local_path();  // set again below when this plan's local path has MVS views
     next.set_cycle(prev.cycle() + 1);
     next.clear_no_viewpoint_m();
     const int64_t given_up_points = DropGivenUp(prev, &uncovered.points);
@@ -878,15 +848,7 @@ class HierarchicalPlanner final : public Planner {
     const auto local_path_to = [&](int nbv) -> absl::StatusOr<std::vector<Pose4>> {
       const Pose4& goal = viewpoints[nbv];
       std::vector<Pose4> local = {in.pose, goal};
-      if (local_mvs && viewpoint_cluster[nbv] == same_target && prev.local_path_size() >= 3) {
-        // The same target as the last plan, whose local path had MVS views:
-        // on through the ones not passed yet (still admissible), then the view.
-        local = {in.pose};
-        for (const Pose4& view : ViewsAhead(prev.local_path(), in.pose.position_m)) {
-          if (sampler.Admissible(view.position_m)) local.push_back(view);
-        }
-        local.push_back(goal);
-      } else if (local_mvs) {
+      if (local_mvs) {
         const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
         const std::vector<SurfaceClusterInfo> subs =
             Subdivide(target, uncovered.points, 3, in.pose.position_m.cast<float>());
@@ -1010,7 +972,6 @@ class HierarchicalPlanner final : public Planner {
     for (const Pose4& pose : local) {
       auto* v = response.add_local_path();
       *v->mutable_pose() = ToProto(pose);
-      if (local.size() >= 3) *next.add_local_path() = ToProto(pose);
     }
     // The target for the next plan: its views reached and failures carry
     // over while it stays the same target.
@@ -1046,7 +1007,6 @@ class HierarchicalPlanner final : public Planner {
         next.set_target_failures(0);
         next.set_target_views_reached(0);
         next.set_target_plans(0);
-        next.clear_local_path();
       }
     }
     const TrajectorySummary& ts = trajectory->summary;

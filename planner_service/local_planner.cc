@@ -13,7 +13,6 @@ absl::Status LocalPlannerOptions::Validate() const {
   if (!(min_quality > 0)) return absl::InvalidArgumentError("min_quality: must be > 0");
   if (viewpoints_per_layer < 1) return absl::InvalidArgumentError("viewpoints_per_layer: must be >= 1");
   if (!(view_distance_m > 0)) return absl::InvalidArgumentError("view_distance_m: must be > 0");
-  if (!(min_goal_standoff_m >= 0)) return absl::InvalidArgumentError("min_goal_standoff_m: must be >= 0");
   return motion.Validate();
 }
 
@@ -92,16 +91,6 @@ absl::StatusOr<LocalPath> PlanLocalPath(const Pose4& start, const Pose4& goal,
     return absl::InvalidArgumentError("cluster_points: one point set per cluster");
   }
   const int nl = static_cast<int>(clusters.size());
-  // Where the goal views the clusters from: its offset from their centroid.
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  double weight = 0.0;
-  for (int k = 0; k < nl; ++k) {
-    const double w = static_cast<double>(std::max<std::size_t>(1, cluster_points[k].size()));
-    centroid += w * clusters[k].centroid_m.cast<double>();
-    weight += w;
-  }
-  const Eigen::Vector3d goal_offset = nl > 0 ? Eigen::Vector3d(goal.position_m - centroid / weight) : Eigen::Vector3d::Zero();
-  const bool from_goal = options.standoff_from_goal && goal_offset.norm() >= options.min_goal_standoff_m;
   // Layers: {start}, then between clusters k-1 and k (k = 1 .. nl-1), then {goal}.
   std::vector<std::vector<Pose4>> layers = {{start}};
   for (int k = 1; k < nl; ++k) {
@@ -110,10 +99,7 @@ absl::StatusOr<LocalPath> PlanLocalPath(const Pose4& start, const Pose4& goal,
     if (normal.squaredNorm() < 1e-12) normal = Eigen::Vector3d::UnitX();
     normal.normalize();
     const Eigen::Vector3d mid = 0.5 * (a + b);
-    // From the goal's side, at its standoff (a sweep along the surface the
-    // goal's view closes), or along the clusters' normal.
-    if (from_goal) normal = goal_offset.normalized();
-    const Eigen::Vector3d ideal = from_goal ? Eigen::Vector3d(mid + goal_offset) : Eigen::Vector3d(mid + normal * options.view_distance_m);
+    const Eigen::Vector3d ideal = mid + normal * options.view_distance_m;
     Eigen::Vector3d lateral = normal.cross(Eigen::Vector3d::UnitZ());
     if (lateral.squaredNorm() < 1e-9) lateral = Eigen::Vector3d::UnitX();
     lateral.normalize();

@@ -37,15 +37,6 @@ struct LocalPlannerOptions {
   double min_quality = 1e-3;                  // Q is clamped here so c_MVS stays finite
   int viewpoints_per_layer = 12;
   double view_distance_m = 5.0;               // from the clusters, along their normals
-  // The layers' views from the side the goal views the clusters from, at its
-  // standoff (its offset from the clusters' centroid), when the goal is at
-  // least min_goal_standoff_m from it; else along the normals at
-  // view_distance_m. Along the normals, a cluster on a roof's edge (normal
-  // half up) put its views 5 m above it while the goal's view was level with
-  // it: on procedural seed 1 the drone climbed over the roof and back down
-  // in plan after plan of its last minutes.
-  bool standoff_from_goal = true;
-  double min_goal_standoff_m = 1.0;
   double lateral_spread_m = 1.5;              // sampling around the ideal position
   double height_spread_m = 1.0;
   GlobalTourOptions motion;                   // v_max and omega of c_g

@@ -107,9 +107,7 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
     if (plan->local_path(plan->local_path_size() - 1).pose().position_m().x() == view.position_m().x()) target = k;
   }
   ASSERT_GE(target, 0);
-  if (target > 0) {
-    EXPECT_THAT(plan->message(), ::testing::HasSubstr("to tour target"));
-  }
+  if (target > 0) EXPECT_THAT(plan->message(), ::testing::HasSubstr("to tour target"));
   const auto& nbv = plan->global_viewpoints(plan->global_tour(target)).pose();
   EXPECT_GT(plan->timings().decode_ms(), 0);
   EXPECT_GT(plan->timings().viewpoints_ms(), 0);
@@ -548,42 +546,6 @@ TEST_F(HierarchicalPlannerTest, AViewReachedIsNotAViewpointAgain) {
   EXPECT_GT(third->global_viewpoints_size(), 0) << third->message();
   EXPECT_EQ(near_view(*third), 0);
   EXPECT_EQ(third->state().views_taken_size(), 1);  // kept, not taken twice
-}
-
-TEST_F(HierarchicalPlannerTest, TheLocalPathGoesOnThroughTheViewsNotPassed) {
-  auto planner = UncachedPlanner();
-  auto first = planner->Plan(input_, Budget(60));
-  ASSERT_TRUE(first.ok()) << first.status();
-  ASSERT_EQ(first->status(), v1::PLAN_STATUS_OK) << first->message();
-  // Its local path has MVS views between the drone and the next best view,
-  // and the state carries the path.
-  ASSERT_GE(first->local_path_size(), 3) << first->message();
-  ASSERT_EQ(first->state().local_path_size(), first->local_path_size());
-  const auto views = [](const v1::PlanResponse& plan) {  // the MVS views: neither the start nor the goal
-    std::vector<std::string> out;
-    for (int i = 1; i + 1 < plan.local_path_size(); ++i) out.push_back(plan.local_path(i).pose().ShortDebugString());
-    return out;
-  };
-  const std::vector<std::string> planned = views(*first);
-  // Replanned from where it was, the same target: the same views, not new ones.
-  PlanInput again = input_;
-  again.state = first->state();
-  auto second = planner->Plan(again, Budget(60));
-  ASSERT_TRUE(second.ok()) << second.status();
-  ASSERT_EQ(second->state().target_centroid_m().ShortDebugString(),
-            first->state().target_centroid_m().ShortDebugString());
-  EXPECT_EQ(views(*second), planned);
-  // At the first MVS view: that one is passed, the drone goes on through the rest.
-  PlanInput on = input_;
-  on.pose = FromProto(first->local_path(1).pose());
-  on.state = first->state();
-  auto third = planner->Plan(on, Budget(60));
-  ASSERT_TRUE(third.ok()) << third.status();
-  ASSERT_EQ(third->status(), v1::PLAN_STATUS_OK) << third->message();
-  ASSERT_EQ(third->state().target_centroid_m().ShortDebugString(),
-            first->state().target_centroid_m().ShortDebugString());
-  EXPECT_EQ(views(*third), std::vector<std::string>(planned.begin() + 1, planned.end()));
-  EXPECT_EQ(third->local_path(0).pose().ShortDebugString(), ToProto(on.pose).ShortDebugString());
 }
 
 TEST_F(HierarchicalPlannerTest, ThePerDroneCacheGivesTheSamePlans) {

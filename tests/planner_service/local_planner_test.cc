@@ -2,11 +2,6 @@
 
 #include <gtest/gtest.h>
 
-#include "core/camera.h"
-#include "core/esdf.h"
-#include "core/voxel_map.h"
-#include "planner_service/astar.h"
-
 namespace predrecon::planner {
 namespace {
 
@@ -90,59 +85,6 @@ TEST(LocalPlannerTest, PicksTheMvsBetterPathUnlessMotionAloneCounts) {
   EXPECT_LT(Quality(start, a, 1, 1, c, n, LocalPlannerOptions()).q(), 0.1);
   EXPECT_EQ(run(0.8)[1], 1);  // the paper's alpha1: B, the better triangulation
   EXPECT_EQ(run(0.0)[1], 0);  // motion only: A, the shorter move
-}
-
-// Three sub-clusters of a wall's top edge (normal half up) in open, observed
-// free space, the goal's view level with them 4 m in front: the views between
-// them are taken from the goal's side at its standoff, not 5 m along the
-// normal above the edge (unless standoff_from_goal is off).
-TEST(LocalPlannerTest, LayerViewsFollowTheGoalsStandoff) {
-  VoxelMapOptions o;
-  o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(14, 12, 10));
-  auto map = VoxelMap::Create(o);
-  ASSERT_TRUE(map.ok());
-  VoxelState before, after;
-  const Eigen::Vector3i dims = map->dims_vox();
-  for (int z = 0; z < dims.z(); ++z)
-    for (int y = 0; y < dims.y(); ++y)
-      for (int x = 0; x < dims.x(); ++x)
-        for (int k = 0; k < 3; ++k) map->Update({x, y, z}, false, &before, &after);
-  auto esdf = Esdf::Create(&*map);
-  ASSERT_TRUE(esdf.ok());
-  ViewpointOptions vo;
-  vo.flight_bounds_m = o.bounds_m;
-  vo.clearance_m = 0.5;
-  const ViewpointSampler sampler(&*map, esdf->get(), PinholeCamera::FromFov(320, 180, 80 * M_PI / 180, 50 * M_PI / 180, 0.25, 11.0),
-                                 0.0, vo);
-  const PathFinder paths(&*map, esdf->get());
-  const Eigen::Vector3f normal = Eigen::Vector3f(0, -0.6f, 0.8f).normalized();
-  std::vector<SurfaceClusterInfo> clusters(3);
-  std::vector<std::vector<Eigen::Vector3f>> points(3);
-  for (int k = 0; k < 3; ++k) {
-    clusters[k].centroid_m = Eigen::Vector3f(5.0f + 2.0f * k, 8.0f, 3.0f);
-    clusters[k].normal = normal;
-    for (int i = -3; i <= 3; ++i) points[k].push_back(clusters[k].centroid_m + Eigen::Vector3f(0.2f * i, 0, 0));
-  }
-  const Pose4 start = Facing({3, 4, 3}, {5, 8, 3});
-  const Pose4 goal = Facing({7, 4, 3}, {7, 8, 3});
-  LocalPlannerOptions options;
-  auto path = PlanLocalPath(start, goal, clusters, points, sampler, paths, options);
-  ASSERT_TRUE(path.ok()) << path.status();
-  ASSERT_GE(path->poses.size(), 3u);
-  for (std::size_t i = 1; i + 1 < path->poses.size(); ++i) {
-    const Eigen::Vector3d& p = path->poses[i].position_m;
-    EXPECT_NEAR(p.z(), 3.0, options.height_spread_m + 1e-6) << p.transpose();
-    EXPECT_NEAR(p.y(), 4.0, 1e-6) << p.transpose();
-  }
-  options.standoff_from_goal = false;
-  path = PlanLocalPath(start, goal, clusters, points, sampler, paths, options);
-  ASSERT_TRUE(path.ok()) << path.status();
-  ASSERT_GE(path->poses.size(), 3u);
-  for (std::size_t i = 1; i + 1 < path->poses.size(); ++i) {
-    EXPECT_GT(path->poses[i].position_m.z(), 3.0 + 5.0 * 0.8 - options.height_spread_m - 1e-6);
-  }
-  options.min_goal_standoff_m = -1;
-  EXPECT_FALSE(PlanLocalPath(start, goal, clusters, points, sampler, paths, options).ok());
 }
 
 }  // namespace
