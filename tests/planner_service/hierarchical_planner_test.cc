@@ -107,7 +107,9 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
     if (plan->local_path(plan->local_path_size() - 1).pose().position_m().x() == view.position_m().x()) target = k;
   }
   ASSERT_GE(target, 0);
-  if (target > 0) EXPECT_THAT(plan->message(), ::testing::HasSubstr("to tour target"));
+  if (target > 0) {
+    EXPECT_THAT(plan->message(), ::testing::HasSubstr("to tour target"));
+  }
   const auto& nbv = plan->global_viewpoints(plan->global_tour(target)).pose();
   EXPECT_GT(plan->timings().decode_ms(), 0);
   EXPECT_GT(plan->timings().viewpoints_ms(), 0);
