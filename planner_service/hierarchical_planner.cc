@@ -824,24 +824,9 @@ class HierarchicalPlanner final : public Planner {
     const bool committed = !p.has_enable_committed_tour() || p.enable_committed_tour();
     if (const std::vector<int> kept = committed ? CarriedOrder(prev, viewpoint_centroids, tour->costs) : std::vector<int>();
         !kept.empty()) {
-      const double fresh = OpenPathCost(tour->costs, tour->order);
-      if (OpenPathCost(tour->costs, kept) <= (1.0 + kTourHysteresis) * fresh) {
+      if (OpenPathCost(tour->costs, kept) <= (1.0 + kTourHysteresis) * OpenPathCost(tour->costs, tour->order)) {
         carried = kept != tour->order;
         tour->order = kept;
-      } else if (kept.front() != tour->order.front()) {
-        // The committed order as a whole costs too much now (new targets,
-        // the drone elsewhere), but its first target, the one the drone
-        // flies to, stays first unless that is clearly dearer too: with the
-        // whole order replaced, the next target changed in 27 of 64 plans on
-        // village_house, to one far down the old order, and the flight
-        // zig-zagged between the building's sides.
-        std::vector<int> pinned = {kept.front()};
-        for (int i : tour->order)
-          if (i != kept.front()) pinned.push_back(i);
-        if (OpenPathCost(tour->costs, pinned) <= (1.0 + kTourHysteresis) * fresh) {
-          carried = true;
-          tour->order = std::move(pinned);
-        }
       }
     }
     next.clear_tour_m();
