@@ -33,7 +33,7 @@ file(CONFIGURE OUTPUT ${PY_OUT}/predrecon/v1/__init__.py
   CONTENT "# The predrecon.v1 API, generated from proto/predrecon/v1 (python/CMakeLists.txt).\n")
 
 # Hand-written modules and the example, copied so build/python is self-contained.
-foreach(f predrecon/recorded_mission.py examples/plan_example.py)
+foreach(f predrecon/recorded_mission.py predrecon/prediction_stability.py examples/plan_example.py)
   add_custom_command(OUTPUT ${PY_OUT}/${f}
     COMMAND ${CMAKE_COMMAND} -E copy ${CMAKE_CURRENT_SOURCE_DIR}/${f} ${PY_OUT}/${f}
     DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${f} COMMENT "python/${f}" VERBATIM)

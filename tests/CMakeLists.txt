@@ -96,6 +96,12 @@ add_test(NAME python_recorded_mission COMMAND ${PREDRECON_PYTHON3}
   ${SMALL_MISSION_DIR}/mission.prmission)
 set_tests_properties(python_recorded_mission PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
   TIMEOUT ${PREDRECON_T60})
+# Temporal stability of the prediction over a recording (python/predrecon/prediction_stability.py).
+add_test(NAME python_prediction_stability COMMAND ${PREDRECON_PYTHON3}
+  ${CMAKE_CURRENT_SOURCE_DIR}/python/prediction_stability_test.py ${CMAKE_BINARY_DIR}/python
+  ${SMALL_MISSION_DIR}/mission.prmission)
+set_tests_properties(python_prediction_stability PROPERTIES FIXTURES_REQUIRED small_mission SKIP_RETURN_CODE 77
+  TIMEOUT ${PREDRECON_T60})
 
 # --help, --version and a bad flag on every predrecon-* executable (README.md).
 set(cli_files)
