@@ -57,7 +57,7 @@ absl::Status Mission::Predict() {
     if (p.z() > config_.ground_height_m() + 0.3 && near_target.contains(p.cast<double>())) surface.points_m.push_back(p);
   }
   if (surface.size() < 64) return absl::OkStatus();  // too little seen yet
-  surface = StableDownsample(surface, static_cast<std::size_t>(o_.spm_input_points));
+  surface = Downsample(surface, static_cast<std::size_t>(o_.spm_input_points), predictions_);
   if (o_.prior != PriorSource::kPredicted) return UseMapAsPrior(std::move(surface));
   v1::PredictRequest request;
   request.set_drone_id(o_.drone_id);

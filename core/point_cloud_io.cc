@@ -412,45 +412,4 @@ PointCloud3f Downsample(const PointCloud3f& cloud, std::size_t n, uint64_t seed)
   return out;
 }
 
-namespace {
-
-uint64_t SplitMix64(uint64_t x) {
-  x += 0x9e3779b97f4a7c15ULL;
-  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
-  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
-  return x ^ (x >> 31);
-}
-
-uint64_t PointHash(const Eigen::Vector3f& p) {
-  uint64_t h = 0;
-  for (int a = 0; a < 3; ++a) {
-    uint32_t bits;
-    const float v = p[a] == 0.0f ? 0.0f : p[a];  // -0 and +0 alike
-    std::memcpy(&bits, &v, sizeof bits);
-    h = SplitMix64(h ^ bits);
-  }
-  return h;
-}
-
-}  // namespace
-
-PointCloud3f StableDownsample(const PointCloud3f& cloud, std::size_t n) {
-  if (cloud.size() <= n) return cloud;
-  std::vector<std::pair<uint64_t, uint32_t>> keyed(cloud.size());
-  for (std::size_t i = 0; i < cloud.size(); ++i) keyed[i] = {PointHash(cloud.points_m[i]), static_cast<uint32_t>(i)};
-  // Ties (equal points) by index, so the choice is a function of the cloud.
-  std::nth_element(keyed.begin(), keyed.begin() + static_cast<std::ptrdiff_t>(n), keyed.end());
-  std::vector<uint32_t> index(n);
-  for (std::size_t i = 0; i < n; ++i) index[i] = keyed[i].second;
-  std::sort(index.begin(), index.end());
-  PointCloud3f out;
-  out.points_m.reserve(n);
-  for (uint32_t i : index) out.points_m.push_back(cloud.points_m[i]);
-  if (cloud.has_normals()) {
-    out.normals.reserve(n);
-    for (uint32_t i : index) out.normals.push_back(cloud.normals[i]);
-  }
-  return out;
-}
-
 }  // namespace predrecon

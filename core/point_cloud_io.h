@@ -26,14 +26,4 @@ absl::StatusOr<PointCloud3f> ReadPointCloud(const std::string& path);
 // deterministic from `seed`, in their original order (normals follow).
 PointCloud3f Downsample(const PointCloud3f& cloud, std::size_t n, uint64_t seed = 0);
 
-// Exactly min(n, size) points, in their original order (normals follow): the
-// n whose coordinates hash lowest. The choice depends on each point alone, so
-// a cloud that grows by a few points keeps almost all of its chosen points
-// (a new point displaces one only if it hashes lower), where Downsample draws
-// a new subset whenever the seed or the size changes. The flight client sends
-// the SPM its map's surface this way: drawn afresh each time, consecutive
-// inputs shared 18-23 % of their points on village_house and the predictions
-// moved with them.
-PointCloud3f StableDownsample(const PointCloud3f& cloud, std::size_t n);
-
 }  // namespace predrecon

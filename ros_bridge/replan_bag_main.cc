@@ -190,7 +190,7 @@ int main(int argc, char** argv) {
       predict.set_drone_id(request.drone_id());
       predict.set_request_id(absl::StrCat("bag-predict-", cycle));
       *predict.mutable_partial_surface() =
-          predrecon::ToProto(predrecon::StableDownsample(map->SurfacePoints(false), options.spm_input_points));
+          predrecon::ToProto(predrecon::Downsample(map->SurfacePoints(false), options.spm_input_points, cycle));
       *predict.mutable_pose() = request.pose();
       auto predicted = (*services)->Predict(predict, absl::Seconds(options.predict_timeout_s));
       if (predicted.ok() && !predicted->predicted_surface().xyz_f32le().empty()) {

@@ -2,8 +2,6 @@
 
 #include <filesystem>
 #include <fstream>
-#include <set>
-#include <tuple>
 
 #include <gtest/gtest.h>
 
@@ -31,9 +29,7 @@ TEST(PointCloudIoTest, PlyAndPcdRoundTrip) {
       ASSERT_TRUE(back.ok()) << back.status();
       EXPECT_EQ(back->points_m, cloud.points_m) << path;
       EXPECT_EQ(back->has_normals(), normals) << path;
-      if (normals) {
-        EXPECT_EQ(back->normals, cloud.normals) << path;
-      }
+      if (normals) EXPECT_EQ(back->normals, cloud.normals) << path;
     }
   }
 }
@@ -104,40 +100,6 @@ TEST(PointCloudIoTest, DownsampleIsExactDeterministicAndUniform) {
   int first_half = 0;
   for (const auto& p : Downsample(cloud, 1000, 9).points_m) first_half += p.x() < 2500.0f;
   EXPECT_NEAR(first_half, 500, 60);
-}
-
-TEST(PointCloudIoTest, StableDownsampleKeepsItsChoiceAsTheCloudGrows) {
-  const PointCloud3f cloud = Cloud(10000, true);
-  const PointCloud3f a = StableDownsample(cloud, 4000);
-  ASSERT_EQ(a.size(), 4000u);
-  EXPECT_EQ(a.normals.size(), 4000u);
-  EXPECT_EQ(StableDownsample(cloud, 4000).points_m, a.points_m);
-  EXPECT_EQ(StableDownsample(cloud, 20000).size(), 10000u);  // fewer than asked: all of them
-  // In the original order.
-  for (std::size_t i = 1; i < a.size(); ++i) EXPECT_LT(a.points_m[i - 1].x(), a.points_m[i].x());
-  // Uniform: each half of the input keeps about half of the sample.
-  int first_half = 0;
-  for (const auto& p : a.points_m) first_half += p.x() < 2500.0f;
-  EXPECT_NEAR(first_half, 2000, 150);
-  // The cloud grows by 5 % (new points at the front and at the back): at
-  // least 90 % of the points chosen before are chosen again. (Downsample with
-  // a new seed keeps 40 %: 4000 of 10000 drawn afresh.)
-  PointCloud3f grown;
-  for (int i = 0; i < 250; ++i) grown.points_m.emplace_back(-0.5f * (i + 1), 3.0f, 1.0f);
-  grown.points_m.insert(grown.points_m.end(), cloud.points_m.begin(), cloud.points_m.end());
-  for (int i = 0; i < 250; ++i) grown.points_m.emplace_back(0.25f * i, 7.0f, 1.0f);
-  const PointCloud3f b = StableDownsample(grown, 4000);
-  ASSERT_EQ(b.size(), 4000u);
-  EXPECT_FALSE(b.has_normals());
-  auto shared = [](const PointCloud3f& x, const PointCloud3f& y) {
-    std::set<std::tuple<float, float, float>> in_x;
-    for (const auto& p : x.points_m) in_x.insert({p.x(), p.y(), p.z()});
-    int n = 0;
-    for (const auto& p : y.points_m) n += in_x.count({p.x(), p.y(), p.z()});
-    return n;
-  };
-  EXPECT_GE(shared(a, b), 3600);
-  EXPECT_LT(shared(Downsample(cloud, 4000, 1), Downsample(grown, 4000, 2)), 2000);
 }
 
 }  // namespace
