@@ -29,7 +29,9 @@ TEST(PointCloudIoTest, PlyAndPcdRoundTrip) {
       ASSERT_TRUE(back.ok()) << back.status();
       EXPECT_EQ(back->points_m, cloud.points_m) << path;
       EXPECT_EQ(back->has_normals(), normals) << path;
-      if (normals) EXPECT_EQ(back->normals, cloud.normals) << path;
+      if (normals) {
+        EXPECT_EQ(back->normals, cloud.normals) << path;
+      }
     }
   }
 }
