@@ -69,8 +69,8 @@ struct InferenceEngineOptions {
 // What the engine has done since it started (for tests, benchmarks, logs).
 struct InferenceEngineStats {
   uint64_t batches = 0;         // batches that served callers (one forward pass each when fused)
-  uint64_t requests = 0;        // requests run in those passes
-  uint32_t largest_batch = 0;   // most requests in one pass
+  uint64_t requests = 0;        // requests run in those batches
+  uint32_t largest_batch = 0;   // most requests in one batch
   uint64_t abandoned = 0;       // callers that left (deadline, cancellation) while queued
   uint64_t late = 0;            // callers whose deadline or cancellation came while their batch ran
 };
