@@ -243,25 +243,36 @@ Eigen::Vector3f VoxelMap::SurfaceNormal(const Eigen::Vector3i& v) const {
 }
 
 std::vector<Eigen::Vector3i> VoxelMap::VoxelsInState(VoxelState state) const {
+  std::vector<Eigen::Vector3i> out;
+  if (state == VoxelState::kOccupied) out.reserve(occupied_count_);
+  ForEachVoxelInState(state, [&out](const Eigen::Vector3i& v) { out.push_back(v); });
+  return out;
+}
+
+void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn) const {
+  ForEachVoxelInState(state, fn, [](const Eigen::Vector3i&) { return true; });
+}
+
+void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn,
+                                   absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const {
   std::vector<int32_t> order(blocks_.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int32_t>(i);
   std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return block_slots_[a] < block_slots_[b]; });
-  std::vector<Eigen::Vector3i> out;
-  if (state == VoxelState::kOccupied) out.reserve(occupied_count_);
   const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
   for (int32_t index : order) {
     const int64_t slot = block_slots_[index];
-    const Eigen::Vector3i base(static_cast<int>(slot % block_dims_.x()) * b,
-                               static_cast<int>((slot / block_dims_.x()) % block_dims_.y()) * b,
-                               static_cast<int>(slot / (int64_t{block_dims_.x()} * block_dims_.y())) * b);
+    const Eigen::Vector3i block_index(static_cast<int>(slot % block_dims_.x()),
+                                      static_cast<int>((slot / block_dims_.x()) % block_dims_.y()),
+                                      static_cast<int>(slot / (int64_t{block_dims_.x()} * block_dims_.y())));
+    if (!take_block(block_index)) continue;
+    const Eigen::Vector3i base = block_index * b;
     const Block& block = *blocks_[index];
     for (int i = 0; i < b * b * b; ++i) {
       if (block.state[i] != static_cast<uint8_t>(state)) continue;
       const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
-      if (InMap(v)) out.push_back(v);
+      if (InMap(v)) fn(v);
     }
   }
-  return out;
 }
 
 PointCloud3f VoxelMap::SurfacePoints(bool with_normals) const {

@@ -21,6 +21,7 @@
 #include <memory>
 #include <vector>
 
+#include "absl/functional/function_ref.h"
 #include "absl/status/status.h"
 #include "absl/synchronization/mutex.h"
 #include "absl/status/statusor.h"
@@ -107,6 +108,13 @@ class VoxelMap {
   // Every voxel in `state` (not kUnknown), as voxel indices, in ascending
   // linear block index then voxel order (deterministic).
   std::vector<Eigen::Vector3i> VoxelsInState(VoxelState state) const;
+  // Calls `fn` on every voxel in `state`, in the same order, without
+  // collecting them (a map's free voxels run to millions).
+  void ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn) const;
+  // The same over the blocks `take_block` accepts (called once per allocated
+  // block with the block's index: voxel index / block_size()).
+  void ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn,
+                           absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const;
   std::vector<Eigen::Vector3i> OccupiedVoxels() const { return VoxelsInState(VoxelState::kOccupied); }
   // Centres of the occupied voxels, optionally with their normals.
   PointCloud3f SurfacePoints(bool with_normals = false) const;

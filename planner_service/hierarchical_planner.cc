@@ -57,13 +57,39 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
       if (!fresh) it->second = std::max(it->second, v.z());
     }
   }
+  // With `structure`, only blocks within reach of an occupied voxel can hold
+  // such frontier (most of a map's free space is open air): a mask over the
+  // block grid, the occupied voxels' blocks dilated by the reach (a block
+  // r + 1 blocks away is at least r block widths, >= reach_m, from it).
+  const int bs = map.block_size();
+  const Eigen::Vector3i blocks = (map.dims_vox().array() + bs - 1) / bs;
+  std::vector<uint8_t> near_structure;
+  const auto block_key = [&blocks](const Eigen::Vector3i& b) {
+    return (int64_t{b.z()} * blocks.y() + b.y()) * blocks.x() + b.x();
+  };
+  if (structure != nullptr) {
+    near_structure.assign(static_cast<std::size_t>(blocks.prod()), 0);
+    std::vector<Eigen::Vector3i> occupied_blocks;
+    for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
+      const Eigen::Vector3i b = v / bs;
+      uint8_t& seen = near_structure[block_key(b)];
+      if (seen == 0) occupied_blocks.push_back(b);
+      seen = 1;
+    }
+    const int r = static_cast<int>(std::ceil(reach_m / (bs * map.resolution())));
+    for (const Eigen::Vector3i& b : occupied_blocks)
+      for (int z = std::max(0, b.z() - r); z <= std::min(blocks.z() - 1, b.z() + r); ++z)
+        for (int y = std::max(0, b.y() - r); y <= std::min(blocks.y() - 1, b.y() + r); ++y)
+          for (int x = std::max(0, b.x() - r); x <= std::min(blocks.x() - 1, b.x() + r); ++x)
+            near_structure[block_key(Eigen::Vector3i(x, y, z))] = 1;
+  }
   const int min_z = map.VoxelIndex(Eigen::Vector3d(0, 0, ground_m + min_above_ground_m)).z();
-  for (const Eigen::Vector3i& v : map.VoxelsInState(VoxelState::kFree)) {
-    if (v.z() < min_z) continue;
+  map.ForEachVoxelInState(VoxelState::kFree, [&](const Eigen::Vector3i& v) {
+    if (v.z() < min_z) return;
     // (The ESDF answers its max_distance_m for anything farther.)
     if (structure != nullptr) {
       const double clearance = structure->VoxelDistance(v);
-      if (!(clearance < reach_m && clearance < structure->max_distance_m())) continue;
+      if (!(clearance < reach_m && clearance < structure->max_distance_m())) return;
     }
     Eigen::Vector3f into_unknown = Eigen::Vector3f::Zero();
     for (int a = 0; a < 3; ++a)
@@ -71,11 +97,11 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
         const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * s;
         if (map.InMap(u) && map.State(u) == VoxelState::kUnknown) into_unknown += Eigen::Vector3f::Unit(a) * s;
       }
-    if (into_unknown.squaredNorm() == 0) continue;
+    if (into_unknown.squaredNorm() == 0) return;
     const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
-    if (p.z() < ground_m + min_above_ground_m) continue;
+    if (p.z() < ground_m + min_above_ground_m) return;
     const Eigen::Vector3i cell = v.array() / 4;
-    if (taken.contains(map.LinearIndex(cell))) continue;
+    if (taken.contains(map.LinearIndex(cell))) return;
     if (structure != nullptr) {
       // The unknown must go on for a metre, outside the building: a hole the
       // rays missed between seen voxels, or the inside under a roof, is no
@@ -89,11 +115,13 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
         const auto top = roof.find(column(u));
         unknown += top == roof.end() || top->second < u.z();
       }
-      if (5 * unknown < 4 * steps) continue;
+      if (5 * unknown < 4 * steps) return;
     }
     taken.insert(map.LinearIndex(cell));
     out.push_back({p, into_unknown.normalized(), false, true});
-  }
+  }, [&](const Eigen::Vector3i& b) {
+    return (b.z() + 1) * bs > min_z && (near_structure.empty() || near_structure[block_key(b)] != 0);
+  });
   return out;
 }
 
@@ -430,7 +458,8 @@ class HierarchicalPlanner final : public Planner {
     esdf_options.max_distance_m = std::max(1.0, in.config.safety_margin_m() + 0.5);
     MapSyncStats sync;
     if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options, &sync); !s.ok()) return s;
-    const double decode_ms = in.decode_ms + Ms(t, Clock::now());
+    const double decode_ms = in.decode_ms;
+    const double map_sync_ms = Ms(t, Clock::now());
     const v1::MapCacheOutcome cache_outcome = !use_cache                                   ? v1::MAP_CACHE_OFF
                                               : sync.kind == MapSyncStats::Kind::kReused  ? v1::MAP_CACHE_REUSED
                                               : sync.kind == MapSyncStats::Kind::kUpdated ? v1::MAP_CACHE_UPDATED
@@ -449,6 +478,7 @@ class HierarchicalPlanner final : public Planner {
     // otherwise end the mission with the wall unseen. The mission state goes
     // in as it came, with what the first pass gave up.
     const bool fallback = in.params.has_enable_frontier_fallback() ? in.params.enable_frontier_fallback() : true;
+    if (plan.ok()) plan->mutable_timings()->set_map_sync_ms(map_sync_ms);
     if (!plan.ok() || plan->status() != v1::PLAN_STATUS_COMPLETE || !fallback || Explores(in) || final_complete) {
       return with_outcome(std::move(plan));
     }
@@ -459,6 +489,7 @@ class HierarchicalPlanner final : public Planner {
     prev.set_coverage_gain_time_s(plan->state().coverage_gain_time_s());
     absl::StatusOr<v1::PlanResponse> frontier = PlanWith(in, prev, /*frontier_pass=*/true, decode_ms, stop, *state);
     if (!frontier.ok()) return frontier.status();
+    frontier->mutable_timings()->set_map_sync_ms(map_sync_ms);
     if (frontier->status() == v1::PLAN_STATUS_COMPLETE) {
       frontier->set_message(absl::StrCat(plan->message(), "; ", frontier->message()));
     }
@@ -473,7 +504,7 @@ class HierarchicalPlanner final : public Planner {
 
   // One plan on the map and ESDF of `state` (synced by Plan). `prev` is the
   // mission state to go on from (the request's, or the first pass's);
-  // `decode_ms` what the sync took. The frontier pass asks only for the frontier next to
+  // `decode_ms` what decoding the snapshot took. The frontier pass asks only for the frontier next to
   // the mapped building (kStructureReach_m), each cluster until one view of it
   // is reached.
   absl::StatusOr<v1::PlanResponse> PlanWith(const PlanInput& in, const v1::MissionState& prev, bool frontier_pass,
