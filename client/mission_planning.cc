@@ -116,7 +116,9 @@ absl::Status Mission::Cycle() {
     }
   } else {
     const v1::PlannerTimings& t = response->timings();
+    stats_.Add("planner_validate", t.validate_ms());
     stats_.Add("planner_decode", t.decode_ms());
+    stats_.Add("planner_map_sync", t.map_sync_ms());
     stats_.Add("planner_uncovered", t.uncovered_ms());
     stats_.Add("planner_internal_space", t.ghpr_ms());
     stats_.Add("planner_clustering", t.clustering_ms());

@@ -12,8 +12,10 @@ namespace predrecon::planner {
 
 absl::StatusOr<v1::PlanResponse> PlanFromRequest(Planner& planner, const v1::PlanRequest& request,
                                                  const RequestLimits& limits, const StopCondition& stop) {
+  const absl::Time validate_start = absl::Now();
   RETURN_IF_ERROR(ValidatePlanRequest(request, limits));
   RETURN_IF_ERROR(stop.Check("planning"));
+  double validate_ms = absl::ToDoubleMilliseconds(absl::Now() - validate_start);
 
   PlanInput input;
   input.drone_id = request.drone_id();
@@ -24,6 +26,7 @@ absl::StatusOr<v1::PlanResponse> PlanFromRequest(Planner& planner, const v1::Pla
   input.map = std::move(*map);
   input.map_crc32 = request.map().payload_crc32();
   input.decode_ms = absl::ToDoubleMilliseconds(absl::Now() - decode_start);
+  const absl::Time convert_start = absl::Now();
   if (request.has_predicted_surface()) {
     auto cloud = FromProto(request.predicted_surface(), "predicted_surface");
     if (!cloud.ok()) return cloud.status();
@@ -38,6 +41,7 @@ absl::StatusOr<v1::PlanResponse> PlanFromRequest(Planner& planner, const v1::Pla
   input.mode = request.mode();
   input.time_s = request.time_s();
   input.state = request.state();
+  validate_ms += absl::ToDoubleMilliseconds(absl::Now() - convert_start);
 
   // A planner bug must not reach gRPC as an anonymous UNKNOWN: name it.
   absl::StatusOr<v1::PlanResponse> plan = absl::InternalError("planner did not run");
@@ -50,7 +54,7 @@ absl::StatusOr<v1::PlanResponse> PlanFromRequest(Planner& planner, const v1::Pla
   // Never a late answer: past the deadline the client has given up anyway.
   RETURN_IF_ERROR(stop.Check("planning"));
   plan->set_request_id(request.request_id());
-  plan->mutable_timings()->set_decode_ms(input.decode_ms);
+  plan->mutable_timings()->set_validate_ms(validate_ms);
   return plan;
 }
 

@@ -77,7 +77,8 @@ void RpcMetrics::Observe(const std::string& family, const std::string& labels, d
 void RpcMetrics::ObservePlan(const v1::PlanResponse& response) {
   const v1::PlannerTimings& t = response.timings();
   const std::pair<const char*, double> stages[] = {
-      {"decode", t.decode_ms()},         {"uncovered", t.uncovered_ms()}, {"ghpr", t.ghpr_ms()},
+      {"validate", t.validate_ms()},     {"decode", t.decode_ms()},       {"map_sync", t.map_sync_ms()},
+      {"uncovered", t.uncovered_ms()},   {"ghpr", t.ghpr_ms()},
       {"clustering", t.clustering_ms()}, {"viewpoints", t.viewpoints_ms()}, {"cost_matrix", t.cost_matrix_ms()},
       {"atsp", t.atsp_ms()},             {"local", t.local_ms()},         {"trajectory", t.trajectory_ms()},
       {"total", t.total_ms()}};

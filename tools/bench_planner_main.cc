@@ -226,7 +226,7 @@ int main(int argc, char** argv) {
       const v1::PlannerTimings& t = plan->timings();
       Sample s;
       s.snapshot_decode = input.decode_ms;
-      s.map_esdf = t.decode_ms() - input.decode_ms;
+      s.map_esdf = t.map_sync_ms();
       s.uncovered = t.uncovered_ms();
       s.ghpr = t.ghpr_ms();
       s.clustering = t.clustering_ms();

@@ -54,13 +54,20 @@ namespace {
 namespace v1 = predrecon::v1;
 
 // The stages of PlannerTimings, in pipeline order.
-const char* const kStages[] = {"decode", "uncovered", "ghpr", "clustering", "viewpoints",
-                               "cost_matrix", "atsp", "local", "trajectory", "total"};
+// "other": total less the stages (work between them, building the response).
+const char* const kStages[] = {"validate", "decode",     "map_sync", "uncovered", "ghpr",       "clustering",
+                               "viewpoints", "cost_matrix", "atsp",  "local",     "trajectory", "other", "total"};
 constexpr int kStageCount = sizeof(kStages) / sizeof(kStages[0]);
 
 std::vector<double> Stages(const v1::PlannerTimings& t) {
-  return {t.decode_ms(),      t.uncovered_ms(), t.ghpr_ms(), t.clustering_ms(), t.viewpoints_ms(),
-          t.cost_matrix_ms(), t.atsp_ms(),      t.local_ms(), t.trajectory_ms(), t.total_ms()};
+  std::vector<double> s = {t.validate_ms(),  t.decode_ms(),       t.map_sync_ms(), t.uncovered_ms(),
+                           t.ghpr_ms(),      t.clustering_ms(),   t.viewpoints_ms(), t.cost_matrix_ms(),
+                           t.atsp_ms(),      t.local_ms(),        t.trajectory_ms()};
+  double other = t.total_ms();
+  for (double ms : s) other -= ms;
+  s.push_back(std::max(0.0, other));
+  s.push_back(t.total_ms());
+  return s;
 }
 
 double Percentile(std::vector<double> v, double q) {
