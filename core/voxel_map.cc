@@ -355,4 +355,45 @@ absl::StatusOr<VoxelMap> VoxelMap::FromSnapshotContent(const SnapshotContent& co
   return map;
 }
 
+bool VoxelMap::ReloadSnapshotContent(const SnapshotContent& content) {
+  const SnapshotGeometry& g = content.geometry;
+  if (g.block_size_vox != options_.block_size_vox || g.dims_vox != dims_vox_ || g.resolution_m != options_.resolution_m ||
+      g.origin_m != origin_m_) {
+    return false;
+  }
+  std::size_t held = 0;
+  for (const SnapshotBlock& in : content.blocks) held += block_table_[BlockSlot(in.index * g.block_size_vox)] >= 0;
+  if (held != blocks_.size()) return false;
+  const VoxelMapOptions defaults;
+  options_.distinct_view_distance_m =
+      content.distinct_view_distance_m > 0 ? content.distinct_view_distance_m : defaults.distinct_view_distance_m;
+  options_.distinct_view_angle_rad =
+      content.distinct_view_angle_rad > 0 ? content.distinct_view_angle_rad : defaults.distinct_view_angle_rad;
+  views_->by_voxel.clear();
+  occupied_count_ = 0;
+  stamp_ = 0;
+  const int b = g.block_size_vox, s = block_shift_, m = b - 1;
+  for (const SnapshotBlock& in : content.blocks) {
+    const Eigen::Vector3i base = in.index * b;
+    Block* block = GetOrAllocateBlock(base);
+    std::fill(block->stamp.begin(), block->stamp.end(), 0u);
+    std::size_t next_count = 0;
+    for (int i = 0; i < b * b * b; ++i) {
+      const auto st = static_cast<VoxelState>(in.states[i]);
+      block->state[i] = in.states[i];
+      block->log_odds[i] = st == VoxelState::kFree ? l_min_ : st == VoxelState::kOccupied ? l_occ_ + 1e-5f : 0.0f;
+      block->hit[i] = st == VoxelState::kOccupied;
+      if (st != VoxelState::kOccupied) continue;
+      ++occupied_count_;
+      const uint16_t count = in.observations[next_count++];
+      if (count > 0) {
+        const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
+        views_->by_voxel[LinearIndex(v)].count = count;
+      }
+    }
+  }
+  version_ = content.map_version;
+  return true;
+}
+
 }  // namespace predrecon

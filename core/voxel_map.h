@@ -142,6 +142,11 @@ class VoxelMap {
   // block size differs from the options' or the grid does not fit.
   static absl::StatusOr<VoxelMap> FromSnapshotContent(const SnapshotContent& content,
                                                       VoxelMapOptions options = {});
+  // This map becomes FromSnapshotContent(content) (default options), reusing
+  // its blocks instead of allocating a new map: true when done. False, the
+  // map unchanged, when the content's grid differs or it lacks a block this
+  // map holds (a map only grows, so a drone's next snapshot holds them all).
+  bool ReloadSnapshotContent(const SnapshotContent& content);
 
   // --- Low-level access for integrators (hot loops) -----------------------
   struct Block;

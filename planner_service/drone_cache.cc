@@ -100,11 +100,17 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
     return absl::OkStatus();
   }
   auto t = Clock::now();
-  auto fresh = VoxelMap::FromSnapshotContent(content);
-  if (!fresh.ok()) {
-    map_.reset();
-    esdf_.reset();
-    return fresh.status();
+  // The new map in place of the old one where it can be (the ESDF keeps
+  // pointing at *map_), else built afresh.
+  const bool reloaded = compatible && map_->ReloadSnapshotContent(content);
+  absl::StatusOr<VoxelMap> fresh = absl::UnknownError("unused");
+  if (!reloaded) {
+    fresh = VoxelMap::FromSnapshotContent(content);
+    if (!fresh.ok()) {
+      map_.reset();
+      esdf_.reset();
+      return fresh.status();
+    }
   }
   s.decode_ms = Ms(t, Clock::now());
   t = Clock::now();
@@ -114,7 +120,7 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
     DiffOccupied(occupied_, occupied, content.geometry, &newly_occupied, &newly_freed);
     s.diff_ms = Ms(t, Clock::now());
     t = Clock::now();
-    *map_ = *std::move(fresh);  // the ESDF keeps pointing at *map_, now the new map
+    if (!reloaded) *map_ = *std::move(fresh);  // the ESDF keeps pointing at *map_, now the new map
     esdf_->Update(newly_occupied, newly_freed);
     s.kind = MapSyncStats::Kind::kUpdated;
     s.newly_occupied = static_cast<int64_t>(newly_occupied.size());
