@@ -275,6 +275,68 @@ void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(cons
   }
 }
 
+void VoxelMap::ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i&, const Eigen::Vector3i&)> fn,
+                                    absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const {
+  std::vector<int32_t> order(blocks_.size());
+  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int32_t>(i);
+  std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return block_slots_[a] < block_slots_[b]; });
+  const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
+  const auto kFree = static_cast<uint8_t>(VoxelState::kFree), kUnknown = static_cast<uint8_t>(VoxelState::kUnknown);
+  // Strides of one step along x, y, z inside a block.
+  const int stride[3] = {1, 1 << s, 1 << (2 * s)};
+  for (int32_t index : order) {
+    const int64_t slot = block_slots_[index];
+    const Eigen::Vector3i block_index(static_cast<int>(slot % block_dims_.x()),
+                                      static_cast<int>((slot / block_dims_.x()) % block_dims_.y()),
+                                      static_cast<int>(slot / (int64_t{block_dims_.x()} * block_dims_.y())));
+    if (!take_block(block_index)) continue;
+    const Eigen::Vector3i base = block_index * b;
+    const Block& block = *blocks_[index];
+    // A block without unknown voxels, among neighbour blocks without any
+    // either, holds no frontier (most free space, away from what is unseen).
+    const auto has_unknown = [&](const Block& k) {
+      return std::find(k.state.begin(), k.state.end(), kUnknown) != k.state.end();
+    };
+    if (!has_unknown(block)) {
+      bool near_unknown = false;
+      for (int a = 0; a < 3 && !near_unknown; ++a)
+        for (int step : {-1, 1}) {
+          const Eigen::Vector3i n = base + Eigen::Vector3i::Unit(a) * (step * b);
+          if (!InMap(n)) continue;  // outside the map is not unknown here
+          const Block* k = FindBlock(n);
+          if (k == nullptr || has_unknown(*k)) {
+            near_unknown = true;
+            break;
+          }
+        }
+      if (!near_unknown) continue;
+    }
+    for (int i = 0; i < b * b * b; ++i) {
+      if (block.state[i] != kFree) continue;
+      const int local[3] = {i & m, (i >> s) & m, i >> (2 * s)};
+      const Eigen::Vector3i v = base + Eigen::Vector3i(local[0], local[1], local[2]);
+      if (!InMap(v)) continue;
+      Eigen::Vector3i into_unknown = Eigen::Vector3i::Zero();
+      for (int a = 0; a < 3; ++a)
+        for (int step : {-1, 1}) {
+          const int l = local[a] + step;
+          bool unknown;
+          if (l >= 0 && l < b) {
+            // Inside the block (and the map: the block's voxels past the
+            // map's edge are never free or occupied, so never asked).
+            const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * step;
+            unknown = block.state[i + step * stride[a]] == kUnknown && InMap(u);
+          } else {
+            const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * step;
+            unknown = InMap(u) && State(u) == VoxelState::kUnknown;
+          }
+          if (unknown) into_unknown[a] += step;
+        }
+      if (into_unknown != Eigen::Vector3i::Zero()) fn(v, into_unknown);
+    }
+  }
+}
+
 PointCloud3f VoxelMap::SurfacePoints(bool with_normals) const {
   PointCloud3f cloud;
   const auto voxels = OccupiedVoxels();

@@ -46,17 +46,16 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
                                      double reach_m = 0.0, double min_above_ground_m = 0.3) {
   std::vector<UncoveredPoint> out;
   absl::flat_hash_set<int64_t> taken;
-  // The highest occupied voxel of every column (above the ground): unknown
-  // under it is inside the building, behind a roof the rays missed a voxel of.
-  absl::flat_hash_map<int64_t, int> roof;
+  // The highest occupied voxel of every column (above the ground), -1 where
+  // none: unknown under it is inside the building, behind a roof the rays
+  // missed a voxel of.
+  const int64_t columns = int64_t{map.dims_vox().x()} * map.dims_vox().y();
+  std::vector<int> roof;
   const auto column = [&map](const Eigen::Vector3i& v) { return int64_t{v.x()} * map.dims_vox().y() + v.y(); };
-  if (structure != nullptr) {
-    for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
-      if (map.VoxelCenter(v).z() < ground_m + 0.5) continue;
-      auto [it, fresh] = roof.try_emplace(column(v), v.z());
-      if (!fresh) it->second = std::max(it->second, v.z());
-    }
-  }
+  const auto roof_above = [&](const Eigen::Vector3i& u) {  // no roof over u
+    const int64_t c = column(u);
+    return c < 0 || c >= columns || roof[c] < u.z();
+  };
   // With `structure`, only blocks within reach of an occupied voxel can hold
   // such frontier (most of a map's free space is open air): a mask over the
   // block grid, the occupied voxels' blocks dilated by the reach (a block
@@ -68,9 +67,11 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
     return (int64_t{b.z()} * blocks.y() + b.y()) * blocks.x() + b.x();
   };
   if (structure != nullptr) {
+    roof.assign(static_cast<std::size_t>(columns), -1);
     near_structure.assign(static_cast<std::size_t>(blocks.prod()), 0);
     std::vector<Eigen::Vector3i> occupied_blocks;
     for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
+      if (map.VoxelCenter(v).z() >= ground_m + 0.5) roof[column(v)] = std::max(roof[column(v)], v.z());
       const Eigen::Vector3i b = v / bs;
       uint8_t& seen = near_structure[block_key(b)];
       if (seen == 0) occupied_blocks.push_back(b);
@@ -84,20 +85,14 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
             near_structure[block_key(Eigen::Vector3i(x, y, z))] = 1;
   }
   const int min_z = map.VoxelIndex(Eigen::Vector3d(0, 0, ground_m + min_above_ground_m)).z();
-  map.ForEachVoxelInState(VoxelState::kFree, [&](const Eigen::Vector3i& v) {
+  map.ForEachFrontierVoxel([&](const Eigen::Vector3i& v, const Eigen::Vector3i& into_unknown_steps) {
     if (v.z() < min_z) return;
     // (The ESDF answers its max_distance_m for anything farther.)
     if (structure != nullptr) {
       const double clearance = structure->VoxelDistance(v);
       if (!(clearance < reach_m && clearance < structure->max_distance_m())) return;
     }
-    Eigen::Vector3f into_unknown = Eigen::Vector3f::Zero();
-    for (int a = 0; a < 3; ++a)
-      for (int s : {-1, 1}) {
-        const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * s;
-        if (map.InMap(u) && map.State(u) == VoxelState::kUnknown) into_unknown += Eigen::Vector3f::Unit(a) * s;
-      }
-    if (into_unknown.squaredNorm() == 0) return;
+    const Eigen::Vector3f into_unknown = into_unknown_steps.cast<float>();
     const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
     if (p.z() < ground_m + min_above_ground_m) return;
     const Eigen::Vector3i cell = v.array() / 4;
@@ -112,8 +107,7 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
       for (int k = 1; k <= steps; ++k) {
         const Eigen::Vector3i u = (v.cast<float>() + d * static_cast<float>(k)).array().round().cast<int>();
         if (map.InMap(u) && map.State(u) != VoxelState::kUnknown) continue;
-        const auto top = roof.find(column(u));
-        unknown += top == roof.end() || top->second < u.z();
+        unknown += roof_above(u);
       }
       if (5 * unknown < 4 * steps) return;
     }
