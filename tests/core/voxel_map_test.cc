@@ -187,5 +187,95 @@ TEST(VoxelMapTest, SnapshotRoundTripIsExact) {
   EXPECT_EQ(EncodeSnapshot(back->ToSnapshotContent())->payload(), snapshot->payload());
 }
 
+TEST(VoxelMapTest, ReloadingASnapshotGivesTheMapDecodedAfresh) {
+  auto map = VoxelMap::Create(SmallOptions());
+  ASSERT_TRUE(map.ok());
+  DepthIntegrator integrator;
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(WallFrame(At(0.05, 0.05, 2.05), 5.05), &*map).ok());
+  auto first = DecodeSnapshot(*EncodeSnapshot(map->ToSnapshotContent()));
+  ASSERT_TRUE(first.ok());
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(integrator.Integrate(WallFrame(At(0.05, 3.05, 3.05, 0.3), 6.05), &*map).ok());
+    ASSERT_TRUE(integrator.Integrate(WallFrame(At(1.05, -2.05, 1.55, -0.2), 5.05), &*map).ok());
+  }
+  auto second = DecodeSnapshot(*EncodeSnapshot(map->ToSnapshotContent()));
+  ASSERT_TRUE(second.ok());
+  ASSERT_GT(second->blocks.size(), first->blocks.size());
+
+  auto reloaded = VoxelMap::FromSnapshotContent(*first);
+  ASSERT_TRUE(reloaded.ok());
+  ASSERT_TRUE(reloaded->ReloadSnapshotContent(*second));
+  auto fresh = VoxelMap::FromSnapshotContent(*second);
+  ASSERT_TRUE(fresh.ok());
+  EXPECT_EQ(reloaded->occupied_count(), fresh->occupied_count());
+  EXPECT_EQ(reloaded->version(), fresh->version());
+  EXPECT_EQ(reloaded->allocated_blocks(), fresh->allocated_blocks());
+  int64_t occupied = 0;
+  for (int z = 0; z < fresh->dims_vox().z(); ++z)
+    for (int y = 0; y < fresh->dims_vox().y(); ++y)
+      for (int x = 0; x < fresh->dims_vox().x(); ++x) {
+        const Eigen::Vector3i v(x, y, z);
+        ASSERT_EQ(reloaded->State(v), fresh->State(v)) << v.transpose();
+        ASSERT_EQ(reloaded->LogOdds(v), fresh->LogOdds(v)) << v.transpose();
+        ASSERT_EQ(reloaded->ObservationCount(v), fresh->ObservationCount(v)) << v.transpose();
+        occupied += fresh->IsOccupied(v);
+      }
+  EXPECT_GT(occupied, 100);
+  EXPECT_EQ(EncodeSnapshot(reloaded->ToSnapshotContent())->payload(),
+            EncodeSnapshot(fresh->ToSnapshotContent())->payload());
+
+  // The first snapshot lacks blocks the map now holds: refused, the map as it was.
+  EXPECT_FALSE(reloaded->ReloadSnapshotContent(*first));
+  EXPECT_EQ(reloaded->occupied_count(), fresh->occupied_count());
+  EXPECT_EQ(EncodeSnapshot(reloaded->ToSnapshotContent())->payload(),
+            EncodeSnapshot(fresh->ToSnapshotContent())->payload());
+  // Another grid: refused.
+  SnapshotContent other = *second;
+  other.geometry.origin_m.x() += 0.1;
+  EXPECT_FALSE(reloaded->ReloadSnapshotContent(other));
+}
+
+TEST(VoxelMapTest, FrontierVoxelsAreTheFreeVoxelsNextToUnknown) {
+  auto map = VoxelMap::Create(SmallOptions());
+  ASSERT_TRUE(map.ok());
+  DepthIntegrator integrator;
+  for (int i = 0; i < 3; ++i) {
+    ASSERT_TRUE(integrator.Integrate(WallFrame(At(0.05, 0.05, 2.05), 5.05), &*map).ok());
+    ASSERT_TRUE(integrator.Integrate(WallFrame(At(-0.95, 2.05, 2.55, 0.4), 8.05), &*map).ok());
+  }
+  // Beside it, a cube of 3 x 3 x 3 whole blocks seen free: its middle block has
+  // no unknown anywhere near, its outer blocks face unallocated ones.
+  const int b = map->block_size();
+  VoxelState before, after;
+  for (int z = 2 * b; z < 5 * b; ++z)
+    for (int y = 2 * b; y < 5 * b; ++y)
+      for (int x = 6 * b; x < 9 * b; ++x)
+        for (int miss = 0; miss < 2; ++miss) map->Update(Eigen::Vector3i(x, y, z), false, &before, &after);
+  ASSERT_EQ(map->State(Eigen::Vector3i(7 * b, 3 * b, 3 * b)), VoxelState::kFree);
+  // Blocks with an even x index only, to check the filter too.
+  for (const bool all : {true, false}) {
+    const auto take = [&](const Eigen::Vector3i& block) { return all || block.x() % 2 == 0; };
+    std::vector<std::pair<Eigen::Vector3i, Eigen::Vector3i>> expected, got;
+    map->ForEachVoxelInState(VoxelState::kFree, [&](const Eigen::Vector3i& v) {
+      if (!take(v / map->block_size())) return;
+      Eigen::Vector3i steps = Eigen::Vector3i::Zero();
+      for (int a = 0; a < 3; ++a)
+        for (int s : {-1, 1}) {
+          const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * s;
+          if (map->InMap(u) && map->State(u) == VoxelState::kUnknown) steps[a] += s;
+        }
+      if (steps != Eigen::Vector3i::Zero()) expected.emplace_back(v, steps);
+    });
+    map->ForEachFrontierVoxel([&](const Eigen::Vector3i& v, const Eigen::Vector3i& steps) { got.emplace_back(v, steps); },
+                              take);
+    EXPECT_GT(expected.size(), 100u);
+    ASSERT_EQ(got.size(), expected.size()) << "all blocks: " << all;
+    for (std::size_t i = 0; i < got.size(); ++i) {
+      ASSERT_EQ(got[i].first, expected[i].first) << i;
+      ASSERT_EQ(got[i].second, expected[i].second) << i;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace predrecon
