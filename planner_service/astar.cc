@@ -182,6 +182,19 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     return n;
   }();
 
+  // Per cell, what Traversable and BlindUnknown say (both depend on the cell's
+  // point only; a cell is a neighbour of up to 26 expanded ones): bit 0 known,
+  // bit 1 traversable, bit 2 blind-unknown known, bit 3 blind-unknown.
+  absl::flat_hash_map<int64_t, uint8_t> cell_checks;
+  const auto cell_ok = [&](int64_t k, const Eigen::Vector3d& np, const Eigen::Vector3i& d) {
+    uint8_t& c = cell_checks[k];
+    if (!(c & 1)) c |= 1 | (Traversable(np) ? 2 : 0);
+    if (!(c & 2)) return false;
+    if (!options_.blind.enabled() || !options_.blind.IsBlind(d.cast<double>())) return true;
+    if (!(c & 4)) c |= 4 | (BlindUnknown(np) ? 8 : 0);
+    return !(c & 8);
+  };
+
   int64_t reached = -1;
   while (!open.empty()) {
     const auto [f, k] = open.top();
@@ -209,18 +222,20 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     const Eigen::Vector3i cell = node.cell;
     for (const Eigen::Vector3i& d : kNeighbours) {
       const Eigen::Vector3i nc = cell + d;
+      const double ng = g + d.cast<double>().norm() * step;
+      const int64_t nk = key(nc);
+      // A closed cell, or one reached as cheaply before, gains nothing: its
+      // checks (which cannot change the outcome) are skipped.
+      auto it = nodes.find(nk);
+      if (it != nodes.end() && (it->second.closed || ng >= it->second.g)) continue;
       const Eigen::Vector3d np = to_point(nc);
-      if (!Traversable(np, d.cast<double>())) continue;
+      if (!cell_ok(nk, np, d)) continue;
       // Diagonal moves must not cut a blocked corner: check the segment at
       // full resolution when the step is coarse.
       if (options_.grid_step_vox > 1 && !SegmentFree(p, np)) continue;
-      const double ng = g + d.cast<double>().norm() * step;
-      const int64_t nk = key(nc);
-      auto it = nodes.find(nk);
       if (it == nodes.end()) {
         it = nodes.emplace(nk, Node{std::numeric_limits<double>::infinity(), -1, false, nc}).first;
       }
-      if (it->second.closed || ng >= it->second.g) continue;
       it->second.g = ng;
       it->second.parent = k;
       open.push({ng + (goal_m - np).norm(), nk});
