@@ -111,7 +111,7 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
     EXPECT_THAT(plan->message(), ::testing::HasSubstr("to tour target"));
   }
   const auto& nbv = plan->global_viewpoints(plan->global_tour(target)).pose();
-  EXPECT_GT(plan->timings().decode_ms(), 0);
+  EXPECT_GT(plan->timings().map_sync_ms(), 0);  // the map and ESDF built from the snapshot
   EXPECT_GT(plan->timings().viewpoints_ms(), 0);
   // A trajectory to the next best view within the limits.
   const v1::Trajectory& traj = plan->trajectory();

@@ -212,6 +212,15 @@ TEST(ServerTest, PlansWithTheHierarchicalPlannerAndSaysTheSpmIsMissing) {
   EXPECT_NE(planned.status(), v1::PLAN_STATUS_UNSPECIFIED);
   EXPECT_FALSE(planned.message().empty());
   EXPECT_GT(planned.timings().total_ms(), 0.0);
+  // The parts of the call outside the planner's stages are timed too, and
+  // the stages add up to no more than the whole.
+  const v1::PlannerTimings& t = planned.timings();
+  EXPECT_GT(t.validate_ms(), 0.0);
+  EXPECT_GT(t.decode_ms(), 0.0);
+  EXPECT_GT(t.map_sync_ms(), 0.0);
+  EXPECT_LE(t.validate_ms() + t.decode_ms() + t.map_sync_ms() + t.uncovered_ms() + t.ghpr_ms() + t.clustering_ms() +
+                t.viewpoints_ms() + t.cost_matrix_ms() + t.atsp_ms() + t.local_ms() + t.trajectory_ms(),
+            t.total_ms());
   grpc::ClientContext c2;
   SetDeadline(&c2);
   v1::ModelInfo info;
