@@ -1,6 +1,7 @@
 #include "core/voxel_map.h"
 
 #include <algorithm>
+#include <cstring>
 #include <array>
 #include <cmath>
 
@@ -295,7 +296,7 @@ void VoxelMap::ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i
     // A block without unknown voxels, among neighbour blocks without any
     // either, holds no frontier (most free space, away from what is unseen).
     const auto has_unknown = [&](const Block& k) {
-      return std::find(k.state.begin(), k.state.end(), kUnknown) != k.state.end();
+      return std::memchr(k.state.data(), kUnknown, k.state.size()) != nullptr;
     };
     if (!has_unknown(block)) {
       bool near_unknown = false;

@@ -142,6 +142,7 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
   }
   s.esdf_ms = Ms(t, Clock::now());
   occupied_ = std::move(occupied);
+  occupied_list_ = map_->OccupiedVoxels();
   geometry_ = content.geometry;
   esdf_max_distance_m_ = esdf_options.max_distance_m;
   map_version_ = content.map_version;

@@ -81,6 +81,9 @@ class DroneMapState {
   bool has_map() const { return map_ != nullptr; }
   const VoxelMap& map() const { return *map_; }
   const Esdf& esdf() const { return *esdf_; }
+  // map().OccupiedVoxels(), listed once per map synced (every stage of a plan
+  // that walks the surface asks for it).
+  const std::vector<Eigen::Vector3i>& occupied_voxels() const { return occupied_list_; }
 
   // The last S_I when it was built from exactly `surface_m` with `options`; else null.
   const InternalSpace* FindInternalSpace(const std::vector<Eigen::Vector3f>& surface_m,
@@ -96,6 +99,7 @@ class DroneMapState {
   uint64_t map_version_ = 0;
   uint32_t crc32_ = 0;
   OccupiedVoxels occupied_;
+  std::vector<Eigen::Vector3i> occupied_list_;
 
   bool has_internal_ = false;
   std::vector<Eigen::Vector3f> internal_surface_;

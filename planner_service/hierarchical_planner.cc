@@ -42,8 +42,9 @@ double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::durati
 // frontier within `reach_m` of what the map has seen occupied, at least
 // `min_above_ground_m` up: where the building may go on unseen (below a roof
 // edge, round a corner), not the open sky.
-std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const Esdf* structure = nullptr,
-                                     double reach_m = 0.0, double min_above_ground_m = 0.3) {
+std::vector<UncoveredPoint> Frontier(const VoxelMap& map, const std::vector<Eigen::Vector3i>& occupied,
+                                     double ground_m, const Esdf* structure = nullptr, double reach_m = 0.0,
+                                     double min_above_ground_m = 0.3) {
   std::vector<UncoveredPoint> out;
   absl::flat_hash_set<int64_t> taken;
   // The highest occupied voxel of every column (above the ground), -1 where
@@ -70,7 +71,7 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, double ground_m, const
     roof.assign(static_cast<std::size_t>(columns), -1);
     near_structure.assign(static_cast<std::size_t>(blocks.prod()), 0);
     std::vector<Eigen::Vector3i> occupied_blocks;
-    for (const Eigen::Vector3i& v : map.OccupiedVoxels()) {
+    for (const Eigen::Vector3i& v : occupied) {
       if (map.VoxelCenter(v).z() >= ground_m + 0.5) roof[column(v)] = std::max(roof[column(v)], v.z());
       const Eigen::Vector3i b = v / bs;
       uint8_t& seen = near_structure[block_key(b)];
@@ -525,16 +526,17 @@ class HierarchicalPlanner final : public Planner {
     // their normal) are not asked for: no viewpoint could cover them.
     uncovered_options.min_normal_z = LowestViewableNormalZ(config.capture_camera().pitch_rad(),
                                                        config.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
-    UncoveredSurface uncovered = ExtractUncoveredSurface(*map, explore ? PointCloud3f() : predicted,
+    const std::vector<Eigen::Vector3i>& occupied = state.occupied_voxels();
+    UncoveredSurface uncovered = ExtractUncoveredSurface(*map, occupied, explore ? PointCloud3f() : predicted,
                                                          uncovered_options);
     if (explore) {
-      std::vector<UncoveredPoint> frontier = Frontier(*map, config.ground_height_m());
+      std::vector<UncoveredPoint> frontier = Frontier(*map, occupied, config.ground_height_m());
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
     } else if (frontier_pass) {
-      uncovered.points = Frontier(*map, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
+      uncovered.points = Frontier(*map, occupied, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
     } else if (frontier_in_coverage) {
       std::vector<UncoveredPoint> frontier =
-          Frontier(*map, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
+          Frontier(*map, occupied, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
     }
     // The mission so far: regions given up on are not asked for again.

@@ -79,11 +79,16 @@ std::vector<Eigen::Vector3f> EstimateNormals(const std::vector<Eigen::Vector3f>&
 UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f& prediction,
                                          const UncoveredOptions& options,
                                          const std::function<bool(const Eigen::Vector3d&)>& inside) {
+  return ExtractUncoveredSurface(map, map.OccupiedVoxels(), prediction, options, inside);
+}
+
+UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<Eigen::Vector3i>& occupied,
+                                         const PointCloud3f& prediction, const UncoveredOptions& options,
+                                         const std::function<bool(const Eigen::Vector3d&)>& inside) {
   UncoveredSurface out;
   const float ground = static_cast<float>(options.ground_height_m + options.ground_margin_m);
 
   // Observed surface voxels seen from too few viewpoints.
-  const std::vector<Eigen::Vector3i> occupied = map.OccupiedVoxels();
   for (const Eigen::Vector3i& v : occupied) {
     const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
     if (p.z() < ground) continue;

@@ -69,6 +69,7 @@ TEST_F(DroneCacheTest, TheIncrementalEsdfEqualsARebuild) {
     EXPECT_EQ(stats.kind, MapSyncStats::Kind::kUpdated);
     EXPECT_GT(stats.newly_occupied, 0);
     EXPECT_EQ(state.map().occupied_count(), static_cast<int64_t>(state.map().OccupiedVoxels().size()));
+    EXPECT_EQ(state.occupied_voxels(), state.map().OccupiedVoxels());
     ExpectSameAsRebuilt(state, options);
   }
   // Going back to an older snapshot frees voxels: still the same as a rebuild.
@@ -76,6 +77,7 @@ TEST_F(DroneCacheTest, TheIncrementalEsdfEqualsARebuild) {
   EXPECT_EQ(stats.kind, MapSyncStats::Kind::kUpdated);
   EXPECT_GT(stats.newly_freed, 0);
   EXPECT_EQ(stats.newly_occupied, 0);
+  EXPECT_EQ(state.occupied_voxels(), state.map().OccupiedVoxels());
   ExpectSameAsRebuilt(state, options);
 }
 
