@@ -145,6 +145,7 @@ float VoxelMap::LogOdds(const Eigen::Vector3i& v) const {
 }
 
 void VoxelMap::Update(const Eigen::Vector3i& v, bool hit, VoxelState* before, VoxelState* after) {
+  ++mutations_;
   Block* b = GetOrAllocateBlock(v);
   const int i = VoxelInBlock(v);
   const auto old_state = static_cast<VoxelState>(b->state[i]);
@@ -168,6 +169,7 @@ const VoxelMap::Views* VoxelMap::FindViews(const Eigen::Vector3i& v) const {
 }
 
 int VoxelMap::AddObservation(const Eigen::Vector3i& v, const Eigen::Vector3f& camera_m) {
+  ++mutations_;
   Views& views = views_->by_voxel[LinearIndex(v)];
   const Eigen::Vector3f center = VoxelCenter(v).cast<float>();
   const Eigen::Vector3f dir = (camera_m - center).normalized();
@@ -393,27 +395,7 @@ absl::StatusOr<VoxelMap> VoxelMap::FromSnapshotContent(const SnapshotContent& co
   if (map.dims_vox_ != g.dims_vox) {
     return absl::InvalidArgumentError("map: snapshot grid does not match its bounds");
   }
-  const int b = g.block_size_vox, s = map.block_shift_, m = b - 1;
-  for (const SnapshotBlock& in : content.blocks) {
-    const Eigen::Vector3i base = in.index * b;
-    Block* block = map.GetOrAllocateBlock(base);
-    std::size_t next_count = 0;
-    for (int i = 0; i < b * b * b; ++i) {
-      const auto st = static_cast<VoxelState>(in.states[i]);
-      block->state[i] = in.states[i];
-      if (st == VoxelState::kFree) block->log_odds[i] = map.l_min_;
-      if (st == VoxelState::kOccupied) {
-        block->log_odds[i] = map.l_occ_ + 1e-5f;
-        block->hit[i] = 1;
-        ++map.occupied_count_;
-        const uint16_t count = in.observations[next_count++];
-        if (count > 0) {
-          const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
-          map.views_->by_voxel[map.LinearIndex(v)].count = count;
-        }
-      }
-    }
-  }
+  map.LoadSnapshotBlocks(content, /*incremental=*/false);
   map.version_ = content.map_version;
   return map;
 }
@@ -432,31 +414,53 @@ bool VoxelMap::ReloadSnapshotContent(const SnapshotContent& content) {
       content.distinct_view_distance_m > 0 ? content.distinct_view_distance_m : defaults.distinct_view_distance_m;
   options_.distinct_view_angle_rad =
       content.distinct_view_angle_rad > 0 ? content.distinct_view_angle_rad : defaults.distinct_view_angle_rad;
-  views_->by_voxel.clear();
-  occupied_count_ = 0;
+  LoadSnapshotBlocks(content, /*incremental=*/loaded_at_ == mutations_);
+  return true;
+}
+
+void VoxelMap::LoadSnapshotBlocks(const SnapshotContent& content, bool incremental) {
+  if (!incremental) {
+    views_->by_voxel.clear();
+    occupied_count_ = 0;
+  }
   stamp_ = 0;
-  const int b = g.block_size_vox, s = block_shift_, m = b - 1;
+  const int b = options_.block_size_vox, s = block_shift_, m = b - 1, n = b * b * b;
+  const auto kOccupied = static_cast<uint8_t>(VoxelState::kOccupied);
   for (const SnapshotBlock& in : content.blocks) {
     const Eigen::Vector3i base = in.index * b;
     Block* block = GetOrAllocateBlock(base);
-    std::fill(block->stamp.begin(), block->stamp.end(), 0u);
+    const auto index = static_cast<std::size_t>(block_table_[BlockSlot(base)]);
+    if (loaded_counts_.size() <= index) loaded_counts_.resize(index + 1);
+    std::vector<uint16_t>& counts = loaded_counts_[index];
+    // Unchanged since the last load (states and counts): nothing to write.
+    if (incremental && counts == in.observations &&
+        std::memcmp(block->state.data(), in.states.data(), static_cast<std::size_t>(n)) == 0) {
+      continue;
+    }
+    // (A block a load wrote, or a new one, has stamps 0 already.)
+    if (!incremental) std::fill(block->stamp.begin(), block->stamp.end(), 0u);
     std::size_t next_count = 0;
-    for (int i = 0; i < b * b * b; ++i) {
+    for (int i = 0; i < n; ++i) {
+      const uint8_t before = block->state[i];
       const auto st = static_cast<VoxelState>(in.states[i]);
       block->state[i] = in.states[i];
       block->log_odds[i] = st == VoxelState::kFree ? l_min_ : st == VoxelState::kOccupied ? l_occ_ + 1e-5f : 0.0f;
       block->hit[i] = st == VoxelState::kOccupied;
-      if (st != VoxelState::kOccupied) continue;
-      ++occupied_count_;
-      const uint16_t count = in.observations[next_count++];
+      const bool was = incremental && before == kOccupied;
+      occupied_count_ += (st == VoxelState::kOccupied) - static_cast<int>(was);
+      const uint16_t count = st == VoxelState::kOccupied ? in.observations[next_count++] : 0;
+      if (count == 0 && !was) continue;
+      const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
       if (count > 0) {
-        const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
         views_->by_voxel[LinearIndex(v)].count = count;
+      } else {
+        views_->by_voxel.erase(LinearIndex(v));
       }
     }
+    counts = in.observations;
   }
   version_ = content.map_version;
-  return true;
+  loaded_at_ = mutations_;
 }
 
 }  // namespace predrecon

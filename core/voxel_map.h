@@ -136,7 +136,10 @@ class VoxelMap {
   // Records that a camera at `camera_m` observed occupied voxel `v`; keeps it
   // when it is a new distinct viewpoint. Returns the new count.
   int AddObservation(const Eigen::Vector3i& v, const Eigen::Vector3f& camera_m);
-  void BumpVersion() { ++version_; }
+  void BumpVersion() {
+    ++version_;
+    ++mutations_;
+  }
 
   // --- Snapshots ----------------------------------------------------------
   // The map as snapshot content (states and observation counts); encode it
@@ -176,6 +179,10 @@ class VoxelMap {
     return (v.x() >> s) + int64_t{block_dims_.x()} * ((v.y() >> s) + int64_t{block_dims_.y()} * (v.z() >> s));
   }
   const Views* FindViews(const Eigen::Vector3i& v) const;
+  // Writes the content's blocks (FromSnapshotContent, ReloadSnapshotContent).
+  // `incremental`: the map holds the last load untouched since, and blocks
+  // whose states and counts are unchanged are skipped.
+  void LoadSnapshotBlocks(const SnapshotContent& content, bool incremental);
 
   VoxelMapOptions options_;
   Eigen::Vector3d origin_m_ = Eigen::Vector3d::Zero();
@@ -192,6 +199,11 @@ class VoxelMap {
   int64_t occupied_count_ = 0;
   uint64_t version_ = 0;
   uint32_t stamp_ = 0;  // integration frame counter (Block::stamp)
+  // Changes other than snapshot loads (Update, AddObservation, BumpVersion),
+  // and their number at the end of the last load (none: max).
+  uint64_t mutations_ = 0;
+  uint64_t loaded_at_ = ~uint64_t{0};
+  std::vector<std::vector<uint16_t>> loaded_counts_;  // per block index: its counts as last loaded
 
   friend class DepthIntegrator;
   friend class Esdf;

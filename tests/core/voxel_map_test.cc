@@ -229,6 +229,26 @@ TEST(VoxelMapTest, ReloadingASnapshotGivesTheMapDecodedAfresh) {
   EXPECT_EQ(reloaded->occupied_count(), fresh->occupied_count());
   EXPECT_EQ(EncodeSnapshot(reloaded->ToSnapshotContent())->payload(),
             EncodeSnapshot(fresh->ToSnapshotContent())->payload());
+  // A map changed since its last load (here by Update) is rewritten whole.
+  VoxelState before, after;
+  const Eigen::Vector3i was_free = fresh->VoxelsInState(VoxelState::kFree).front();
+  for (int k = 0; k < 12; ++k) reloaded->Update(was_free, true, &before, &after);
+  ASSERT_EQ(reloaded->State(was_free), VoxelState::kOccupied);
+  for (int k = 0; k < 12; ++k) reloaded->Update(fresh->OccupiedVoxels().front(), false, &before, &after);
+  // ... and changes that leave every state as it was: a hit on an occupied
+  // voxel (its log-odds), a new viewpoint of one (its count).
+  const Eigen::Vector3i occupied_voxel = fresh->OccupiedVoxels().back();
+  reloaded->Update(occupied_voxel, true, &before, &after);
+  reloaded->AddObservation(occupied_voxel, Eigen::Vector3f(-0.9f, -5.9f, 4.9f));
+  ASSERT_NE(reloaded->LogOdds(occupied_voxel), fresh->LogOdds(occupied_voxel));
+  ASSERT_TRUE(reloaded->ReloadSnapshotContent(*second));
+  EXPECT_EQ(reloaded->occupied_count(), fresh->occupied_count());
+  EXPECT_EQ(reloaded->LogOdds(occupied_voxel), fresh->LogOdds(occupied_voxel));
+  EXPECT_EQ(reloaded->ObservationCount(occupied_voxel), fresh->ObservationCount(occupied_voxel));
+  EXPECT_EQ(reloaded->State(was_free), VoxelState::kFree);
+  EXPECT_EQ(reloaded->LogOdds(was_free), fresh->LogOdds(was_free));
+  EXPECT_EQ(EncodeSnapshot(reloaded->ToSnapshotContent())->payload(),
+            EncodeSnapshot(fresh->ToSnapshotContent())->payload());
   // Another grid: refused.
   SnapshotContent other = *second;
   other.geometry.origin_m.x() += 0.1;
