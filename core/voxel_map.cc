@@ -256,45 +256,39 @@ void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(cons
   ForEachVoxelInState(state, fn, [](const Eigen::Vector3i&) { return true; });
 }
 
-void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn,
-                                   absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const {
+void VoxelMap::ForEachBlock(absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block,
+                            absl::FunctionRef<void(const Eigen::Vector3i&, const Block&)> fn) const {
   std::vector<int32_t> order(blocks_.size());
   for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int32_t>(i);
   std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return block_slots_[a] < block_slots_[b]; });
-  const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
   for (int32_t index : order) {
     const int64_t slot = block_slots_[index];
     const Eigen::Vector3i block_index(static_cast<int>(slot % block_dims_.x()),
                                       static_cast<int>((slot / block_dims_.x()) % block_dims_.y()),
                                       static_cast<int>(slot / (int64_t{block_dims_.x()} * block_dims_.y())));
-    if (!take_block(block_index)) continue;
-    const Eigen::Vector3i base = block_index * b;
-    const Block& block = *blocks_[index];
+    if (take_block(block_index)) fn(block_index * options_.block_size_vox, *blocks_[index]);
+  }
+}
+
+void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn,
+                                   absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const {
+  const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
+  ForEachBlock(take_block, [&](const Eigen::Vector3i& base, const Block& block) {
     for (int i = 0; i < b * b * b; ++i) {
       if (block.state[i] != static_cast<uint8_t>(state)) continue;
       const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));
       if (InMap(v)) fn(v);
     }
-  }
+  });
 }
 
 void VoxelMap::ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i&, const Eigen::Vector3i&)> fn,
                                     absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const {
-  std::vector<int32_t> order(blocks_.size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int32_t>(i);
-  std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return block_slots_[a] < block_slots_[b]; });
   const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
   const auto kFree = static_cast<uint8_t>(VoxelState::kFree), kUnknown = static_cast<uint8_t>(VoxelState::kUnknown);
   // Strides of one step along x, y, z inside a block.
   const int stride[3] = {1, 1 << s, 1 << (2 * s)};
-  for (int32_t index : order) {
-    const int64_t slot = block_slots_[index];
-    const Eigen::Vector3i block_index(static_cast<int>(slot % block_dims_.x()),
-                                      static_cast<int>((slot / block_dims_.x()) % block_dims_.y()),
-                                      static_cast<int>(slot / (int64_t{block_dims_.x()} * block_dims_.y())));
-    if (!take_block(block_index)) continue;
-    const Eigen::Vector3i base = block_index * b;
-    const Block& block = *blocks_[index];
+  ForEachBlock(take_block, [&](const Eigen::Vector3i& base, const Block& block) {
     // A block without unknown voxels, among neighbour blocks without any
     // either, holds no frontier (most free space, away from what is unseen).
     const auto has_unknown = [&](const Block& k) {
@@ -312,7 +306,7 @@ void VoxelMap::ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i
             break;
           }
         }
-      if (!near_unknown) continue;
+      if (!near_unknown) return;
     }
     for (int i = 0; i < b * b * b; ++i) {
       if (block.state[i] != kFree) continue;
@@ -323,21 +317,15 @@ void VoxelMap::ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i
       for (int a = 0; a < 3; ++a)
         for (int step : {-1, 1}) {
           const int l = local[a] + step;
-          bool unknown;
-          if (l >= 0 && l < b) {
-            // Inside the block (and the map: the block's voxels past the
-            // map's edge are never free or occupied, so never asked).
-            const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * step;
-            unknown = block.state[i + step * stride[a]] == kUnknown && InMap(u);
-          } else {
-            const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * step;
-            unknown = InMap(u) && State(u) == VoxelState::kUnknown;
-          }
+          const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * step;
+          // A neighbour inside the block is read from its state array.
+          const bool unknown = l >= 0 && l < b ? block.state[i + step * stride[a]] == kUnknown && InMap(u)
+                                               : InMap(u) && State(u) == VoxelState::kUnknown;
           if (unknown) into_unknown[a] += step;
         }
       if (into_unknown != Eigen::Vector3i::Zero()) fn(v, into_unknown);
     }
-  }
+  });
 }
 
 PointCloud3f VoxelMap::SurfacePoints(bool with_normals) const {

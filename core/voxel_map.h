@@ -179,6 +179,10 @@ class VoxelMap {
     return (v.x() >> s) + int64_t{block_dims_.x()} * ((v.y() >> s) + int64_t{block_dims_.y()} * (v.z() >> s));
   }
   const Views* FindViews(const Eigen::Vector3i& v) const;
+  // Calls fn(first voxel, block) on the allocated blocks take_block accepts
+  // (with the block's index), in ascending slot order.
+  void ForEachBlock(absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block,
+                    absl::FunctionRef<void(const Eigen::Vector3i&, const Block&)> fn) const;
   // Writes the content's blocks (FromSnapshotContent, ReloadSnapshotContent).
   // `incremental`: the map holds the last load untouched since, and blocks
   // whose states and counts are unchanged are skipped.
