@@ -6,12 +6,12 @@
 #include <grpcpp/support/status.h>
 
 #include <atomic>
+#include <chrono>
 #include <cstdint>
 #include <memory>
 #include <string>
 
 #include "absl/status/status.h"
-#include "absl/time/clock.h"
 #include "absl/time/time.h"
 #include "core/stop_condition.h"
 
@@ -40,7 +40,9 @@ inline StopCondition StopConditionFor(const grpc::ServerContext* context) {
   auto poll = std::make_shared<Poll>();
   return StopCondition(when, [context, poll] {
     if (poll->cancelled.load(std::memory_order_relaxed)) return true;
-    const int64_t now = absl::GetCurrentTimeNanos();
+    const int64_t now = std::chrono::duration_cast<std::chrono::nanoseconds>(
+                            std::chrono::steady_clock::now().time_since_epoch())
+                            .count();
     int64_t next = poll->next_ns.load(std::memory_order_relaxed);
     if (now < next || !poll->next_ns.compare_exchange_strong(next, now + 1000000)) return false;
     if (!context->IsCancelled()) return false;
