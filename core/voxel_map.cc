@@ -252,10 +252,6 @@ std::vector<Eigen::Vector3i> VoxelMap::VoxelsInState(VoxelState state) const {
   return out;
 }
 
-void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn) const {
-  ForEachVoxelInState(state, fn, [](const Eigen::Vector3i&) { return true; });
-}
-
 void VoxelMap::ForEachBlock(absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block,
                             absl::FunctionRef<void(const Eigen::Vector3i&, const Block&)> fn) const {
   std::vector<int32_t> order(blocks_.size());
@@ -270,10 +266,9 @@ void VoxelMap::ForEachBlock(absl::FunctionRef<bool(const Eigen::Vector3i&)> take
   }
 }
 
-void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn,
-                                   absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const {
+void VoxelMap::ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn) const {
   const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
-  ForEachBlock(take_block, [&](const Eigen::Vector3i& base, const Block& block) {
+  ForEachBlock([](const Eigen::Vector3i&) { return true; }, [&](const Eigen::Vector3i& base, const Block& block) {
     for (int i = 0; i < b * b * b; ++i) {
       if (block.state[i] != static_cast<uint8_t>(state)) continue;
       const Eigen::Vector3i v = base + Eigen::Vector3i(i & m, (i >> s) & m, i >> (2 * s));

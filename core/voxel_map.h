@@ -112,15 +112,12 @@ class VoxelMap {
   // collecting them (a map's free voxels run to millions).
   void ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn) const;
   // Free voxels next to unknown space (frontier), in the same order, over the
-  // blocks `take_block` accepts: `fn(v, into_unknown)` with into_unknown the
+  // blocks `take_block` accepts (called once per allocated block with the
+  // block's index, voxel index / block_size()): `fn(v, into_unknown)` with into_unknown the
   // sum of the unit steps from v to its unknown 6-neighbours inside the map
   // (outside the map is not unknown here).
   void ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i&, const Eigen::Vector3i&)> fn,
                             absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const;
-  // The same over the blocks `take_block` accepts (called once per allocated
-  // block with the block's index: voxel index / block_size()).
-  void ForEachVoxelInState(VoxelState state, absl::FunctionRef<void(const Eigen::Vector3i&)> fn,
-                           absl::FunctionRef<bool(const Eigen::Vector3i&)> take_block) const;
   std::vector<Eigen::Vector3i> OccupiedVoxels() const { return VoxelsInState(VoxelState::kOccupied); }
   // Centres of the occupied voxels, optionally with their normals.
   PointCloud3f SurfacePoints(bool with_normals = false) const;

@@ -39,19 +39,44 @@ OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content) {
   return out;
 }
 
+namespace {
+
+// Voxel indices of OccupiedVoxels entries (block linear index, offset in block).
+class OccupiedVoxelIndex {
+ public:
+  explicit OccupiedVoxelIndex(const SnapshotGeometry& geometry)
+      : block_dims_(geometry.BlockDims()), b_(geometry.block_size_vox) {
+    while ((1 << shift_) < b_) ++shift_;
+  }
+  Eigen::Vector3i operator()(int64_t block, uint16_t offset) const {
+    const int m = b_ - 1;
+    const Eigen::Vector3i index(static_cast<int>(block % block_dims_.x()),
+                                static_cast<int>(block / block_dims_.x() % block_dims_.y()),
+                                static_cast<int>(block / (int64_t{block_dims_.x()} * block_dims_.y())));
+    return index * b_ + Eigen::Vector3i(offset & m, (offset >> shift_) & m, offset >> (2 * shift_));
+  }
+
+ private:
+  Eigen::Vector3i block_dims_;
+  int b_;
+  int shift_ = 0;
+};
+
+}  // namespace
+
+std::vector<Eigen::Vector3i> ListOccupied(const OccupiedVoxels& occupied, const SnapshotGeometry& geometry) {
+  const OccupiedVoxelIndex voxel(geometry);
+  std::vector<Eigen::Vector3i> out;
+  out.reserve(occupied.offsets.size());
+  for (std::size_t k = 0; k < occupied.blocks.size(); ++k)
+    for (uint32_t j = occupied.begin[k]; j < occupied.begin[k + 1]; ++j)
+      out.push_back(voxel(occupied.blocks[k], occupied.offsets[j]));
+  return out;
+}
+
 void DiffOccupied(const OccupiedVoxels& before, const OccupiedVoxels& after, const SnapshotGeometry& geometry,
                   std::vector<Eigen::Vector3i>* newly_occupied, std::vector<Eigen::Vector3i>* newly_freed) {
-  const Eigen::Vector3i block_dims = geometry.BlockDims();
-  const int b = geometry.block_size_vox;
-  int shift = 0;
-  while ((1 << shift) < b) ++shift;
-  const int m = b - 1;
-  auto voxel = [&](int64_t block, uint16_t offset) {
-    const Eigen::Vector3i index(static_cast<int>(block % block_dims.x()),
-                                static_cast<int>(block / block_dims.x() % block_dims.y()),
-                                static_cast<int>(block / (int64_t{block_dims.x()} * block_dims.y())));
-    return Eigen::Vector3i(index * b + Eigen::Vector3i(offset & m, (offset >> shift) & m, offset >> (2 * shift)));
-  };
+  const OccupiedVoxelIndex voxel(geometry);
   auto all = [&](const OccupiedVoxels& o, std::size_t k, std::vector<Eigen::Vector3i>* out) {
     for (uint32_t j = o.begin[k]; j < o.begin[k + 1]; ++j) out->push_back(voxel(o.blocks[k], o.offsets[j]));
   };
@@ -142,7 +167,7 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
   }
   s.esdf_ms = Ms(t, Clock::now());
   occupied_ = std::move(occupied);
-  occupied_list_ = map_->OccupiedVoxels();
+  occupied_list_ = ListOccupied(occupied_, content.geometry);
   geometry_ = content.geometry;
   esdf_max_distance_m_ = esdf_options.max_distance_m;
   map_version_ = content.map_version;

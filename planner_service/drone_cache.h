@@ -60,6 +60,9 @@ struct OccupiedVoxels {
   std::vector<uint16_t> offsets;
 };
 OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content);
+// Their voxel indices of `geometry`, in order: for a decoded snapshot (blocks
+// in ascending linear index), the map's OccupiedVoxels().
+std::vector<Eigen::Vector3i> ListOccupied(const OccupiedVoxels& occupied, const SnapshotGeometry& geometry);
 // Voxels occupied in `after` but not in `before`, and the other way round,
 // as voxel indices of `geometry`.
 void DiffOccupied(const OccupiedVoxels& before, const OccupiedVoxels& after, const SnapshotGeometry& geometry,
