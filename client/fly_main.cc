@@ -103,6 +103,8 @@ ABSL_FLAG(double, depth_period_s, 0.4, "seconds of mission time between depth fr
 ABSL_FLAG(int, depth_stride, 1, "integrate every n-th depth pixel along rows and columns");
 ABSL_FLAG(double, map_margin_m, 8.0, "flight bounds: the building's bounds grown by this much horizontally");
 ABSL_FLAG(double, coverage_density, 10.0, "ground-truth samples per square metre for the coverage figure");
+ABSL_FLAG(bool, snapshot_deltas, true,
+          "send the map as a delta against the last snapshot the planner answered (false: the whole map every cycle)");
 ABSL_FLAG(bool, record, true, "record every planning request in OUT/mission.prmission");
 ABSL_FLAG(bool, pictures, true, "write the path and coverage pictures");
 ABSL_FLAG(int, prediction_every, 1, "write every n-th prediction as PLY (0: none)");
@@ -211,6 +213,7 @@ int main(int argc, char** argv) {
   options.depth_pixel_stride = absl::GetFlag(FLAGS_depth_stride);
   options.coverage.points_per_m2 = absl::GetFlag(FLAGS_coverage_density);
   options.record = absl::GetFlag(FLAGS_record);
+  options.snapshot_deltas = absl::GetFlag(FLAGS_snapshot_deltas);
   options.write_pictures = absl::GetFlag(FLAGS_pictures);
   options.prediction_every = absl::GetFlag(FLAGS_prediction_every);
   options.progress_period_s = absl::GetFlag(FLAGS_progress_period_s);

@@ -130,6 +130,10 @@ struct MissionOptions {
   double goal_reached_m = 0.3;          // local goal reached within this distance at the trajectory's end
   double hover_before_replan_s = 1.0;   // after NO_PATH or a failed call
   double plan_timeout_s = 60.0;         // deadline of Planner.Plan
+  // Send the map as a delta against the last snapshot the planner answered
+  // (the blocks changed since), the whole map when it answers that it lacks
+  // that one (docs/api.md, "Map snapshots"); false: the whole map every time.
+  bool snapshot_deltas = true;
   double predict_timeout_s = 30.0;      // deadline of SurfacePrediction.Predict
   double predict_period_s = 2.0;        // mission time between predictions
   // A new prediction "changes" when more than this share of its points lie

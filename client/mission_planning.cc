@@ -51,11 +51,19 @@ absl::Status Mission::Cycle() {
   request.set_drone_id(o_.drone_id);
   request.set_request_id(absl::StrCat("cycle-", cycle));
   const auto t0 = Clock::now();
-  auto snapshot = EncodeSnapshot(map_->ToSnapshotContent());
+  // The map: the blocks changed since the snapshot the planner answered
+  // last, or the whole map.
+  const bool delta = o_.snapshot_deltas && planner_has_.has_value();
+  uint64_t mark = 0;
+  SnapshotContent content = map_->ChangedBlocksContent(delta ? planner_has_mark_ : 0, &mark);
+  if (delta) content.base = planner_has_;
+  auto snapshot = EncodeSnapshot(content);
   if (!snapshot.ok()) return snapshot.status();
-  const double encode_ms = MsSince(t0);
+  double encode_ms = MsSince(t0);
+  stats_.Add(delta ? "snapshot_encode_delta" : "snapshot_encode_full", encode_ms);
   stats_.Add("snapshot_encode", encode_ms);
   last_snapshot_bytes_ = static_cast<int64_t>(snapshot->ByteSizeLong());
+  if (delta) ++snapshot_deltas_sent_;
   *request.mutable_map() = std::move(*snapshot);
   const bool coverage_mode = have_prediction_;
   if (coverage_mode) *request.mutable_predicted_surface() = last_prediction_.predicted_surface();
@@ -72,7 +80,25 @@ absl::Status Mission::Cycle() {
 
   const auto t1 = Clock::now();
   absl::StatusOr<v1::PlanResponse> response = services_->Plan(request, absl::Milliseconds(1000.0 * o_.plan_timeout_s));
+  if (delta && !response.ok() && response.status().code() == absl::StatusCode::kFailedPrecondition) {
+    // The planner lacks the delta's base (restarted, another replica, its
+    // cache evicted): the whole map, at once.
+    ++snapshot_delta_misses_;
+    const auto t2 = Clock::now();
+    auto full = EncodeSnapshot(map_->ChangedBlocksContent(0, &mark));
+    if (!full.ok()) return full.status();
+    const double full_ms = MsSince(t2);
+    encode_ms += full_ms;
+    stats_.Add("snapshot_encode_full", full_ms);
+    last_snapshot_bytes_ = static_cast<int64_t>(full->ByteSizeLong());
+    *request.mutable_map() = std::move(*full);
+    response = services_->Plan(request, absl::Milliseconds(1000.0 * o_.plan_timeout_s));
+  }
   const double plan_ms = MsSince(t1);
+  if (response.ok()) {
+    planner_has_ = KeyOf(request.map());
+    planner_has_mark_ = mark;
+  }
   stats_.Add("plan_rpc", plan_ms);
   RETURN_IF_ERROR(FlyWhileComputing(encode_ms + plan_ms, o_.plan_latency_s));
   last_cycle_s_ = now();

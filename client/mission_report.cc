@@ -219,6 +219,9 @@ absl::Status Mission::WriteReport(double wall_s) {
   j.Add("resolution_m", map_->resolution()).Add("occupied_voxels", map_->occupied_count());
   j.Add("allocated_blocks", map_->allocated_blocks()).Add("depth_frames", depth_frames_);
   j.Add("last_snapshot_bytes", last_snapshot_bytes_);
+  // Snapshots sent as deltas, and deltas the planner lacked the base of
+  // (each followed by the whole map).
+  j.Add("snapshot_deltas", snapshot_deltas_sent_).Add("snapshot_delta_misses", snapshot_delta_misses_);
   j.EndObject();
   j.BeginObject("capture");
   j.Add("width_px", o_.capture.width_px).Add("height_px", o_.capture.height_px);

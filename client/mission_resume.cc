@@ -96,7 +96,12 @@ absl::Status Mission::Resume() {
     }
     recorder_ = std::move(*writer);
   }
+  SnapshotChain maps;  // the recorded snapshots, deltas among them, as whole maps
+  SnapshotContent last_map;
   for (const v1::RecordedPlanningCycle& c : cycles) {
+    auto whole = maps.Resolve(c.plan_request().map(), c.has_plan_response());
+    if (!whole.ok()) return absl::DataLossError(absl::StrCat("resume: cycle ", c.cycle(), "'s map: ", whole.status().message()));
+    last_map = *std::move(whole);
     ++(c.plan_request().mode() == v1::PLAN_MODE_COVERAGE ? coverage_cycles_ : exploration_cycles_);
     const v1::PlanResponse& r = c.plan_response();
     if (r.status() == v1::PLAN_STATUS_NO_PATH) ++no_path_cycles_;
@@ -108,9 +113,7 @@ absl::Status Mission::Resume() {
     mission_state_ = c.plan_response().state();
     last_global_direction_ = c.plan_request().last_global_direction();
     if (c.plan_response().status() == v1::PLAN_STATUS_OK) last_global_direction_ = c.plan_response().global_direction();
-    auto content = DecodeSnapshot(c.plan_request().map());
-    if (!content.ok()) return absl::DataLossError(absl::StrCat("resume: the last map: ", content.status().message()));
-    auto map = VoxelMap::FromSnapshotContent(*content, map_->options());
+    auto map = VoxelMap::FromSnapshotContent(last_map, map_->options());
     if (!map.ok()) return absl::DataLossError(absl::StrCat("resume: the last map: ", map.status().message()));
     *map_ = std::move(*map);
     if (c.has_predict_response() && c.predict_response().has_predicted_surface()) {

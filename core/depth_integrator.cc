@@ -332,6 +332,7 @@ void DepthIntegrator::SweepFreeSpace(const Sweep& sw, const Eigen::Vector3d& ori
       blk->log_odds[i] = l;
       const uint8_t new_state = l >= l_occ ? kOcc : static_cast<uint8_t>(VoxelState::kFree);
       blk->state[i] = new_state;
+      if (new_state != old_state) m.MarkChanged(blk);
       ++wr->updated;
       if (old_state == kOcc && new_state != kOcc) {
         --wr->occupied_delta;
@@ -398,6 +399,7 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
     if (hit) block->hit[i] = 1;
     const uint8_t new_state = l >= l_occ ? kOcc : kFree;
     block->state[i] = new_state;
+    if (new_state != old_state) m.MarkChanged(block);
     ++out.voxels_updated;
     if (new_state != old_state) {
       if (new_state == kOcc) {
@@ -493,6 +495,7 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
       const int di_y = sy * (1 << shift), di_z = sz * (1 << (2 * shift));  // (a negative value shifted is UB)
       float tmx = t_max[0], tmy = t_max[1], tmz = t_max[2];
       const float tdx = t_delta[0], tdy = t_delta[1], tdz = t_delta[2];
+      VoxelMap::Block* current = nullptr;
       uint32_t* stamps = nullptr;
       uint8_t* states = nullptr;
       float* logodds = nullptr;
@@ -518,6 +521,7 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
       auto reblock = [&] {
         VoxelMap::Block* blk =
             m.GetOrAllocateBlockConcurrent((x >> shift) + bdx * ((y >> shift) + bdy * (z >> shift)));
+        current = blk;
         stamps = blk->stamp.data();
         states = blk->state.data();
         logodds = blk->log_odds.data();
@@ -533,6 +537,7 @@ absl::Status DepthIntegrator::IntegrateRays(const Eigen::Vector3d& origin_m, Vox
           logodds[i] = l;
           const uint8_t new_state = l >= l_occ ? kOcc : kFree;
           states[i] = new_state;
+          if (new_state != old_state) m.MarkChanged(current);
           ++wr->updated;
           if (old_state == kOcc && new_state != kOcc) {
             --wr->occupied_delta;

@@ -1,5 +1,7 @@
 #include "core/recorded_mission.h"
 
+#include "core/snapshot_codec.h"
+
 #include <filesystem>
 
 #include <google/protobuf/io/coded_stream.h>
@@ -123,11 +125,16 @@ absl::StatusOr<bool> RecordedMissionReader::Next(v1::RecordedPlanningCycle* cycl
   return true;
 }
 
+const v1::VoxelMapSnapshot& RecordedMission::WholeMap(std::size_t i) const {
+  return whole_maps[i].payload().empty() ? cycles[i].plan_request().map() : whole_maps[i];
+}
+
 absl::StatusOr<RecordedMission> ReadRecordedMission(const std::string& path, std::size_t max_cycles) {
   auto reader = RecordedMissionReader::Open(path);
   if (!reader.ok()) return reader.status();
   RecordedMission mission;
   mission.header = (*reader)->header();
+  SnapshotChain chain;
   while (max_cycles == 0 || mission.cycles.size() < max_cycles) {
     v1::RecordedPlanningCycle cycle;
     auto more = (*reader)->Next(&cycle);
@@ -136,7 +143,23 @@ absl::StatusOr<RecordedMission> ReadRecordedMission(const std::string& path, std
       break;
     }
     if (!*more) break;
+    // A map sent as a delta, resolved to the whole map it stands for.
+    v1::VoxelMapSnapshot whole;
+    if (cycle.has_plan_request()) {
+      const v1::VoxelMapSnapshot& map = cycle.plan_request().map();
+      auto content = chain.Resolve(map, cycle.has_plan_response(), "plan_request.map");
+      if (!content.ok()) {
+        mission.truncated = absl::DataLossError(absl::StrCat(path, ": cycle ", cycle.cycle(), ": ", content.status().message()));
+        break;
+      }
+      if (map.has_base()) {
+        auto encoded = EncodeSnapshot(*content);
+        if (!encoded.ok()) return encoded.status();
+        whole = *std::move(encoded);
+      }
+    }
     mission.cycles.push_back(std::move(cycle));
+    mission.whole_maps.push_back(std::move(whole));
   }
   if (mission.cycles.empty()) {
     return absl::FailedPreconditionError(absl::StrCat(

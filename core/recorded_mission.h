@@ -81,11 +81,17 @@ struct RecordedMission {
   v1::RecordedMissionHeader header;
   std::vector<v1::RecordedPlanningCycle> cycles;
   // OK, or the DATA_LOSS of a truncated or corrupt record after `cycles`
-  // (those read before it are kept).
+  // (those read before it are kept), or of a map delta on no earlier map.
   absl::Status truncated;
+  // Per cycle, where its plan request's map is a delta (VoxelMapSnapshot.
+  // base), the whole map it stands for, encoded; else empty.
+  std::vector<v1::VoxelMapSnapshot> whole_maps;
+  // Cycle i's map as a whole snapshot: the recorded one, or the delta resolved.
+  const v1::VoxelMapSnapshot& WholeMap(std::size_t i) const;
 };
 
-// Reads `path` whole, at most `max_cycles` cycles (0: all). Errors: those of
+// Reads `path` whole, at most `max_cycles` cycles (0: all), resolving map
+// deltas (whole_maps). Errors: those of
 // RecordedMissionReader::Open; FAILED_PRECONDITION when the file holds no
 // planning cycle (not even before a corrupt record).
 absl::StatusOr<RecordedMission> ReadRecordedMission(const std::string& path, std::size_t max_cycles = 0);

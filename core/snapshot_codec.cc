@@ -293,7 +293,67 @@ absl::StatusOr<v1::VoxelMapSnapshot> EncodeSnapshot(const SnapshotContent& conte
   out.set_raw_payload_bytes(raw_bytes.size());
   out.set_distinct_view_distance_m(content.distinct_view_distance_m);
   out.set_distinct_view_angle_rad(content.distinct_view_angle_rad);
+  if (content.base) {
+    out.mutable_base()->set_map_version(content.base->map_version);
+    out.mutable_base()->set_payload_crc32(content.base->payload_crc32);
+  }
   return out;
+}
+
+SnapshotKey KeyOf(const v1::VoxelMapSnapshot& snapshot) {
+  return SnapshotKey{snapshot.map_version(), snapshot.payload_crc32()};
+}
+
+absl::Status ApplySnapshotDelta(const SnapshotContent& delta, SnapshotContent* map) {
+  if (!delta.base) return absl::InvalidArgumentError("delta: has no base (a whole map, not a delta)");
+  if (map->base) return absl::InvalidArgumentError("map: is itself a delta, not a whole map");
+  const SnapshotGeometry& a = delta.geometry;
+  const SnapshotGeometry& b = map->geometry;
+  if (a.origin_m != b.origin_m || a.resolution_m != b.resolution_m || a.dims_vox != b.dims_vox ||
+      a.block_size_vox != b.block_size_vox) {
+    return absl::InvalidArgumentError("delta: its grid differs from its base's");
+  }
+  if (delta.base->map_version != map->map_version) {
+    return absl::InvalidArgumentError(absl::StrCat("delta: based on map_version ", delta.base->map_version,
+                                                   ", the map is at ", map->map_version));
+  }
+  std::vector<SnapshotBlock> merged;
+  merged.reserve(map->blocks.size() + delta.blocks.size());
+  auto old_it = map->blocks.begin();
+  for (const SnapshotBlock& changed : delta.blocks) {
+    const int64_t at = a.BlockLinearIndex(changed.index);
+    for (; old_it != map->blocks.end() && b.BlockLinearIndex(old_it->index) < at; ++old_it) {
+      merged.push_back(std::move(*old_it));
+    }
+    if (old_it != map->blocks.end() && b.BlockLinearIndex(old_it->index) == at) ++old_it;
+    merged.push_back(changed);
+  }
+  for (; old_it != map->blocks.end(); ++old_it) merged.push_back(std::move(*old_it));
+  map->blocks = std::move(merged);
+  map->map_version = delta.map_version;
+  map->distinct_view_distance_m = delta.distinct_view_distance_m;
+  map->distinct_view_angle_rad = delta.distinct_view_angle_rad;
+  return absl::OkStatus();
+}
+
+absl::StatusOr<SnapshotContent> SnapshotChain::Resolve(const v1::VoxelMapSnapshot& snapshot, bool answered,
+                                                       const std::string& field) {
+  ASSIGN_OR_RETURN(SnapshotContent content, DecodeSnapshot(snapshot, field));
+  if (content.base) {
+    auto it = std::find_if(kept_.begin(), kept_.end(), [&](const auto& k) { return k.first == *content.base; });
+    if (it == kept_.end()) {
+      return absl::FailedPreconditionError(absl::StrCat(field, ".base: no earlier snapshot at map_version ",
+                                                        content.base->map_version, " with payload CRC ",
+                                                        content.base->payload_crc32));
+    }
+    SnapshotContent whole = it->second;
+    RETURN_IF_ERROR(ApplySnapshotDelta(content, &whole));
+    content = std::move(whole);
+  }
+  if (!answered) return content;
+  kept_.emplace_back(KeyOf(snapshot), content);
+  while (static_cast<int>(kept_.size()) > keep_) kept_.pop_front();
+  return content;
 }
 
 absl::Status ValidateSnapshotHeader(const v1::VoxelMapSnapshot& s, const std::string& field) {
@@ -363,6 +423,7 @@ absl::StatusOr<SnapshotContent> DecodeSnapshot(const v1::VoxelMapSnapshot& s, co
   content.map_version = s.map_version();
   content.distinct_view_distance_m = s.distinct_view_distance_m();
   content.distinct_view_angle_rad = s.distinct_view_angle_rad();
+  if (s.has_base()) content.base = SnapshotKey{s.base().map_version(), s.base().payload_crc32()};
 
   const Eigen::Vector3i nb = g.BlockDims();
   const int64_t max_linear = int64_t{nb.x()} * nb.y() * nb.z();

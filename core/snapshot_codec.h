@@ -13,6 +13,8 @@
 #pragma once
 
 #include <cstdint>
+#include <deque>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -44,6 +46,18 @@ struct SnapshotBlock {
   std::vector<uint16_t> observations;   // one per occupied voxel, in voxel order
 };
 
+// Which snapshot of a drone's map: its map_version and payload CRC (a
+// delta's own, for a delta).
+struct SnapshotKey {
+  uint64_t map_version = 0;
+  uint32_t payload_crc32 = 0;
+  bool operator==(const SnapshotKey& o) const {
+    return map_version == o.map_version && payload_crc32 == o.payload_crc32;
+  }
+  bool operator!=(const SnapshotKey& o) const { return !(*this == o); }
+};
+SnapshotKey KeyOf(const v1::VoxelMapSnapshot& snapshot);
+
 struct SnapshotContent {
   SnapshotGeometry geometry;
   uint64_t map_version = 0;
@@ -51,6 +65,34 @@ struct SnapshotContent {
   double distinct_view_angle_rad = 0.0;
   // Blocks in ascending BlockLinearIndex, each at most once.
   std::vector<SnapshotBlock> blocks;
+  // Set: a delta against the snapshot `base` names (VoxelMapSnapshot.base);
+  // `blocks` are the blocks that changed since, every other one is as there.
+  std::optional<SnapshotKey> base;
+};
+
+// `map` (a whole map, at the version `delta` is based on) with the delta's
+// blocks put in: the whole map the delta stands for. INVALID_ARGUMENT, `map`
+// unchanged, when `delta` is no delta, `map` is one, or their grids or
+// versions differ. (The base's CRC is the caller's to check: content has
+// none.)
+absl::Status ApplySnapshotDelta(const SnapshotContent& delta, SnapshotContent* map);
+
+// Resolves one drone's snapshots, full or delta, into whole maps, in the
+// order they were sent (recordings, replays, a resumed mission). Keeps the
+// last `keep` resolved maps, the bases later deltas may name.
+class SnapshotChain {
+ public:
+  explicit SnapshotChain(int keep = 4) : keep_(keep < 1 ? 1 : keep) {}
+  // The whole map `snapshot` stands for; kept as a base for later deltas
+  // when `answered` (a client bases deltas only on snapshots the planner
+  // answered). Errors: DecodeSnapshot's; FAILED_PRECONDITION naming
+  // `field`.base when it is a delta whose base is none of the kept maps.
+  absl::StatusOr<SnapshotContent> Resolve(const v1::VoxelMapSnapshot& snapshot, bool answered = true,
+                                          const std::string& field = "map");
+
+ private:
+  int keep_;
+  std::deque<std::pair<SnapshotKey, SnapshotContent>> kept_;  // most recent last
 };
 
 struct SnapshotCodecOptions {

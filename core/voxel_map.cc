@@ -110,6 +110,7 @@ VoxelMap::Block* VoxelMap::AllocateBlockLocked(int64_t slot) {
   block->state.assign(n, static_cast<uint8_t>(VoxelState::kUnknown));
   block->stamp.assign(n, 0);
   block->hit.assign(n, 0);
+  block->changed_at = change_clock_;
   Block* raw = block.get();
   const auto index = static_cast<int32_t>(blocks_.size());
   blocks_.push_back(std::move(block));
@@ -156,6 +157,7 @@ void VoxelMap::Update(const Eigen::Vector3i& v, bool hit, VoxelState* before, Vo
   const VoxelState new_state = l >= l_occ_ ? VoxelState::kOccupied : VoxelState::kFree;
   b->state[i] = static_cast<uint8_t>(new_state);
   if (old_state != new_state) {
+    MarkChanged(b);
     if (new_state == VoxelState::kOccupied) ++occupied_count_;
     if (old_state == VoxelState::kOccupied) --occupied_count_;
   }
@@ -183,7 +185,13 @@ int VoxelMap::AddObservation(const Eigen::Vector3i& v, const Eigen::Vector3f& ca
   }
   if (static_cast<int>(views.cameras_m.size()) < options_.max_views_per_voxel) {
     views.cameras_m.push_back({camera_m.x(), camera_m.y(), camera_m.z()});
-    if (views.count < 65535) ++views.count;
+    if (views.count < 65535) {
+      ++views.count;
+      if (InMap(v)) {
+        const int32_t index = block_table_[BlockSlot(v)];
+        if (index >= 0) MarkChanged(blocks_[index].get());
+      }
+    }
   }
   return views.count;
 }
@@ -336,6 +344,17 @@ PointCloud3f VoxelMap::SurfacePoints(bool with_normals) const {
 }
 
 SnapshotContent VoxelMap::ToSnapshotContent() const {
+  return SnapshotContentOf([](const Block&) { return true; });
+}
+
+SnapshotContent VoxelMap::ChangedBlocksContent(uint64_t mark, uint64_t* next_mark) {
+  SnapshotContent c = SnapshotContentOf(
+      [mark](const Block& block) { return __atomic_load_n(&block.changed_at, __ATOMIC_RELAXED) > mark; });
+  *next_mark = change_clock_++;
+  return c;
+}
+
+SnapshotContent VoxelMap::SnapshotContentOf(absl::FunctionRef<bool(const Block&)> take) const {
   SnapshotContent c;
   c.geometry.origin_m = origin_m_;
   c.geometry.resolution_m = options_.resolution_m;
@@ -344,8 +363,11 @@ SnapshotContent VoxelMap::ToSnapshotContent() const {
   c.map_version = version_;
   c.distinct_view_distance_m = options_.distinct_view_distance_m;
   c.distinct_view_angle_rad = options_.distinct_view_angle_rad;
-  std::vector<int32_t> order(blocks_.size());
-  for (std::size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int32_t>(i);
+  std::vector<int32_t> order;
+  order.reserve(blocks_.size());
+  for (std::size_t i = 0; i < blocks_.size(); ++i) {
+    if (take(*blocks_[i])) order.push_back(static_cast<int32_t>(i));
+  }
   std::sort(order.begin(), order.end(), [&](int32_t a, int32_t b) { return block_slots_[a] < block_slots_[b]; });
   const int b = options_.block_size_vox, s = block_shift_, m = b - 1;
   c.blocks.reserve(order.size());
@@ -369,6 +391,7 @@ SnapshotContent VoxelMap::ToSnapshotContent() const {
 
 absl::StatusOr<VoxelMap> VoxelMap::FromSnapshotContent(const SnapshotContent& content, VoxelMapOptions options) {
   const SnapshotGeometry& g = content.geometry;
+  if (content.base) return absl::InvalidArgumentError("map: a delta (base set), not a whole map");
   options.resolution_m = g.resolution_m;
   options.block_size_vox = g.block_size_vox;
   options.bounds_m = Bounds3d(g.origin_m, g.origin_m + g.dims_vox.cast<double>() * g.resolution_m);
@@ -383,8 +406,25 @@ absl::StatusOr<VoxelMap> VoxelMap::FromSnapshotContent(const SnapshotContent& co
   return map;
 }
 
+bool VoxelMap::ApplySnapshotDelta(const SnapshotContent& delta) {
+  const SnapshotGeometry& g = delta.geometry;
+  if (!delta.base || delta.base->map_version != version_ || loaded_at_ != mutations_ ||
+      g.block_size_vox != options_.block_size_vox || g.dims_vox != dims_vox_ || g.resolution_m != options_.resolution_m ||
+      g.origin_m != origin_m_) {
+    return false;
+  }
+  const VoxelMapOptions defaults;
+  options_.distinct_view_distance_m =
+      delta.distinct_view_distance_m > 0 ? delta.distinct_view_distance_m : defaults.distinct_view_distance_m;
+  options_.distinct_view_angle_rad =
+      delta.distinct_view_angle_rad > 0 ? delta.distinct_view_angle_rad : defaults.distinct_view_angle_rad;
+  LoadSnapshotBlocks(delta, /*incremental=*/true);
+  return true;
+}
+
 bool VoxelMap::ReloadSnapshotContent(const SnapshotContent& content) {
   const SnapshotGeometry& g = content.geometry;
+  if (content.base) return false;
   if (g.block_size_vox != options_.block_size_vox || g.dims_vox != dims_vox_ || g.resolution_m != options_.resolution_m ||
       g.origin_m != origin_m_) {
     return false;
@@ -422,6 +462,7 @@ void VoxelMap::LoadSnapshotBlocks(const SnapshotContent& content, bool increment
     }
     // (A block a load wrote, or a new one, has stamps 0 already.)
     if (!incremental) std::fill(block->stamp.begin(), block->stamp.end(), 0u);
+    MarkChanged(block);
     std::size_t next_count = 0;
     for (int i = 0; i < n; ++i) {
       const uint8_t before = block->state[i];

@@ -142,10 +142,18 @@ class VoxelMap {
   // The map as snapshot content (states and observation counts); encode it
   // with EncodeSnapshot (snapshot_codec.h).
   SnapshotContent ToSnapshotContent() const;
+  // The blocks whose content (states, counts) may have changed since the
+  // call that returned `mark` in `next_mark` (0: since the map was made, so
+  // every block: the whole map), as content without a base (the caller sets
+  // it): with them put into the content of that time (ApplySnapshotDelta),
+  // ToSnapshotContent() now. A block allocated since counts as changed.
+  // Costs the changed blocks, not the map: a drone's snapshot delta.
+  SnapshotContent ChangedBlocksContent(uint64_t mark, uint64_t* next_mark);
   // A map from decoded snapshot content: occupied voxels at the occupied
   // threshold's log-odds, free ones at the clamp minimum, the counts kept
   // (without the viewpoints themselves). INVALID_ARGUMENT when the content's
-  // block size differs from the options' or the grid does not fit.
+  // block size differs from the options' or the grid does not fit, or it is
+  // a delta.
   static absl::StatusOr<VoxelMap> FromSnapshotContent(const SnapshotContent& content,
                                                       VoxelMapOptions options = {});
   // This map becomes FromSnapshotContent(content) (default options), reusing
@@ -153,6 +161,12 @@ class VoxelMap {
   // map unchanged, when the content's grid differs or it lacks a block this
   // map holds (a map only grows, so a drone's next snapshot holds them all).
   bool ReloadSnapshotContent(const SnapshotContent& content);
+  // The delta's blocks put into this map, which must hold the delta's base as
+  // loaded and untouched since (ReloadSnapshotContent, FromSnapshotContent or
+  // an earlier delta at the base's map_version): true when done, this map
+  // then the whole map the delta stands for. False, the map unchanged, when
+  // `delta` is none, its grid differs, or the map is not at its base.
+  bool ApplySnapshotDelta(const SnapshotContent& delta);
 
   // --- Low-level access for integrators (hot loops) -----------------------
   struct Block;
@@ -184,6 +198,10 @@ class VoxelMap {
   // `incremental`: the map holds the last load untouched since, and blocks
   // whose states and counts are unchanged are skipped.
   void LoadSnapshotBlocks(const SnapshotContent& content, bool incremental);
+  // Snapshot content of the blocks `take` accepts (by Block).
+  SnapshotContent SnapshotContentOf(absl::FunctionRef<bool(const Block&)> take) const;
+  // Marks a block's content changed (safe from several integrator threads).
+  inline void MarkChanged(Block* block) const;
 
   VoxelMapOptions options_;
   Eigen::Vector3d origin_m_ = Eigen::Vector3d::Zero();
@@ -199,6 +217,8 @@ class VoxelMap {
   std::unique_ptr<struct ViewTable> views_;
   int64_t occupied_count_ = 0;
   uint64_t version_ = 0;
+  // Block::changed_at of changes now; ChangedBlocksContent moves it on.
+  uint64_t change_clock_ = 1;
   uint32_t stamp_ = 0;  // integration frame counter (Block::stamp)
   // Changes other than snapshot loads (Update, AddObservation, BumpVersion),
   // and their number at the end of the last load (none: max).
@@ -216,6 +236,13 @@ struct VoxelMap::Block {
   std::vector<uint8_t> state;      // VoxelState
   std::vector<uint32_t> stamp;     // last integration frame that touched the voxel
   std::vector<uint8_t> hit;        // 1 once a ray has ended in the voxel (DepthIntegrator)
+  // VoxelMap::change_clock_ when a state or count in it last changed (or
+  // when it was allocated); written with relaxed atomic stores.
+  uint64_t changed_at = 0;
 };
+
+inline void VoxelMap::MarkChanged(Block* block) const {
+  __atomic_store_n(&block->changed_at, change_clock_, __ATOMIC_RELAXED);
+}
 
 }  // namespace predrecon

@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cstring>
 
+#include "absl/strings/str_cat.h"
+
 namespace predrecon::planner {
 namespace {
 
@@ -36,6 +38,32 @@ OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content) {
     out.blocks.push_back(g.BlockLinearIndex(block.index));
     out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
   }
+  return out;
+}
+
+OccupiedVoxels OccupiedVoxelsWithDelta(const OccupiedVoxels& before, const SnapshotContent& delta) {
+  OccupiedVoxels out;
+  const SnapshotGeometry& g = delta.geometry;
+  const int per_block = g.VoxelsPerBlock();
+  out.begin.push_back(0);
+  std::size_t i = 0;
+  auto copy_before = [&](std::size_t k) {
+    out.offsets.insert(out.offsets.end(), before.offsets.begin() + before.begin[k],
+                       before.offsets.begin() + before.begin[k + 1]);
+    out.blocks.push_back(before.blocks[k]);
+    out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
+  };
+  for (const SnapshotBlock& block : delta.blocks) {
+    const int64_t at = g.BlockLinearIndex(block.index);
+    for (; i < before.blocks.size() && before.blocks[i] < at; ++i) copy_before(i);
+    if (i < before.blocks.size() && before.blocks[i] == at) ++i;  // replaced by the delta's
+    if (block.observations.empty()) continue;
+    for (int v = 0; v < per_block; ++v)
+      if (block.states[v] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out.offsets.push_back(static_cast<uint16_t>(v));
+    out.blocks.push_back(at);
+    out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
+  }
+  for (; i < before.blocks.size(); ++i) copy_before(i);
   return out;
 }
 
@@ -125,6 +153,33 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
     return absl::OkStatus();
   }
   auto t = Clock::now();
+  if (content.base) {
+    // A delta: on the map it is based on, or not at all (the client sends the whole map then).
+    const bool at_base = compatible && SnapshotKey{map_version_, crc32_} == *content.base;
+    if (!at_base || !map_->ApplySnapshotDelta(content)) {
+      return absl::FailedPreconditionError(absl::StrCat(
+          "map.base: this planner holds no map of the drone at map_version ", content.base->map_version,
+          " with payload CRC ", content.base->payload_crc32,
+          " (a restarted planner, another replica or an evicted cache): send the whole snapshot"));
+    }
+    s.decode_ms = Ms(t, Clock::now());
+    t = Clock::now();
+    OccupiedVoxels occupied = OccupiedVoxelsWithDelta(occupied_, content);
+    std::vector<Eigen::Vector3i> newly_occupied, newly_freed;
+    DiffOccupied(occupied_, occupied, content.geometry, &newly_occupied, &newly_freed);
+    s.diff_ms = Ms(t, Clock::now());
+    t = Clock::now();
+    esdf_->Update(newly_occupied, newly_freed);
+    s.kind = MapSyncStats::Kind::kUpdated;
+    s.newly_occupied = static_cast<int64_t>(newly_occupied.size());
+    s.newly_freed = static_cast<int64_t>(newly_freed.size());
+    s.esdf_ms = Ms(t, Clock::now());
+    occupied_ = std::move(occupied);
+    occupied_list_ = ListOccupied(occupied_, content.geometry);
+    map_version_ = content.map_version;
+    crc32_ = crc32;
+    return absl::OkStatus();
+  }
   // The new map in place of the old one where it can be (the ESDF keeps
   // pointing at *map_), else built afresh.
   const bool reloaded = compatible && map_->ReloadSnapshotContent(content);

@@ -60,6 +60,9 @@ struct OccupiedVoxels {
   std::vector<uint16_t> offsets;
 };
 OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content);
+// `before` (a whole map's) with the blocks of `delta` (a snapshot delta on
+// that map) put in: OccupiedVoxelsOf the whole map the delta stands for.
+OccupiedVoxels OccupiedVoxelsWithDelta(const OccupiedVoxels& before, const SnapshotContent& delta);
 // Their voxel indices of `geometry`, in order: for a decoded snapshot (blocks
 // in ascending linear index), the map's OccupiedVoxels().
 std::vector<Eigen::Vector3i> ListOccupied(const OccupiedVoxels& occupied, const SnapshotGeometry& geometry);
@@ -77,8 +80,12 @@ class DroneMapState {
   // Brings map() and esdf() to `content` (crc32: the snapshot's payload
   // CRC, 0 when unknown): nothing when it is the same snapshot again, an
   // incremental ESDF update when the grid and the ESDF options are the same
-  // as last time, else a full build. Errors: those of
-  // VoxelMap::FromSnapshotContent and Esdf::Create (the state is then empty).
+  // as last time, else a full build. A delta (content.base set) applies to
+  // the map it is based on (same map_version and CRC as the last sync), and
+  // updates the ESDF from its blocks alone. Errors: those of
+  // VoxelMap::FromSnapshotContent and Esdf::Create (the state is then
+  // empty); FAILED_PRECONDITION naming map.base for a delta on a map this
+  // state does not hold (the state unchanged).
   absl::Status Sync(const SnapshotContent& content, uint32_t crc32, const EsdfOptions& esdf_options,
                     MapSyncStats* stats = nullptr);
   bool has_map() const { return map_ != nullptr; }

@@ -138,6 +138,7 @@ int Run() {
   }
   std::atomic<std::size_t> next{0}, done{0};
   std::mutex mu;
+  int64_t whole_map_retries = 0;  // map deltas sent again whole (guarded by mu)
   const auto t0 = std::chrono::steady_clock::now();
   auto worker = [&] {
     for (std::size_t job; (job = next.fetch_add(1)) < jobs;) {
@@ -148,7 +149,18 @@ int Run() {
       request.set_request_id(absl::StrCat(request.request_id(), "/replan", run));
       const auto start = std::chrono::steady_clock::now();
       auto response = (*services)->Plan(request, absl::Seconds(absl::GetFlag(FLAGS_timeout_s)));
-      const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      auto ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+      if (request.map().has_base() && !response.ok() &&
+          response.status().code() == absl::StatusCode::kFailedPrecondition) {
+        // A map delta on a snapshot this planner does not hold (replayed out of
+        // order, or in parallel): the whole map, as the flight client does.
+        *request.mutable_map() = mission->WholeMap(c);
+        const auto again = std::chrono::steady_clock::now();
+        response = (*services)->Plan(request, absl::Seconds(absl::GetFlag(FLAGS_timeout_s)));
+        ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - again).count();
+        std::lock_guard<std::mutex> lock(mu);
+        ++whole_map_retries;
+      }
       {
         std::lock_guard<std::mutex> lock(mu);
         Replanned& r = results[c];
@@ -204,7 +216,12 @@ int Run() {
       latencies.push_back(r.latency_ms[run]);
     }
     if (!r.error.empty() && failed++ == 0) first_error = r.error;
-    *cycle.mutable_plan_response() = r.response;
+    // Only answered cycles carry a response: the bases of later map deltas (ReadRecordedMission).
+    if (r.error.empty()) {
+      *cycle.mutable_plan_response() = r.response;
+    } else {
+      cycle.clear_plan_response();
+    }
     cycle.set_plan_latency_ms(r.latency_ms[0]);
     if (absl::Status s = (*writer)->Append(cycle); !s.ok()) {
       std::fprintf(stderr, "predrecon-replan: %s\n", s.ToString().c_str());
@@ -237,6 +254,12 @@ int Run() {
   }
   absl::StrAppendFormat(&md, "| round trip (client) | %.2f | %.2f | | |\n", Percentile(latencies, 0.5),
                         Percentile(latencies, 0.95));
+  if (whole_map_retries > 0) {
+    absl::StrAppendFormat(&md,
+                          "\n%d map deltas were sent again as whole maps (the planner lacked their base: replayed "
+                          "out of order or in parallel); their round trip is the second call's.\n",
+                          whole_map_retries);
+  }
   if (failed > 0) {
     absl::StrAppendFormat(&md, "\n%d of %zu requests failed (see timings.csv); the first: %s\n", failed, cycles.size(),
                           first_error);

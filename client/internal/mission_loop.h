@@ -179,6 +179,11 @@ class Mission {
   std::string stop_reason_;
   double planned_length_m_ = 0.0;
   int64_t last_snapshot_bytes_ = 0;
+  // The snapshot the planner answered last (what a delta is based on) and
+  // the map's change mark when it was taken; none: send the whole map.
+  std::optional<SnapshotKey> planner_has_;
+  uint64_t planner_has_mark_ = 0;
+  int64_t snapshot_deltas_sent_ = 0, snapshot_delta_misses_ = 0;
   double compute_in_flight_s_ = 0.0;
 
   // Capture and outputs.

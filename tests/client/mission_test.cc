@@ -31,6 +31,9 @@
 #include "core/mission_config.h"
 #include "core/proto_convert.h"
 #include "core/recorded_mission.h"
+#include "planner_service/drone_cache.h"
+#include "planner_service/hierarchical_planner.h"
+#include "planner_service/planner_grpc_service.h"
 #include "planner_service/planner.h"
 #include "server/server.h"
 #include "sim/building_generator.h"
@@ -163,6 +166,53 @@ class ScriptedPlanner : public planner::Planner {
   std::vector<double> times_;
   const int no_path_, moves_;
   std::atomic<int> calls_{0};
+};
+
+// A planner that keeps the drone's map as the real one does (DroneMapState:
+// whole snapshots and deltas on the map it holds) but forgets it before every
+// third request, as a restarted planner or another replica would. Flies
+// `moves` nudges, then COMPLETE.
+class ForgetfulPlanner : public planner::Planner {
+ public:
+  explicit ForgetfulPlanner(int moves) : moves_(moves) {}
+  absl::StatusOr<v1::PlanResponse> Plan(const planner::PlanInput& in, const StopCondition&) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    const int call = calls_++;
+    if (call % 3 == 2) state_ = std::make_unique<planner::DroneMapState>();
+    deltas_ += in.map.base.has_value();
+    if (absl::Status s = state_->Sync(in.map, in.map_crc32, EsdfOptions()); !s.ok()) {
+      ++refused_;
+      last_refused_ = in.request_id;
+      return s;
+    }
+    if (!in.map.base && in.request_id == last_refused_) ++whole_after_refusal_;
+    occupied_.push_back(state_->map().occupied_count());
+    v1::PlanResponse r;
+    if (moves_-- > 0) {
+      r.set_status(v1::PLAN_STATUS_OK);
+      *r.mutable_trajectory() = Nudge(in, 0.5);
+    } else {
+      r.set_status(v1::PLAN_STATUS_COMPLETE);
+      r.set_complete(true);
+    }
+    return r;
+  }
+  int deltas() { return Locked(deltas_); }
+  int refused() { return Locked(refused_); }
+  int whole_after_refusal() { return Locked(whole_after_refusal_); }
+  std::vector<int64_t> occupied() { return Locked(occupied_); }
+
+ private:
+  template <typename T>
+  T Locked(const T& value) {
+    std::lock_guard<std::mutex> lock(mu_);
+    return value;
+  }
+  std::mutex mu_;
+  std::unique_ptr<planner::DroneMapState> state_ = std::make_unique<planner::DroneMapState>();
+  int calls_ = 0, moves_, deltas_ = 0, refused_ = 0, whole_after_refusal_ = 0;
+  std::string last_refused_;
+  std::vector<int64_t> occupied_;
 };
 
 // A planner whose first trajectory flies straight through the building (the
@@ -405,6 +455,38 @@ TEST(MissionTest, CoversTheBoxHouseEndToEnd) {
     ++cycles;
   }
   EXPECT_EQ(cycles, result->planning_cycles);
+  // Replayed, the recording gives the plans the mission got: its map deltas
+  // on a planner that follows the drone as the mission's did, and the whole
+  // maps they stand for on one that starts afresh for every request.
+  auto recorded = ReadRecordedMission(out + "/mission.prmission");
+  ASSERT_TRUE(recorded.ok()) << recorded.status();
+  auto following = planner::MakeHierarchicalPlanner();
+  planner::HierarchicalPlannerOptions no_cache;
+  no_cache.cache_drones = 0;
+  auto afresh = planner::MakeHierarchicalPlanner(no_cache);
+  int deltas = 0, replayed = 0;
+  const auto without_timings = [](absl::StatusOr<v1::PlanResponse> r) {
+    EXPECT_TRUE(r.ok()) << r.status();
+    if (!r.ok()) return std::string();
+    r->clear_timings();
+    return r->SerializeAsString();
+  };
+  for (std::size_t i = 0; i < recorded->cycles.size() && replayed < 12; ++i) {
+    const v1::RecordedPlanningCycle& c = recorded->cycles[i];
+    if (!c.has_plan_response()) continue;
+    deltas += c.plan_request().map().has_base();
+    v1::PlanResponse expected = c.plan_response();
+    expected.clear_timings();
+    EXPECT_EQ(without_timings(planner::PlanFromRequest(*following, c.plan_request(), {}, StopCondition())),
+              expected.SerializeAsString())
+        << "cycle " << i;
+    v1::PlanRequest whole = c.plan_request();
+    *whole.mutable_map() = recorded->WholeMap(i);
+    EXPECT_EQ(without_timings(planner::PlanFromRequest(*afresh, whole, {}, StopCondition())), expected.SerializeAsString())
+        << "cycle " << i;
+    ++replayed;
+  }
+  EXPECT_GE(deltas, replayed - 1);
   const double wall_s = absl::ToDoubleSeconds(absl::Now() - start);
   EXPECT_LT(wall_s, 600.0) << "far slower than measured (docs/mission.md)";
 }
@@ -845,6 +927,57 @@ TEST(MissionTest, SendsTheMissionStateBackUnchanged) {
   EXPECT_EQ(given_up.at("regions").number_value(), 2);
   EXPECT_EQ(given_up.at("unreachable").number_value(), 1);
   EXPECT_EQ(given_up.at("no_viewpoint").number_value(), 1);
+}
+
+// The map goes as a delta on the snapshot the planner answered last; a
+// planner that lacks it says so and gets the whole map at once, in the same
+// cycle (no failed cycle, no hover).
+TEST(MissionTest, SendsMapDeltasAndTheWholeMapWhenThePlannerLacksTheBase) {
+  const sim::Scene scene = BoxHouse();
+  std::vector<std::string> log;
+  MissionOptions o = FastOptions(scene, TempFolder("deltas"), &log);
+  o.write_pictures = false;
+  o.capture.write_images = false;
+  ForgetfulPlanner planner(/*moves=*/8);
+  auto result = FlyWith(scene, o, &planner, nullptr);
+  ASSERT_TRUE(result.ok()) << result.status();
+  EXPECT_TRUE(result->completed) << result->stop_reason;
+  EXPECT_EQ(result->planning_cycles, 9);
+  // Every cycle after the first sent a delta; every third call (retries
+  // counted) found the planner without its base: cycles 2, 4, 6 and 8.
+  EXPECT_EQ(planner.deltas(), 8);
+  EXPECT_EQ(planner.refused(), 4);
+  EXPECT_EQ(planner.whole_after_refusal(), planner.refused());
+  // The map the planner holds grows as the drone's does.
+  const std::vector<int64_t> occupied = planner.occupied();
+  ASSERT_EQ(occupied.size(), 9u);
+  EXPECT_GT(occupied.back(), occupied.front());
+  const google::protobuf::Struct report = ReadJson(o.out_dir + "/report.json");
+  SKIP_STRUCT_CHECKS_UNDER_TSAN();
+  const auto& map = report.fields().at("map").struct_value().fields();
+  EXPECT_EQ(map.at("snapshot_deltas").number_value(), planner.deltas());
+  EXPECT_EQ(map.at("snapshot_delta_misses").number_value(), planner.refused());
+  // The recording resolves every delta into the whole map it stood for.
+  auto recorded = ReadRecordedMission(o.out_dir + "/mission.prmission");
+  ASSERT_TRUE(recorded.ok()) << recorded.status();
+  EXPECT_TRUE(recorded->truncated.ok()) << recorded->truncated;
+  int recorded_deltas = 0;
+  for (std::size_t i = 0; i < recorded->cycles.size(); ++i) {
+    recorded_deltas += recorded->cycles[i].plan_request().map().has_base();
+    EXPECT_FALSE(recorded->WholeMap(i).has_base());
+    EXPECT_GE(recorded->WholeMap(i).block_count(), recorded->cycles[i].plan_request().map().block_count());
+  }
+  EXPECT_EQ(recorded_deltas, planner.deltas() - planner.refused());
+
+  // Off: the whole map every time.
+  MissionOptions whole = FastOptions(scene, TempFolder("no_deltas"), &log);
+  whole.write_pictures = false;
+  whole.capture.write_images = false;
+  whole.snapshot_deltas = false;
+  ForgetfulPlanner other(/*moves=*/8);
+  ASSERT_TRUE(FlyWith(scene, whole, &other, nullptr).ok());
+  EXPECT_EQ(other.deltas(), 0);
+  EXPECT_EQ(other.refused(), 0);
 }
 
 // SPM UNAVAILABLE (still loading): the planner is asked to explore, without a

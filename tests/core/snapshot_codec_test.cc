@@ -148,6 +148,103 @@ TEST(SnapshotCodecTest, TruncatedAndInconsistentHeadersAreRejected) {
   EXPECT_FALSE(DecodeSnapshot(bad).ok());
 }
 
+TEST(SnapshotCodecTest, ADeltaKeepsItsBaseAndAppliesToIt) {
+  const SnapshotContent base = SmallMapContent();  // blocks (0,0,0), (1,0,0), (0,1,0), (1,1,0)
+  SnapshotContent delta;
+  delta.geometry = base.geometry;
+  delta.map_version = base.map_version + 3;
+  delta.distinct_view_distance_m = base.distinct_view_distance_m;
+  delta.distinct_view_angle_rad = base.distinct_view_angle_rad;
+  delta.base = SnapshotKey{base.map_version, 0xabcdef01u};
+  // One block changed (its surface gone) and two new ones above the others.
+  SnapshotBlock changed = base.blocks[1];
+  std::fill(changed.states.begin(), changed.states.end(), static_cast<uint8_t>(VoxelStateCode::kFree));
+  changed.observations.clear();
+  SnapshotBlock inserted;
+  inserted.states.assign(512, static_cast<uint8_t>(VoxelStateCode::kOccupied));
+  inserted.observations.assign(512, 3);
+  SnapshotContent other = base;  // a grid with a second layer of blocks, for the new ones
+  other.geometry.dims_vox = {16, 16, 16};
+  delta.geometry = other.geometry;
+  SnapshotBlock above = inserted;
+  above.index = {0, 0, 1};
+  SnapshotBlock above_last = inserted;
+  above_last.index = {1, 1, 1};
+  delta.blocks = {changed, above, above_last};
+
+  auto encoded = EncodeSnapshot(delta);
+  ASSERT_TRUE(encoded.ok()) << encoded.status();
+  ASSERT_TRUE(encoded->has_base());
+  EXPECT_EQ(encoded->base().map_version(), base.map_version);
+  EXPECT_EQ(encoded->base().payload_crc32(), 0xabcdef01u);
+  EXPECT_EQ(encoded->block_count(), 3u);
+  auto decoded = DecodeSnapshot(*encoded);
+  ASSERT_TRUE(decoded.ok()) << decoded.status();
+  ASSERT_TRUE(decoded->base.has_value());
+  EXPECT_EQ(*decoded->base, *delta.base);
+  ExpectSameContent(*decoded, delta);
+
+  SnapshotContent whole = other;
+  ASSERT_TRUE(ApplySnapshotDelta(*decoded, &whole).ok());
+  EXPECT_FALSE(whole.base.has_value());
+  EXPECT_EQ(whole.map_version, delta.map_version);
+  ASSERT_EQ(whole.blocks.size(), 6u);
+  const std::vector<Eigen::Vector3i> order = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}, {0, 0, 1}, {1, 1, 1}};
+  for (std::size_t i = 0; i < order.size(); ++i) EXPECT_EQ(whole.blocks[i].index, order[i]) << i;
+  EXPECT_EQ(whole.blocks[1].states, changed.states);
+  EXPECT_TRUE(whole.blocks[1].observations.empty());
+  EXPECT_EQ(whole.blocks[0].states, base.blocks[0].states);
+  EXPECT_EQ(whole.blocks[5].observations, inserted.observations);
+  EXPECT_TRUE(EncodeSnapshot(whole).ok());
+
+  // Refused, the map unchanged: another version, another grid, a delta as
+  // the map, a whole map as the delta.
+  SnapshotContent at_other_version = other;
+  at_other_version.map_version += 1;
+  EXPECT_EQ(ApplySnapshotDelta(delta, &at_other_version).code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_EQ(at_other_version.blocks.size(), 4u);
+  SnapshotContent small = base;
+  EXPECT_THAT(ApplySnapshotDelta(delta, &small).message(), HasSubstr("grid"));
+  SnapshotContent as_map = delta;
+  EXPECT_EQ(ApplySnapshotDelta(delta, &as_map).code(), absl::StatusCode::kInvalidArgument);
+  SnapshotContent target = other;
+  EXPECT_EQ(ApplySnapshotDelta(other, &target).code(), absl::StatusCode::kInvalidArgument);
+}
+
+TEST(SnapshotCodecTest, AChainResolvesDeltasOnAnsweredSnapshotsOnly) {
+  SnapshotContent first = SmallMapContent();
+  auto first_wire = EncodeSnapshot(first);
+  ASSERT_TRUE(first_wire.ok());
+  SnapshotContent delta = first;
+  delta.map_version = first.map_version + 1;
+  delta.blocks = {first.blocks[2]};
+  delta.blocks[0].states[100] = static_cast<uint8_t>(VoxelStateCode::kUnknown);
+  delta.base = KeyOf(*first_wire);
+  auto delta_wire = EncodeSnapshot(delta);
+  ASSERT_TRUE(delta_wire.ok());
+
+  SnapshotChain chain;
+  ASSERT_TRUE(chain.Resolve(*first_wire).ok());
+  auto whole = chain.Resolve(*delta_wire);
+  ASSERT_TRUE(whole.ok()) << whole.status();
+  SnapshotContent expected = first;
+  expected.map_version = delta.map_version;
+  expected.blocks[2] = delta.blocks[0];
+  ExpectSameContent(*whole, expected);
+
+  // A delta on a snapshot the chain never saw answered: FAILED_PRECONDITION naming the field.
+  SnapshotChain unanswered;
+  ASSERT_TRUE(unanswered.Resolve(*first_wire, /*answered=*/false).ok());
+  auto missing = unanswered.Resolve(*delta_wire, true, "plan_request.map");
+  EXPECT_EQ(missing.status().code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_THAT(missing.status().message(), HasSubstr("plan_request.map.base"));
+  // Only the last `keep` answered maps are kept.
+  SnapshotChain short_memory(1);
+  ASSERT_TRUE(short_memory.Resolve(*first_wire).ok());
+  ASSERT_TRUE(short_memory.Resolve(*delta_wire).ok());
+  EXPECT_EQ(short_memory.Resolve(*delta_wire).status().code(), absl::StatusCode::kFailedPrecondition);
+}
+
 TEST(SnapshotCodecTest, EmptyMapEncodes) {
   SnapshotContent c;
   c.geometry.dims_vox = {10, 10, 10};

@@ -187,6 +187,70 @@ TEST(VoxelMapTest, SnapshotRoundTripIsExact) {
   EXPECT_EQ(EncodeSnapshot(back->ToSnapshotContent())->payload(), snapshot->payload());
 }
 
+TEST(VoxelMapTest, ChangedBlocksPutIntoTheLastSnapshotGiveTheMapNow) {
+  auto map = VoxelMap::Create(SmallOptions());
+  ASSERT_TRUE(map.ok());
+  DepthIntegrator integrator;  // several threads on a multi-core machine
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(integrator.Integrate(WallFrame(At(0.05, 0.05, 2.05), 5.05), &*map).ok());
+  uint64_t mark = 0;
+  SnapshotContent whole = map->ChangedBlocksContent(0, &mark);
+  EXPECT_EQ(EncodeSnapshot(whole)->payload(), EncodeSnapshot(map->ToSnapshotContent())->payload());
+  auto receiver = VoxelMap::FromSnapshotContent(whole);  // what a planner holds
+  ASSERT_TRUE(receiver.ok());
+
+  for (int round = 0; round < 3; ++round) {
+    for (int i = 0; i < 2; ++i) {
+      ASSERT_TRUE(integrator.Integrate(WallFrame(At(0.05, 3.05 - round, 3.05, 0.3), 6.05), &*map).ok());
+      ASSERT_TRUE(integrator.Integrate(WallFrame(At(1.05 + round, -2.05, 1.55, -0.2), 5.05), &*map).ok());
+    }
+    uint64_t next = 0;
+    SnapshotContent delta = map->ChangedBlocksContent(mark, &next);
+    EXPECT_GT(next, mark);
+    ASSERT_GT(delta.blocks.size(), 0u);
+    EXPECT_LT(delta.blocks.size(), static_cast<std::size_t>(map->allocated_blocks())) << round;
+    delta.base = SnapshotKey{whole.map_version, 1};
+    ASSERT_TRUE(ApplySnapshotDelta(delta, &whole).ok());
+    const std::string now = EncodeSnapshot(map->ToSnapshotContent())->payload();
+    ASSERT_EQ(EncodeSnapshot(whole)->payload(), now) << round;
+    ASSERT_TRUE(receiver->ApplySnapshotDelta(delta)) << round;
+    EXPECT_EQ(EncodeSnapshot(receiver->ToSnapshotContent())->payload(), now) << round;
+    EXPECT_EQ(receiver->occupied_count(), map->occupied_count());
+    EXPECT_EQ(receiver->version(), map->version());
+    // The same delta again: the receiver is past its base now.
+    EXPECT_FALSE(receiver->ApplySnapshotDelta(delta));
+    mark = next;
+  }
+
+  // Nothing changed: no block. A new viewpoint of one surface voxel (its
+  // count) or a voxel's state by Update: that voxel's block alone.
+  uint64_t next = 0;
+  EXPECT_TRUE(map->ChangedBlocksContent(mark, &next).blocks.empty());
+  mark = next;
+  const Eigen::Vector3i surface = map->OccupiedVoxels().front();
+  const int count = map->ObservationCount(surface);
+  ASSERT_GT(map->AddObservation(surface, Eigen::Vector3f(-0.9f, 5.9f, 0.2f)), count);
+  SnapshotContent one = map->ChangedBlocksContent(mark, &next);
+  ASSERT_EQ(one.blocks.size(), 1u);
+  EXPECT_EQ(one.blocks[0].index, Eigen::Vector3i(surface / map->block_size()));
+  mark = next;
+  const Eigen::Vector3i free_voxel = map->VoxelsInState(VoxelState::kFree).back();
+  VoxelState before, after;
+  for (int k = 0; k < 12 && map->State(free_voxel) == VoxelState::kFree; ++k) map->Update(free_voxel, true, &before, &after);
+  ASSERT_EQ(map->State(free_voxel), VoxelState::kOccupied);
+  one = map->ChangedBlocksContent(mark, &next);
+  ASSERT_EQ(one.blocks.size(), 1u);
+  EXPECT_EQ(one.blocks[0].index, Eigen::Vector3i(free_voxel / map->block_size()));
+
+  // A delta is no whole map: refused where one is needed.
+  one.base = SnapshotKey{1, 1};
+  EXPECT_FALSE(VoxelMap::FromSnapshotContent(one).ok());
+  EXPECT_FALSE(receiver->ReloadSnapshotContent(one));
+  // Nor does it apply to a map changed since its last load.
+  receiver->Update(free_voxel, true, &before, &after);
+  one.base = SnapshotKey{receiver->version(), 1};
+  EXPECT_FALSE(receiver->ApplySnapshotDelta(one));
+}
+
 TEST(VoxelMapTest, ReloadingASnapshotGivesTheMapDecodedAfresh) {
   auto map = VoxelMap::Create(SmallOptions());
   ASSERT_TRUE(map.ok());

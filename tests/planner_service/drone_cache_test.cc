@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include "core/depth_integrator.h"
+#include "core/snapshot_codec.h"
 #include "sim/building_generator.h"
 #include "sim/renderer.h"
 
@@ -24,6 +25,7 @@ class DroneCacheTest : public ::testing::Test {
     ASSERT_TRUE(map.ok());
     DepthIntegrator integrator;
     const PinholeCamera camera = PinholeCamera::FromFov(160, 120, M_PI / 3, 46.8 * M_PI / 180, 0.25, 11.0);
+    uint64_t mark = 0;
     // Around the house: a snapshot after each stretch of frames.
     for (int i = 0; i < 12; ++i) {
       const double a = -M_PI / 2 + i * M_PI / 8;
@@ -33,7 +35,12 @@ class DroneCacheTest : public ::testing::Test {
       auto frame = renderer->RenderDepth(camera, CameraPoseInWorld(pose));
       ASSERT_TRUE(frame.ok());
       ASSERT_TRUE(integrator.Integrate(*frame, &*map).ok());
-      if (i % 4 == 3) snapshots_.push_back(map->ToSnapshotContent());
+      if (i % 4 == 3) {
+        snapshots_.push_back(map->ToSnapshotContent());
+        uint64_t next = 0;
+        deltas_.push_back(map->ChangedBlocksContent(mark, &next));
+        mark = next;
+      }
     }
   }
 
@@ -55,6 +62,8 @@ class DroneCacheTest : public ::testing::Test {
   }
 
   std::vector<SnapshotContent> snapshots_;
+  // The blocks changed since the snapshot before (the first: every block).
+  std::vector<SnapshotContent> deltas_;
 };
 
 TEST_F(DroneCacheTest, TheIncrementalEsdfEqualsARebuild) {
@@ -112,6 +121,85 @@ TEST_F(DroneCacheTest, FreedVoxelsInsideABlockAreFound) {
   ASSERT_TRUE(state.Sync(after, 2, options, &stats).ok());
   EXPECT_EQ(stats.newly_freed, 5);
   for (const Eigen::Vector3i& v : removed) EXPECT_FALSE(state.map().IsOccupied(v));
+  ExpectSameAsRebuilt(state, options);
+}
+
+TEST_F(DroneCacheTest, ADeltaOnTheLastSnapshotGivesTheWholeSnapshotsMapAndEsdf) {
+  EsdfOptions options;
+  DroneMapState by_delta, whole;
+  MapSyncStats stats;
+  ASSERT_TRUE(by_delta.Sync(snapshots_[0], 100, options).ok());
+  for (int k = 1; k < 3; ++k) {
+    SnapshotContent delta = deltas_[k];
+    ASSERT_LT(delta.blocks.size(), snapshots_[k].blocks.size());
+    ASSERT_GT(delta.blocks.size(), 0u);
+    delta.base = SnapshotKey{snapshots_[k - 1].map_version, static_cast<uint32_t>(100 + k - 1)};
+    ASSERT_TRUE(by_delta.Sync(delta, 100 + k, options, &stats).ok());
+    EXPECT_EQ(stats.kind, MapSyncStats::Kind::kUpdated);
+    EXPECT_GT(stats.newly_occupied, 0);
+    ASSERT_TRUE(whole.Sync(snapshots_[k], 200 + k, options).ok());
+    EXPECT_EQ(by_delta.occupied_voxels(), whole.occupied_voxels());
+    EXPECT_EQ(by_delta.occupied_voxels(), by_delta.map().OccupiedVoxels());
+    EXPECT_EQ(by_delta.map().version(), snapshots_[k].map_version);
+    EXPECT_EQ(EncodeSnapshot(by_delta.map().ToSnapshotContent())->payload(),
+              EncodeSnapshot(whole.map().ToSnapshotContent())->payload());
+    ExpectSameAsRebuilt(by_delta, options);
+  }
+  // The same delta again is the same snapshot: reused.
+  SnapshotContent again = deltas_[2];
+  again.base = SnapshotKey{snapshots_[1].map_version, 101};
+  ASSERT_TRUE(by_delta.Sync(again, 102, options, &stats).ok());
+  EXPECT_EQ(stats.kind, MapSyncStats::Kind::kReused);
+  // A delta on a map the state does not hold (another CRC, another version,
+  // or no map at all) is refused, naming the field, and changes nothing.
+  SnapshotContent wrong = deltas_[2];
+  wrong.map_version += 1;
+  wrong.base = SnapshotKey{snapshots_[2].map_version, 999};
+  absl::Status refused = by_delta.Sync(wrong, 103, options);
+  EXPECT_EQ(refused.code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_NE(refused.message().find("map.base"), std::string::npos) << refused;
+  EXPECT_EQ(by_delta.map().version(), snapshots_[2].map_version);
+  wrong.base = SnapshotKey{snapshots_[0].map_version, 100};
+  EXPECT_EQ(by_delta.Sync(wrong, 103, options).code(), absl::StatusCode::kFailedPrecondition);
+  DroneMapState empty;
+  EXPECT_EQ(empty.Sync(again, 102, options).code(), absl::StatusCode::kFailedPrecondition);
+  EXPECT_FALSE(empty.has_map());
+  // A whole snapshot after deltas is as good as ever.
+  ASSERT_TRUE(by_delta.Sync(snapshots_[0], 300, options, &stats).ok());
+  EXPECT_EQ(stats.kind, MapSyncStats::Kind::kUpdated);
+  EXPECT_EQ(by_delta.occupied_voxels(), by_delta.map().OccupiedVoxels());
+  ExpectSameAsRebuilt(by_delta, options);
+}
+
+TEST_F(DroneCacheTest, ADeltaThatEmptiesABlockOfItsSurfaceFreesItsVoxels) {
+  const SnapshotContent& before = snapshots_[2];
+  SnapshotContent delta = before;
+  delta.blocks.clear();
+  delta.map_version = before.map_version + 1;
+  delta.base = SnapshotKey{before.map_version, 5};
+  std::size_t freed = 0;
+  for (const SnapshotBlock& block : before.blocks) {
+    if (block.observations.size() < 3) continue;
+    SnapshotBlock emptied = block;
+    for (uint8_t& state : emptied.states)
+      if (state == static_cast<uint8_t>(VoxelStateCode::kOccupied)) state = static_cast<uint8_t>(VoxelStateCode::kFree);
+    emptied.observations.clear();
+    freed += block.observations.size();
+    delta.blocks.push_back(std::move(emptied));
+    if (delta.blocks.size() == 2) break;
+  }
+  ASSERT_EQ(delta.blocks.size(), 2u);
+  EsdfOptions options;
+  DroneMapState state;
+  ASSERT_TRUE(state.Sync(before, 5, options).ok());
+  MapSyncStats stats;
+  ASSERT_TRUE(state.Sync(delta, 6, options, &stats).ok());
+  EXPECT_EQ(stats.newly_freed, static_cast<int64_t>(freed));
+  EXPECT_EQ(stats.newly_occupied, 0);
+  std::size_t occupied_before = 0;
+  for (const SnapshotBlock& block : before.blocks) occupied_before += block.observations.size();
+  EXPECT_EQ(state.map().occupied_count(), static_cast<int64_t>(occupied_before - freed));
+  EXPECT_EQ(state.occupied_voxels(), state.map().OccupiedVoxels());
   ExpectSameAsRebuilt(state, options);
 }
 

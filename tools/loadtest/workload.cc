@@ -58,6 +58,9 @@ absl::StatusOr<Recording> LoadRecording(const std::string& path, const WorkloadO
       v1::PlanRequest* q = cycle.mutable_plan_request();
       q->clear_drone_id();
       q->clear_request_id();
+      // Whole maps: virtual drones start anywhere in a recording and loop it,
+      // so no planner holds a delta's base (the load is the whole map's cost).
+      if (q->map().has_base()) *q->mutable_map() = mission->WholeMap(c);
       r.calls.push_back({Rpc::kPlan, t, q->SerializeAsString()});
     }
   }
