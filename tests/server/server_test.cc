@@ -67,7 +67,9 @@ class SlowPlanner : public planner::Planner {
     const absl::Time end = absl::Now() + work_;
     while (absl::Now() < end) {
       if (absl::Status s = stop.Check("planning"); !s.ok()) {
+        stop_code_ = s.code();
         stopped_early_ = true;
+        stopped_.Notify();
         return s;
       }
       absl::SleepFor(absl::Milliseconds(5));
@@ -79,10 +81,14 @@ class SlowPlanner : public planner::Planner {
   }
   void WaitStarted() { started_.WaitForNotification(); }
   bool stopped_early() const { return stopped_early_; }
+  // True when the plan stopped early within `timeout`.
+  bool WaitStopped(absl::Duration timeout) { return stopped_.WaitForNotificationWithTimeout(timeout); }
+  absl::StatusCode stop_code() const { return stop_code_; }
 
  private:
   absl::Duration work_;
-  absl::Notification started_;
+  absl::Notification started_, stopped_;
+  std::atomic<absl::StatusCode> stop_code_{absl::StatusCode::kOk};
   std::atomic<bool> stopped_early_{false};
 };
 
@@ -463,6 +469,29 @@ TEST(ServerTest, GracefulShutdownDrainsACallInFlight) {
   SetDeadline(&after, std::chrono::milliseconds(500));
   v1::PlanResponse again;
   EXPECT_FALSE(v1::Planner::NewStub(channel)->Plan(&after, ValidPlanRequest(), &again).ok());
+}
+
+// A client that gives up on a long plan (cancels its call) stops the
+// planner's work too, within a few polls, instead of leaving it to run on.
+TEST(ServerTest, AClientCancellingAPlanStopsThePlanner) {
+  SlowPlanner planner(absl::Seconds(30));
+  auto server = PredreconServer::Start(LoopbackOptions(), {nullptr, &planner});
+  ASSERT_TRUE(server.ok());
+  auto channel = Connect(**server);
+  grpc::ClientContext ctx;
+  SetDeadline(&ctx, std::chrono::seconds(60));
+  auto in_flight = std::async(std::launch::async, [&] {
+    v1::PlanResponse planned;
+    return v1::Planner::NewStub(channel)->Plan(&ctx, ValidPlanRequest(), &planned);
+  });
+  planner.WaitStarted();
+  const absl::Time cancelled = absl::Now();
+  ctx.TryCancel();
+  EXPECT_EQ(in_flight.get().error_code(), grpc::StatusCode::CANCELLED);
+  ASSERT_TRUE(planner.WaitStopped(absl::Seconds(5))) << "the planner ran on after the client cancelled";
+  EXPECT_LT(absl::Now() - cancelled, absl::Seconds(2));
+  EXPECT_EQ(planner.stop_code(), absl::StatusCode::kCancelled);
+  (*server)->Shutdown(absl::Seconds(1));
 }
 
 TEST(ServerTest, ShutdownCancelsCallsThatOutlastTheGracePeriod) {
