@@ -62,7 +62,15 @@ absl::Status RecordedMissionWriter::Write(const v1::MissionRecord& record) {
 
 absl::Status RecordedMissionWriter::Append(const v1::RecordedPlanningCycle& cycle) {
   v1::MissionRecord record;
-  *record.mutable_cycle() = cycle;
+  v1::RecordedPlanningCycle& out = *record.mutable_cycle();
+  out = cycle;
+  // The prediction the plan used is most often the one predicted: once in the file.
+  if (out.plan_request().has_predicted_surface() && out.has_predict_response() &&
+      out.plan_request().predicted_surface().SerializeAsString() ==
+          out.predict_response().predicted_surface().SerializeAsString()) {
+    out.mutable_plan_request()->clear_predicted_surface();
+    out.set_plan_prediction_is_predict_response(true);
+  }
   absl::Status status = Write(record);
   if (status.ok()) ++cycles_;
   return status;
@@ -122,6 +130,10 @@ absl::StatusOr<bool> RecordedMissionReader::Next(v1::RecordedPlanningCycle* cycl
     return absl::DataLossError(absl::StrCat(path_, ": record ", records_ - 1, " is not a planning cycle"));
   }
   *cycle = std::move(*record.mutable_cycle());
+  if (cycle->plan_prediction_is_predict_response()) {
+    *cycle->mutable_plan_request()->mutable_predicted_surface() = cycle->predict_response().predicted_surface();
+    cycle->clear_plan_prediction_is_predict_response();
+  }
   return true;
 }
 

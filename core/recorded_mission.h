@@ -34,7 +34,10 @@ class RecordedMissionWriter {
   static absl::StatusOr<std::unique_ptr<RecordedMissionWriter>> Resume(const std::string& path,
                                                                         v1::RecordedMissionHeader* header,
                                                                         std::vector<v1::RecordedPlanningCycle>* kept);
-  // Appends one cycle; flushed to the OS so a crash loses at most this record.
+  // Appends one cycle; flushed to the OS so a crash loses at most this
+  // record. A plan request's prediction equal to the predict response's is
+  // written once (RecordedPlanningCycle.plan_prediction_is_predict_response;
+  // the reader puts it back).
   absl::Status Append(const v1::RecordedPlanningCycle& cycle);
   absl::Status Close();
   ~RecordedMissionWriter();

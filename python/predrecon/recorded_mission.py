@@ -5,7 +5,11 @@ records, each a varint byte length followed by a serialised
 predrecon.v1.MissionRecord; the first record holds the header, every later one
 a planning cycle. This is the same reader as core/recorded_mission.cc: a clean
 end of file ends the cycles, a truncated or corrupt record raises
-RecordedMissionError (the cycles before it have been yielded).
+RecordedMissionError (the cycles before it have been yielded). A plan
+request's prediction left out of the file because it equals the predict
+response's (plan_prediction_is_predict_response) is put back. Maps sent as
+deltas (plan_request.map.base set) stay deltas: the C++ reader
+(ReadRecordedMission) resolves them into whole maps.
 """
 
 from predrecon.v1 import mission_pb2
@@ -82,5 +86,10 @@ def read(path):
     for i, record in enumerate(records, start=1):
         if record.WhichOneof("record") != "cycle":
             raise RecordedMissionError(f"{path}: record {i} is not a planning cycle")
-        cycles.append(record.cycle)
+        cycle = record.cycle
+        # The writer keeps a plan's prediction once when it is the predicted one.
+        if cycle.plan_prediction_is_predict_response:
+            cycle.plan_request.predicted_surface.CopyFrom(cycle.predict_response.predicted_surface)
+            cycle.plan_prediction_is_predict_response = False
+        cycles.append(cycle)
     return RecordedMission(first.header, cycles)

@@ -64,6 +64,34 @@ TEST(RecordedMissionTest, WriteThenReadBack) {
   EXPECT_FALSE(*end);
 }
 
+// A plan's prediction equal to the predict response's is written once and
+// read back in place; one that differs is kept as it is.
+TEST(RecordedMissionTest, APlansPredictionIsWrittenOnceWhenItIsThePredictedOne) {
+  const std::string path = TempPath("prediction_once.prmission");
+  v1::RecordedPlanningCycle same = Cycle(0), differs = Cycle(1);
+  *same.mutable_predict_response()->mutable_predicted_surface() = testing::LineCloud(2000, true);
+  *same.mutable_plan_request()->mutable_predicted_surface() = testing::LineCloud(2000, true);
+  *differs.mutable_predict_response()->mutable_predicted_surface() = testing::LineCloud(2000, true);
+  *differs.mutable_plan_request()->mutable_predicted_surface() = testing::LineCloud(1999, true);
+  {
+    auto writer = RecordedMissionWriter::Create(path, Header());
+    ASSERT_TRUE(writer.ok()) << writer.status();
+    ASSERT_TRUE((*writer)->Append(same).ok());
+    ASSERT_TRUE((*writer)->Append(differs).ok());
+    ASSERT_TRUE((*writer)->Close().ok());
+  }
+  const auto bytes = std::filesystem::file_size(path);
+  // One cloud of 2000 points with normals (48 kB) less than the two cycles.
+  EXPECT_LT(bytes, static_cast<std::uintmax_t>(same.ByteSizeLong() + differs.ByteSizeLong() - 40000));
+  auto reader = RecordedMissionReader::Open(path);
+  ASSERT_TRUE(reader.ok()) << reader.status();
+  v1::RecordedPlanningCycle cycle;
+  ASSERT_TRUE(*(*reader)->Next(&cycle));
+  EXPECT_EQ(cycle.SerializeAsString(), same.SerializeAsString());
+  ASSERT_TRUE(*(*reader)->Next(&cycle));
+  EXPECT_EQ(cycle.SerializeAsString(), differs.SerializeAsString());
+}
+
 TEST(RecordedMissionTest, TruncatedLastRecordIsReportedAndEarlierOnesKept) {
   const std::string path = TempPath("truncated.prmission");
   {
