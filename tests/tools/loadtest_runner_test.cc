@@ -164,6 +164,81 @@ TEST(LoadtestRunnerTest, OpenLoopSendsOnScheduleWhileEarlierCallsAreOutstanding)
   EXPECT_EQ(report.rpcs.back().ok, 12);
 }
 
+// A planner that holds no drone's map: it refuses every map delta, as a
+// restarted planner would.
+class NoBasePlanner final : public v1::Planner::Service {
+ public:
+  grpc::Status Plan(grpc::ServerContext*, const v1::PlanRequest* request, v1::PlanResponse* response) override {
+    std::lock_guard<std::mutex> lock(mu_);
+    if (request->map().has_base()) {
+      ++deltas_;
+      return grpc::Status(grpc::StatusCode::FAILED_PRECONDITION, "map.base: no map of the drone");
+    }
+    ++whole_;
+    response->set_request_id(request->request_id());
+    return grpc::Status::OK;
+  }
+  int deltas() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return deltas_;
+  }
+  int whole() {
+    std::lock_guard<std::mutex> lock(mu_);
+    return whole_;
+  }
+
+ private:
+  std::mutex mu_;
+  int deltas_ = 0, whole_ = 0;
+};
+
+// A Plan whose map is a delta the planner lacks the base of goes again with
+// the whole map, at once, and counts as one OK call (its latency both calls').
+TEST(LoadtestRunnerTest, AMapDeltaThePlannerLacksTheBaseOfIsSentAgainWhole) {
+  NoBasePlanner planner;
+  grpc::ServerBuilder builder;
+  int port = 0;
+  builder.AddListeningPort("127.0.0.1:0", grpc::InsecureServerCredentials(), &port);
+  builder.RegisterService(&planner);
+  std::unique_ptr<grpc::Server> server = builder.BuildAndStart();
+  ASSERT_NE(server, nullptr);
+  v1::PlanRequest whole = testing::ValidPlanRequest();
+  whole.clear_drone_id();
+  whole.clear_request_id();
+  v1::PlanRequest delta = whole;
+  delta.mutable_map()->mutable_base()->set_map_version(6);
+  Recording recording;
+  recording.scene = "box_house";
+  recording.calls = {{Rpc::kPlan, 0.0, whole.SerializeAsString(), ""},
+                     {Rpc::kPlan, 0.1, delta.SerializeAsString(), whole.SerializeAsString()},
+                     {Rpc::kPlan, 0.2, delta.SerializeAsString(), whole.SerializeAsString()}};
+  recording.span_s = 0.2;
+  recording.mean_interval_s = 0.1;
+  recording.cycles = 3;
+  const std::vector<Recording> recordings = {recording};
+  ScheduleOptions so;
+  so.mode = Mode::kCadence;
+  so.count = 3;
+  Schedule schedule(so, &recordings);
+  RunOptions ro;
+  ro.target = "127.0.0.1:" + std::to_string(port);
+  auto result = RunLoad(ro, &schedule, recordings);
+  ASSERT_TRUE(result.ok()) << result.status();
+  ASSERT_EQ(result->calls.size(), 3u);
+  int retried = 0;
+  for (const CallRecord& c : result->calls) {
+    EXPECT_EQ(c.code, 0);
+    retried += c.whole_map_retry;
+  }
+  EXPECT_EQ(retried, 2);
+  EXPECT_EQ(planner.deltas(), 2);
+  EXPECT_EQ(planner.whole(), 3);
+  const Report report = Summarize(RunDescription(), *result);
+  EXPECT_EQ(report.rpcs.front().whole_map_retries, 2);
+  EXPECT_EQ(report.rpcs.front().errors, 0);
+  server->Shutdown(std::chrono::system_clock::now() + std::chrono::seconds(1));
+}
+
 TEST(LoadtestRunnerTest, ClosedLoopKeepsTheConcurrency) {
   FakeServer server(std::chrono::milliseconds(50));
   const std::vector<Recording> recordings = Recordings(/*with_predict=*/false);

@@ -58,6 +58,9 @@ ABSL_FLAG(std::string, rpcs, "plan,predict", "which recorded requests to send: p
 ABSL_FLAG(double, predict_period_s, 0,
           "also resend each cycle's PredictRequest every this many seconds of mission time until the next cycle, as "
           "the flight client predicts (predrecon-fly --predict_period_s, 2 s); 0: one Predict per recorded cycle");
+ABSL_FLAG(bool, snapshot_deltas, true,
+          "send Plan maps as recorded (deltas on the drone's previous answered request, the whole map when the "
+          "planner lacks the base, as predrecon-fly does); false: the whole map in every Plan");
 ABSL_FLAG(int, max_cycles, 0, "use at most this many cycles of each recording (0: all)");
 ABSL_FLAG(std::string, out, "out/loadtest", "report folder (report.json, report.md, latency.png, calls.csv)");
 ABSL_FLAG(double, progress_period_s, 1.0, "seconds between progress lines on stderr (0: none)");
@@ -131,6 +134,7 @@ int Run() {
   }
   workload.max_cycles = static_cast<std::size_t>(std::max(0, absl::GetFlag(FLAGS_max_cycles)));
   workload.predict_period_s = absl::GetFlag(FLAGS_predict_period_s);
+  workload.snapshot_deltas = absl::GetFlag(FLAGS_snapshot_deltas);
   const std::vector<std::string> paths =
       absl::StrSplit(absl::GetFlag(FLAGS_recordings), ',', absl::SkipEmpty());
   absl::Status usage = schedule_options.Validate();

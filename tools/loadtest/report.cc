@@ -46,6 +46,7 @@ RpcSummary SummarizeRpc(const std::string& name, const std::vector<const CallRec
   for (const CallRecord* c : calls) {
     ++s.completed;
     ++s.codes[CodeName(c->code)];
+    s.whole_map_retries += c->whole_map_retry;
     lag_ms.push_back(std::max(0.0, (c->sent_s - c->scheduled_s) * 1000.0));
     last_send_s = std::max(last_send_s, c->sent_s);
     if (c->code == 0) {
@@ -161,6 +162,7 @@ std::string ToJson(const Report& r) {
     AddLatency(j, "send_lag_ms", s.send_lag);
     j.Add("ok_per_s", s.ok_per_s).Add("offered_per_s", s.offered_per_s).Add("mean_response_bytes",
                                                                              s.mean_response_bytes);
+    j.Add("whole_map_retries", s.whole_map_retries);
     j.EndObject();
   }
   j.EndObject();
@@ -212,6 +214,13 @@ std::string ToMarkdown(const Report& r) {
                           s.latency.p999_ms, s.latency.max_ms, s.latency.mean_ms, s.ok_per_s, s.send_lag.p99_ms);
   }
   md += "\nLatency: OK calls, from the scheduled send time (open loop) or the send (closed loop).\n";
+  for (const RpcSummary& s : r.rpcs) {
+    if (s.rpc != "all" && s.whole_map_retries > 0)
+      absl::StrAppendFormat(&md,
+                            "\n%d %s calls sent their map delta again as the whole map (the planner lacked the base); "
+                            "their latency covers both calls.\n",
+                            s.whole_map_retries, s.rpc);
+  }
   bool any_error = false;
   for (const RpcSummary& s : r.rpcs) any_error = any_error || s.errors > 0;
   if (any_error) {

@@ -51,6 +51,8 @@ struct RpcSummary {
   double ok_per_s = 0;                  // throughput: OK calls / wall time
   double offered_per_s = 0;             // calls sent / time to the last send
   double mean_response_bytes = 0;
+  // Plans sent again with the whole map (the planner lacked a delta's base).
+  int64_t whole_map_retries = 0;
 };
 
 struct TimelineBucket {

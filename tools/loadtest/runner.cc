@@ -52,9 +52,42 @@ class Call : public grpc::ClientUnaryReactor {
   grpc::ClientContext context;
   grpc::ByteBuffer request, response;
   CallRecord record;
+  // For a Plan sent with a map delta: what sending it again whole takes.
+  grpc::GenericStub* stub = nullptr;
+  const RecordedCall* recorded = nullptr;
+  std::string suffix, drone_id;
+  std::chrono::system_clock::time_point deadline;
+
+  // Sends `body` + suffix (the recorded bytes are borrowed, not copied).
+  void Start(const std::string& body) {
+    grpc::Slice slices[2] = {grpc::Slice(body.data(), body.size(), grpc::Slice::STATIC_SLICE), grpc::Slice(suffix)};
+    request = grpc::ByteBuffer(slices, 2);
+    context.set_deadline(deadline);  // gRPC takes the system clock
+    if (DroneIdFitsMetadata(drone_id)) context.AddMetadata(kDroneIdMetadataKey, drone_id);
+    TsanHandOff(this);  // gRPC hands the call to its callback thread
+    stub->PrepareUnaryCall(&context, RpcMethod(record.rpc), grpc::StubOptions(), &request, &response, this);
+    StartCall();
+  }
 
   void OnDone(const grpc::Status& status) override {
     TsanReceive(this);
+    if (status.error_code() == grpc::StatusCode::FAILED_PRECONDITION && !record.whole_map_retry &&
+        recorded != nullptr && !recorded->whole_body.empty()) {
+      // The planner lacks the delta's base: the whole map at once, as the
+      // flight client does. The retry takes this call's place in flight.
+      auto* retry = new Call(shared_, due_);
+      retry->record = record;
+      retry->record.whole_map_retry = true;
+      retry->stub = stub;
+      retry->recorded = recorded;
+      retry->suffix = suffix;
+      retry->drone_id = drone_id;
+      retry->deadline = deadline;
+      const std::string& whole = recorded->whole_body;
+      delete this;
+      retry->Start(whole);
+      return;
+    }
     const Clock::time_point now = Clock::now();
     CallRecord done = record;
     done.latency_ms = std::chrono::duration<double, std::milli>(now - due_).count();
@@ -184,25 +217,20 @@ absl::StatusOr<RunResult> RunLoad(const RunOptions& options, Schedule* schedule,
     call->record.rpc = recorded.rpc;
     call->record.drone = send->drone;
     call->record.scheduled_s = Seconds(due - t0);
-    const std::string suffix = IdentitySuffix(schedule->DroneId(send->drone), schedule->RequestId(*send));
-    grpc::Slice slices[2] = {grpc::Slice(recorded.body.data(), recorded.body.size(), grpc::Slice::STATIC_SLICE),
-                             grpc::Slice(suffix)};
-    call->request = grpc::ByteBuffer(slices, 2);
+    call->suffix = IdentitySuffix(schedule->DroneId(send->drone), schedule->RequestId(*send));
+    call->drone_id = schedule->DroneId(send->drone);
+    call->stub = stubs[send->drone].get();
+    call->recorded = &recorded;
     const Clock::time_point sent = Clock::now();
     call->record.sent_s = Seconds(sent - t0);
-    call->context.set_deadline(std::chrono::system_clock::now() + deadline);  // gRPC takes the system clock
-    const std::string& drone_id = schedule->DroneId(send->drone);
-    if (DroneIdFitsMetadata(drone_id)) call->context.AddMetadata(kDroneIdMetadataKey, drone_id);
+    call->deadline = std::chrono::system_clock::now() + deadline;
     {
       std::lock_guard<std::mutex> lock(shared.mu);
       ++shared.outstanding;
       ++shared.sent;
     }
     result.schedule_end_s = call->record.sent_s;
-    TsanHandOff(call);  // gRPC hands the call to its callback thread
-    stubs[send->drone]->PrepareUnaryCall(&call->context, RpcMethod(recorded.rpc), grpc::StubOptions(), &call->request,
-                                         &call->response, call);
-    call->StartCall();
+    call->Start(recorded.body);
   }
   result.stopped = stopped();
 

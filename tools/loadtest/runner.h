@@ -34,6 +34,9 @@ struct CallRecord {
   double latency_ms = 0;    // completion - scheduled
   int code = 0;             // grpc::StatusCode (0 OK, 4 DEADLINE_EXCEEDED, 14 UNAVAILABLE, ...)
   int64_t response_bytes = 0;
+  // A Plan whose map delta the planner lacked the base of, sent again with
+  // the whole map (its latency covers both calls, as a drone's cycle would).
+  bool whole_map_retry = false;
 };
 
 struct Progress {

@@ -46,22 +46,29 @@ absl::StatusOr<Recording> LoadRecording(const std::string& path, const WorkloadO
       v1::PredictRequest* q = cycle.mutable_predict_request();
       q->clear_drone_id();
       q->clear_request_id();
-      r.calls.push_back({Rpc::kPredict, t, q->SerializeAsString()});
+      r.calls.push_back({Rpc::kPredict, t, q->SerializeAsString(), ""});
       if (options.predict_period_s > 0 && c + 1 < mission->cycles.size()) {
         const double next = mission->cycles[c + 1].time_s() - t0;
         // Up to 10000 repeats per cycle: a guard against a period far below the cycle interval.
         for (int k = 1; k <= 10000 && t + k * options.predict_period_s < next - 1e-9; ++k)
-          r.calls.push_back({Rpc::kPredict, t + k * options.predict_period_s, r.calls.back().body});
+          r.calls.push_back({Rpc::kPredict, t + k * options.predict_period_s, r.calls.back().body, ""});
       }
     }
     if (options.plan && cycle.has_plan_request()) {
       v1::PlanRequest* q = cycle.mutable_plan_request();
       q->clear_drone_id();
       q->clear_request_id();
-      // Whole maps: virtual drones start anywhere in a recording and loop it,
-      // so no planner holds a delta's base (the load is the whole map's cost).
-      if (q->map().has_base()) *q->mutable_map() = mission->WholeMap(c);
-      r.calls.push_back({Rpc::kPlan, t, q->SerializeAsString()});
+      std::string whole;
+      if (q->map().has_base()) {
+        v1::PlanRequest with_whole_map = *q;
+        *with_whole_map.mutable_map() = mission->WholeMap(c);
+        whole = with_whole_map.SerializeAsString();
+      }
+      if (!whole.empty() && !options.snapshot_deltas) {
+        r.calls.push_back({Rpc::kPlan, t, std::move(whole), ""});
+      } else {
+        r.calls.push_back({Rpc::kPlan, t, q->SerializeAsString(), std::move(whole)});
+      }
     }
   }
   if (r.calls.empty()) {

@@ -37,6 +37,10 @@ struct RecordedCall {
   Rpc rpc = Rpc::kPlan;
   double time_s = 0;  // mission clock of the request, from the recording's first cycle
   std::string body;   // PlanRequest or PredictRequest bytes, fields 1 and 2 cleared
+  // A Plan whose map is a delta (as the flight client sends it): the same
+  // request with the whole map, for a planner that lacks the delta's base.
+  // Empty otherwise.
+  std::string whole_body;
 };
 
 struct Recording {
@@ -57,6 +61,10 @@ struct WorkloadOptions {
   // default) while a recording keeps only the last prediction before each
   // Plan. 0: one Predict per recorded cycle.
   double predict_period_s = 0;
+  // Plan requests as recorded: map deltas on the drone's previous answered
+  // request, the whole map when the planner lacks the base (as the flight
+  // client does). False: the whole map in every request.
+  bool snapshot_deltas = true;
 };
 
 // Reads a recorded mission (predrecon-fly writes OUT/mission.prmission) with
