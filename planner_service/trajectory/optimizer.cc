@@ -396,8 +396,10 @@ const char* TrajectoryTerminationName(TrajectoryTermination termination) {
   return "?";
 }
 
-absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& problem, const TrajectoryOptions& options,
-                                                    const StopCondition& stop) {
+namespace {
+
+absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, const TrajectoryOptions& options,
+                                              const StopCondition& stop) {
   const Clock::time_point t0 = Clock::now();
   RETURN_IF_ERROR(options.Validate());
   RETURN_IF_ERROR(problem.Validate());
@@ -520,8 +522,13 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
   SetBoundary(problem, start_yaw, goal_yaw, &s);
   // A diverged optimisation (non-finite control points, or retiming that
   // ran away) is a failed trajectory, not an error of the request.
-  if (!s.q.allFinite() || !s.y.allFinite() || !std::isfinite(s.dt) || s.dt <= 0.0 || s.dt > 1e3) {
+  // (A curve timed 10 times slower than the initial one, which keeps the
+  // limits, has run away too: the re-timing found no span that fits.)
+  const double initial_dt = initial.trajectory.knot_span_s();
+  if (!s.q.allFinite() || !s.y.allFinite() || !std::isfinite(s.dt) || s.dt <= 0.0 || s.dt > 1e3 ||
+      s.dt > 10.0 * initial_dt) {
     summary.status = TrajectoryStatus::kFailed;
+    summary.diverged = true;
     summary.message = "the optimisation diverged (non-finite control points or knot span)";
     summary.time_ms = MsSince(t0);
     return result;
@@ -638,6 +645,37 @@ absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& pro
   }
   result.samples = SampleTrajectory(traj, options.sample_period_s);
   summary.time_ms = MsSince(t0);
+  return result;
+}
+
+}  // namespace
+
+absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& problem, const TrajectoryOptions& options,
+                                                    const StopCondition& stop) {
+  ASSIGN_OR_RETURN(TrajectoryResult result, OptimizeOnce(problem, options, stop));
+  // The drone's acceleration now is the curve's first boundary condition.
+  // Held over knot spans the re-timing stretched, it can make the curve the
+  // faster the slower it is timed (a drone at its acceleration limit, turning
+  // away from the path): the re-timing then runs away. Plan from half that
+  // acceleration, then from none; the tracking controller takes up the
+  // difference, as it does the offset of any new trajectory.
+  double elapsed_ms = result.summary.time_ms;
+  for (double scale : {0.5, 0.0}) {
+    const bool beyond_limits = result.summary.diverged || result.summary.status == TrajectoryStatus::kInfeasible;
+    if (!beyond_limits || !(problem.start.acceleration_mps2.squaredNorm() > 0)) break;
+    TrajectoryProblem gentler = problem;
+    gentler.start.acceleration_mps2 *= scale;
+    ASSIGN_OR_RETURN(result, OptimizeOnce(gentler, options, stop));
+    elapsed_ms += result.summary.time_ms;
+    result.summary.start_acceleration_scale = scale;
+    if (!result.ok()) {
+      absl::StrAppendFormat(&result.summary.message,
+                            " (planned from %g of the drone's acceleration of %.2f m/s^2: from all of it the "
+                            "limits could not be kept)",
+                            scale, problem.start.acceleration_mps2.norm());
+    }
+  }
+  result.summary.time_ms = elapsed_ms;
   return result;
 }
 

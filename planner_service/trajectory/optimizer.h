@@ -192,6 +192,12 @@ struct TrajectorySummary {
   // and the same for yaw (radians).
   double max_waypoint_error_m = 0.0;
   double max_waypoint_yaw_error_rad = 0.0;
+  // The re-timing ran away or the control points are not finite (status kFailed).
+  bool diverged = false;
+  // 1, or the share of the start acceleration planned from: after a
+  // divergence from all of it, the optimisation runs again from half of it,
+  // then from none (OptimizeTrajectory).
+  double start_acceleration_scale = 1.0;
 };
 
 struct TrajectoryResult {
@@ -210,7 +216,9 @@ struct TrajectoryResult {
 // Everything else — a collision, exceeded limits, the budget or the stop
 // condition — comes back in the summary with the best trajectory found. When
 // `stop` has already fired, the initial splines come back re-timed and
-// validated (a fraction of a millisecond), marked kStopCondition.
+// validated (a fraction of a millisecond), marked kStopCondition. When the
+// optimisation diverges from the start state's acceleration, it is run again
+// from half of it, then from none (summary.start_acceleration_scale).
 // Time: O(segments) per cost evaluation; bounded by the budget, plus the
 // validation (O(duration / validation_period_s + path length / voxel)).
 absl::StatusOr<TrajectoryResult> OptimizeTrajectory(const TrajectoryProblem& problem, const TrajectoryOptions& options,

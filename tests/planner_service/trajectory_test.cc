@@ -457,6 +457,51 @@ TEST(OptimizeTrajectoryTest, StartVelocityIsKept) {
   EXPECT_NEAR(r.trajectory.YawRate(0), 0.1, 1e-9);
 }
 
+// A drone at its acceleration limit, speeding up across or away from the
+// path: held over the knot spans the re-timing stretches, that acceleration
+// made the curve the faster the slower it was timed, and the re-timing ran
+// away ("diverged": a failed cycle, the drone hovering). The optimisation
+// runs again from a gentler start acceleration and gives a trajectory within
+// the limits.
+TEST(OptimizeTrajectoryTest, AStartAtTheAccelerationLimitTurningAwayDoesNotDiverge) {
+  const World world({14, 14, 6}, [](const Eigen::Vector3i&) { return false; });
+  int retried = 0, cases = 0, ok = 0;
+  for (double side : {0.4, 0.6, 0.8}) {
+    for (double back : {0.0, 0.3, 0.6}) {
+      for (double a_dir : {0.0, 0.8, 1.6, 2.4}) {
+        TrajectoryProblem problem = world.Problem(Poses({{4, 7, 3, 0}, {6.5, 7.3, 3, 0.2}, {9, 7, 3, 0}}));
+        problem.start.velocity_mps = Eigen::Vector3d(-back, side, -0.3);
+        // (A drone faster than its limit is another matter: no trajectory from there keeps it.)
+        if (problem.start.velocity_mps.norm() > problem.limits.max_velocity_mps) continue;
+        problem.start.acceleration_mps2 = Eigen::Vector3d(std::cos(a_dir), std::sin(a_dir), 0.0) *
+                                          problem.limits.max_acceleration_mps2;
+        const TrajectoryResult r = OptimizeTrajectory(problem, TestOptions()).value();
+        ++cases;
+        ok += r.ok();
+        // Never a runaway, never anything but a usable trajectory or a near miss of the limits.
+        EXPECT_FALSE(r.summary.diverged) << side << " " << back << " " << a_dir << ": " << Describe(r);
+        EXPECT_TRUE(r.ok() || r.summary.status == TrajectoryStatus::kInfeasible)
+            << side << " " << back << " " << a_dir << ": " << Describe(r);
+        EXPECT_LT(r.summary.max_acceleration_mps2, 1.1 * problem.limits.max_acceleration_mps2) << Describe(r);
+        EXPECT_LT(r.summary.max_velocity_mps, 1.1 * problem.limits.max_velocity_mps) << Describe(r);
+        if (r.ok()) ExpectWithinLimits(r.trajectory, problem.limits);
+        if (r.summary.start_acceleration_scale < 1.0) {
+          ++retried;
+          EXPECT_LT((r.trajectory.Acceleration(0) - problem.start.acceleration_mps2 * r.summary.start_acceleration_scale)
+                        .norm(),
+                    1e-9);
+        }
+      }
+    }
+  }
+  std::printf("%d of %d starts planned again from a gentler acceleration, %d usable\n", retried, cases, ok);
+  EXPECT_GT(retried, 0) << "no start here makes the re-timing diverge: the case is not exercised";
+  // (One start, 0.73 m/s across the path at the acceleration limit, stays
+  // 5 % over the acceleration limit even from no acceleration: the
+  // optimiser's iteration limit, a failed cycle, not a runaway.)
+  EXPECT_GE(ok, cases - 1);
+}
+
 // A wall at x = 4 m, from the floor to the ceiling, open for y > 3.5 m.
 bool WallWithGap(const Eigen::Vector3i& v) { return (v.x() == 40 || v.x() == 41) && v.y() < 35; }
 
