@@ -184,6 +184,7 @@ int VoxelMap::AddObservation(const Eigen::Vector3i& v, const Eigen::Vector3f& ca
     if (near && similar) return views.count;  // the same viewpoint again
   }
   if (static_cast<int>(views.cameras_m.size()) < options_.max_views_per_voxel) {
+    cameras_recorded_ = true;
     views.cameras_m.push_back({camera_m.x(), camera_m.y(), camera_m.z()});
     if (views.count < 65535) {
       ++views.count;
@@ -207,7 +208,8 @@ Eigen::Vector3f VoxelMap::SurfaceNormal(const Eigen::Vector3i& v) const {
   // Direction toward the cameras that saw the voxel, to orient the normal.
   Eigen::Vector3f toward_views = Eigen::Vector3f::Zero();
   const Eigen::Vector3f center = VoxelCenter(v).cast<float>();
-  if (const Views* views = FindViews(v)) {
+  // (A map loaded from snapshots keeps counts, no cameras: nothing to look up.)
+  if (const Views* views = cameras_recorded_ ? FindViews(v) : nullptr) {
     for (const auto& c : views->cameras_m) {
       toward_views += (Eigen::Vector3f(c[0], c[1], c[2]) - center).normalized();
     }
@@ -218,11 +220,12 @@ Eigen::Vector3f VoxelMap::SurfaceNormal(const Eigen::Vector3i& v) const {
   constexpr int kRadius = 2;
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
+  StateReader state(*this);
   for (int dz = -kRadius; dz <= kRadius; ++dz) {
     for (int dy = -kRadius; dy <= kRadius; ++dy) {
       for (int dx = -kRadius; dx <= kRadius; ++dx) {
         const Eigen::Vector3i u = v + Eigen::Vector3i(dx, dy, dz);
-        if (!IsOccupied(u)) continue;
+        if (state(u) != VoxelState::kOccupied) continue;
         const Eigen::Vector3d d(dx, dy, dz);
         sum += d;
         sum2 += d * d.transpose();
@@ -444,6 +447,7 @@ bool VoxelMap::ReloadSnapshotContent(const SnapshotContent& content) {
 void VoxelMap::LoadSnapshotBlocks(const SnapshotContent& content, bool incremental) {
   if (!incremental) {
     views_->by_voxel.clear();
+    cameras_recorded_ = false;
     occupied_count_ = 0;
   }
   stamp_ = 0;

@@ -60,6 +60,7 @@ using VoxelState = VoxelStateCode;
 
 class VoxelMap {
  public:
+  struct Block;  // voxel data of one block (below)
   // INVALID_ARGUMENT for bad options (the field named) or a map too large
   // for the block table (more than 2^24 possible blocks).
   static absl::StatusOr<VoxelMap> Create(const VoxelMapOptions& options);
@@ -95,6 +96,18 @@ class VoxelMap {
   // --- Queries ------------------------------------------------------------
   // Unknown outside the map and in unallocated blocks.
   VoxelState State(const Eigen::Vector3i& v) const;
+  // State() for runs of nearby voxels (ray walks, neighbourhoods): remembers
+  // the last block it looked up. The same answers as State(); one per thread.
+  class StateReader {
+   public:
+    explicit StateReader(const VoxelMap& map) : map_(map) {}
+    inline VoxelState operator()(const Eigen::Vector3i& v);
+
+   private:
+    const VoxelMap& map_;
+    int64_t slot_ = -1;
+    const Block* block_ = nullptr;
+  };
   VoxelState State(const Eigen::Vector3d& p_m) const { return State(VoxelIndex(p_m)); }
   bool IsOccupied(const Eigen::Vector3i& v) const { return State(v) == VoxelState::kOccupied; }
   // Log-odds of a voxel; 0 when unknown.
@@ -169,7 +182,6 @@ class VoxelMap {
   bool ApplySnapshotDelta(const SnapshotContent& delta);
 
   // --- Low-level access for integrators (hot loops) -----------------------
-  struct Block;
   struct Views;  // distinct viewpoints of one surface voxel
   // The block holding voxel `v` (in map), or null if unallocated.
   const Block* FindBlock(const Eigen::Vector3i& v) const;
@@ -216,6 +228,7 @@ class VoxelMap {
   std::vector<int64_t> block_slots_;            // slot of each block in blocks_
   std::unique_ptr<struct ViewTable> views_;
   int64_t occupied_count_ = 0;
+  bool cameras_recorded_ = false;  // AddObservation has kept a camera position (maps from snapshots keep none)
   uint64_t version_ = 0;
   // Block::changed_at of changes now; ChangedBlocksContent moves it on.
   uint64_t change_clock_ = 1;
@@ -243,6 +256,17 @@ struct VoxelMap::Block {
 
 inline void VoxelMap::MarkChanged(Block* block) const {
   __atomic_store_n(&block->changed_at, change_clock_, __ATOMIC_RELAXED);
+}
+
+inline VoxelState VoxelMap::StateReader::operator()(const Eigen::Vector3i& v) {
+  if (!map_.InMap(v)) return VoxelState::kUnknown;
+  const int64_t slot = map_.BlockSlot(v);
+  if (slot != slot_) {
+    slot_ = slot;
+    const int32_t index = map_.block_table_[slot];
+    block_ = index < 0 ? nullptr : map_.blocks_[index].get();
+  }
+  return block_ == nullptr ? VoxelState::kUnknown : static_cast<VoxelState>(block_->state[map_.VoxelInBlock(v)]);
 }
 
 }  // namespace predrecon

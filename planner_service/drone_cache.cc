@@ -35,6 +35,7 @@ OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content) {
     if (block.observations.empty()) continue;
     for (int i = 0; i < per_block; ++i)
       if (block.states[i] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out.offsets.push_back(static_cast<uint16_t>(i));
+    out.counts.insert(out.counts.end(), block.observations.begin(), block.observations.end());
     out.blocks.push_back(g.BlockLinearIndex(block.index));
     out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
   }
@@ -50,6 +51,7 @@ OccupiedVoxels OccupiedVoxelsWithDelta(const OccupiedVoxels& before, const Snaps
   auto copy_before = [&](std::size_t k) {
     out.offsets.insert(out.offsets.end(), before.offsets.begin() + before.begin[k],
                        before.offsets.begin() + before.begin[k + 1]);
+    out.counts.insert(out.counts.end(), before.counts.begin() + before.begin[k], before.counts.begin() + before.begin[k + 1]);
     out.blocks.push_back(before.blocks[k]);
     out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
   };
@@ -60,6 +62,7 @@ OccupiedVoxels OccupiedVoxelsWithDelta(const OccupiedVoxels& before, const Snaps
     if (block.observations.empty()) continue;
     for (int v = 0; v < per_block; ++v)
       if (block.states[v] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out.offsets.push_back(static_cast<uint16_t>(v));
+    out.counts.insert(out.counts.end(), block.observations.begin(), block.observations.end());
     out.blocks.push_back(at);
     out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
   }

@@ -58,6 +58,7 @@ struct OccupiedVoxels {
   std::vector<int64_t> blocks;
   std::vector<uint32_t> begin;  // blocks.size() + 1 offsets into `offsets`
   std::vector<uint16_t> offsets;
+  std::vector<uint16_t> counts;  // the observation count of each, as `offsets`
 };
 OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content);
 // `before` (a whole map's) with the blocks of `delta` (a snapshot delta on
@@ -94,6 +95,8 @@ class DroneMapState {
   // map().OccupiedVoxels(), listed once per map synced (every stage of a plan
   // that walks the surface asks for it).
   const std::vector<Eigen::Vector3i>& occupied_voxels() const { return occupied_list_; }
+  // Their observation counts, in the same order (map().ObservationCount of each).
+  const std::vector<uint16_t>& occupied_counts() const { return occupied_.counts; }
 
   // The last S_I when it was built from exactly `surface_m` with `options`; else null.
   const InternalSpace* FindInternalSpace(const std::vector<Eigen::Vector3f>& surface_m,

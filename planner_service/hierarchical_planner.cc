@@ -528,7 +528,7 @@ class HierarchicalPlanner final : public Planner {
                                                        config.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
     const std::vector<Eigen::Vector3i>& occupied = state.occupied_voxels();
     UncoveredSurface uncovered = ExtractUncoveredSurface(*map, occupied, explore ? PointCloud3f() : predicted,
-                                                         uncovered_options);
+                                                         uncovered_options, {}, &state.occupied_counts());
     if (explore) {
       std::vector<UncoveredPoint> frontier = Frontier(*map, occupied, config.ground_height_m());
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());

@@ -84,16 +84,20 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
 
 UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<Eigen::Vector3i>& occupied,
                                          const PointCloud3f& prediction, const UncoveredOptions& options,
-                                         const std::function<bool(const Eigen::Vector3d&)>& inside) {
+                                         const std::function<bool(const Eigen::Vector3d&)>& inside,
+                                         const std::vector<uint16_t>* observation_counts) {
   UncoveredSurface out;
   const float ground = static_cast<float>(options.ground_height_m + options.ground_margin_m);
+  if (observation_counts != nullptr && observation_counts->size() != occupied.size()) observation_counts = nullptr;
 
   // Observed surface voxels seen from too few viewpoints.
-  for (const Eigen::Vector3i& v : occupied) {
+  for (std::size_t k = 0; k < occupied.size(); ++k) {
+    const Eigen::Vector3i& v = occupied[k];
     const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
     if (p.z() < ground) continue;
     ++out.observed_surface_voxels;
-    if (map.ObservationCount(v) >= options.covered_views) {
+    const int count = observation_counts != nullptr ? (*observation_counts)[k] : map.ObservationCount(v);
+    if (count >= options.covered_views) {
       ++out.covered_surface_voxels;
       continue;
     }
@@ -119,18 +123,19 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<
       grid = std::make_unique<internal::PointGrid>(prediction.points_m, static_cast<float>(options.normal_radius_m));
     const int r_vox = static_cast<int>(std::ceil(options.observed_radius_m / map.resolution()));
     const double r2 = options.observed_radius_m * options.observed_radius_m;
+    VoxelMap::StateReader state(map);
     for (std::size_t i = 0; i < prediction.size(); ++i) {
       const Eigen::Vector3f& p = prediction.points_m[i];
       if (p.z() < ground) continue;
       const Eigen::Vector3d pd = p.cast<double>();
       const Eigen::Vector3i v = map.VoxelIndex(pd);
-      if (map.State(v) == VoxelState::kFree) continue;  // known free: the prediction is wrong there
+      if (state(v) == VoxelState::kFree) continue;  // known free: the prediction is wrong there
       bool observed = false;
       for (int dz = -r_vox; dz <= r_vox && !observed; ++dz)
         for (int dy = -r_vox; dy <= r_vox && !observed; ++dy)
           for (int dx = -r_vox; dx <= r_vox && !observed; ++dx) {
             const Eigen::Vector3i u = v + Eigen::Vector3i(dx, dy, dz);
-            if ((map.VoxelCenter(u) - pd).squaredNorm() <= r2 && map.IsOccupied(u)) observed = true;
+            if ((map.VoxelCenter(u) - pd).squaredNorm() <= r2 && state(u) == VoxelState::kOccupied) observed = true;
           }
       if (observed) continue;
       Eigen::Vector3f normal =

@@ -64,10 +64,13 @@ struct UncoveredSurface {
 
 // `inside` (optional) tells whether a point lies in the internal space S_I;
 // normals of predicted points are then flipped to point out of it.
-// The same with the map's occupied voxels already listed (map.OccupiedVoxels()).
+// The same with the map's occupied voxels already listed (map.OccupiedVoxels()),
+// and optionally their observation counts (map.ObservationCount of each, in
+// the same order; null: asked of the map).
 UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<Eigen::Vector3i>& occupied,
                                          const PointCloud3f& prediction, const UncoveredOptions& options,
-                                         const std::function<bool(const Eigen::Vector3d&)>& inside = {});
+                                         const std::function<bool(const Eigen::Vector3d&)>& inside = {},
+                                         const std::vector<uint16_t>* observation_counts = nullptr);
 UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f& prediction,
                                          const UncoveredOptions& options,
                                          const std::function<bool(const Eigen::Vector3d&)>& inside = {});

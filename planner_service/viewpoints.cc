@@ -67,12 +67,13 @@ bool ViewpointSampler::LineOfSight(const Eigen::Vector3d& from, const Eigen::Vec
   // Samples every half voxel; the map and the occluder are asked once per
   // voxel the samples enter.
   Eigen::Vector3i last(std::numeric_limits<int>::min(), 0, 0);
+  VoxelMap::StateReader state(*map_);
   for (double t = step; t < stop; t += step) {
     const Eigen::Vector3d p = from + d * (t / len);
     const Eigen::Vector3i v = map_->VoxelIndex(p);
     if (v == last) continue;
     last = v;
-    if (map_->State(v) == VoxelState::kOccupied) return false;
+    if (state(v) == VoxelState::kOccupied) return false;
     if (occluder_ && occluder_(p)) return false;
   }
   return true;

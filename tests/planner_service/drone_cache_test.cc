@@ -140,6 +140,14 @@ TEST_F(DroneCacheTest, ADeltaOnTheLastSnapshotGivesTheWholeSnapshotsMapAndEsdf) 
     ASSERT_TRUE(whole.Sync(snapshots_[k], 200 + k, options).ok());
     EXPECT_EQ(by_delta.occupied_voxels(), whole.occupied_voxels());
     EXPECT_EQ(by_delta.occupied_voxels(), by_delta.map().OccupiedVoxels());
+    EXPECT_EQ(by_delta.occupied_counts(), whole.occupied_counts());
+    ASSERT_EQ(by_delta.occupied_counts().size(), by_delta.occupied_voxels().size());
+    int64_t seen_twice = 0;
+    for (std::size_t i = 0; i < by_delta.occupied_voxels().size(); ++i) {
+      ASSERT_EQ(by_delta.occupied_counts()[i], by_delta.map().ObservationCount(by_delta.occupied_voxels()[i])) << i;
+      seen_twice += by_delta.occupied_counts()[i] >= 2;
+    }
+    EXPECT_GT(seen_twice, 0);
     EXPECT_EQ(by_delta.map().version(), snapshots_[k].map_version);
     EXPECT_EQ(EncodeSnapshot(by_delta.map().ToSnapshotContent())->payload(),
               EncodeSnapshot(whole.map().ToSnapshotContent())->payload());
