@@ -158,17 +158,22 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
       return (int64_t{g.x() + 32768} << 32) | (int64_t{g.y() + 32768} << 16) | int64_t{g.z() + 32768};
     }
   } key;
+  // Per cell: the search's state, and what Traversable and BlindUnknown say
+  // (both depend on the cell's point only; a cell is a neighbour of up to 26
+  // expanded ones): bit 0 known, bit 1 traversable, bit 2 blind-unknown
+  // known, bit 3 blind-unknown. A cell that fails them stays at g = inf.
   struct Node {
     double g = 0;
     int64_t parent = -1;
     bool closed = false;
+    uint8_t checks = 0;
     Eigen::Vector3i cell;
   };
   absl::flat_hash_map<int64_t, Node> nodes;
   using Entry = std::pair<double, int64_t>;  // f, key
   std::priority_queue<Entry, std::vector<Entry>, std::greater<Entry>> open;
   const Eigen::Vector3i origin(0, 0, 0);
-  nodes[key(origin)] = Node{0.0, -1, false, origin};
+  nodes[key(origin)] = Node{0.0, -1, false, 0, origin};
   open.push({(goal_m - start_m).norm(), key(origin)});
   const auto t0 = std::chrono::steady_clock::now();
   const bool timed = std::isfinite(options_.time_budget_ms);
@@ -182,12 +187,7 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     return n;
   }();
 
-  // Per cell, what Traversable and BlindUnknown say (both depend on the cell's
-  // point only; a cell is a neighbour of up to 26 expanded ones): bit 0 known,
-  // bit 1 traversable, bit 2 blind-unknown known, bit 3 blind-unknown.
-  absl::flat_hash_map<int64_t, uint8_t> cell_checks;
-  const auto cell_ok = [&](int64_t k, const Eigen::Vector3d& np, const Eigen::Vector3i& d) {
-    uint8_t& c = cell_checks[k];
+  const auto cell_ok = [&](uint8_t& c, const Eigen::Vector3d& np, const Eigen::Vector3i& d) {
     if (!(c & 1)) c |= 1 | (Traversable(np) ? 2 : 0);
     if (!(c & 2)) return false;
     if (!options_.blind.enabled() || !options_.blind.IsBlind(d.cast<double>())) return true;
@@ -226,16 +226,13 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
       const int64_t nk = key(nc);
       // A closed cell, or one reached as cheaply before, gains nothing: its
       // checks (which cannot change the outcome) are skipped.
-      auto it = nodes.find(nk);
-      if (it != nodes.end() && (it->second.closed || ng >= it->second.g)) continue;
+      auto [it, added] = nodes.try_emplace(nk, Node{std::numeric_limits<double>::infinity(), -1, false, 0, nc});
+      if (!added && (it->second.closed || ng >= it->second.g)) continue;
       const Eigen::Vector3d np = to_point(nc);
-      if (!cell_ok(nk, np, d)) continue;
+      if (!cell_ok(it->second.checks, np, d)) continue;
       // Diagonal moves must not cut a blocked corner: check the segment at
       // full resolution when the step is coarse.
       if (options_.grid_step_vox > 1 && !SegmentFree(p, np)) continue;
-      if (it == nodes.end()) {
-        it = nodes.emplace(nk, Node{std::numeric_limits<double>::infinity(), -1, false, nc}).first;
-      }
       it->second.g = ng;
       it->second.parent = k;
       open.push({ng + (goal_m - np).norm(), nk});
