@@ -4,7 +4,9 @@
 Loads a recorded mission (predrecon-fly writes OUT/mission.prmission), takes
 the PlanRequest of one cycle, sends it to Planner.Plan on the server and
 prints the outcome beside the recorded one. The planner is deterministic, so a
-server of the same build gives the same trajectory as the recording.
+server of the same build gives the same trajectory as the recording. When the
+cycle's map was sent as a delta on an earlier snapshot (docs/api.md, "Deltas"),
+the earlier requests it builds on are sent first, back to a whole map.
 
   PYTHONPATH=build/python python3 python/examples/plan_example.py \\
       --target=127.0.0.1:50051 --mission=out/mission/mission.prmission [--cycle=-1] [--deadline_s=60]
@@ -43,6 +45,28 @@ def _describe(response, planner_pb2):
             f"{t.duration_s:.2f} s, {len(t.sample_yaws_rad)} samples")
 
 
+def _base_chain(mission, index):
+    """The indices of the cycles to send, oldest first, so that the planner
+    holds the map the cycle's request stands for: a map sent as a delta
+    (plan_request.map.base, docs/api.md "Deltas") applies to the snapshot its
+    base names, itself maybe a delta; the chain ends at a whole map. Raises
+    ValueError when a base is not in the recording."""
+    chain = [index]
+    i = index
+    while mission.cycles[i].plan_request.map.HasField("base"):
+        base = mission.cycles[i].plan_request.map.base
+        j = next((k for k in range(i - 1, -1, -1)
+                  if mission.cycles[k].HasField("plan_response")
+                  and mission.cycles[k].plan_request.map.map_version == base.map_version
+                  and mission.cycles[k].plan_request.map.payload_crc32 == base.payload_crc32), None)
+        if j is None:
+            raise ValueError(f"cycle {mission.cycles[i].cycle}'s map is a delta on map_version "
+                             f"{base.map_version}, which the recording does not hold")
+        chain.append(j)
+        i = j
+    return list(reversed(chain))
+
+
 def main(argv):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--target", required=True, help="predrecon-server address, HOST:PORT")
@@ -70,17 +94,30 @@ def main(argv):
         print(f"plan_example: --cycle={args.cycle} is outside the {len(mission.cycles)} recorded cycles",
               file=sys.stderr)
         return 2
-    cycle = mission.cycles[args.cycle]
+    index = args.cycle % len(mission.cycles)
+    cycle = mission.cycles[index]
     request = cycle.plan_request
+    try:
+        chain = _base_chain(mission, index)
+    except ValueError as e:
+        print(f"plan_example: {e}", file=sys.stderr)
+        return 3
 
     # The server accepts 64 MiB messages by default (--max_receive_mb); so does this channel.
     limit = 64 * 1024 * 1024
     options = [("grpc.max_send_message_length", limit), ("grpc.max_receive_message_length", limit)]
     with grpc.insecure_channel(args.target, options=options) as channel:
         stub = planner_pb2_grpc.PlannerStub(channel)
-        print(f"cycle {cycle.cycle} (t={cycle.time_s:.1f} s): PlanRequest of {request.ByteSize()} bytes "
-              f"to {args.target}")
         try:
+            # Its map is a delta: first the requests whose maps it builds on,
+            # under the same drone, so the planner holds its base.
+            for k in chain[:-1]:
+                earlier = mission.cycles[k]
+                print(f"cycle {earlier.cycle} first: its map is the base of the next "
+                      f"({'a delta' if earlier.plan_request.map.HasField('base') else 'the whole map'})")
+                stub.Plan(earlier.plan_request, timeout=args.deadline_s, wait_for_ready=True)
+            print(f"cycle {cycle.cycle} (t={cycle.time_s:.1f} s): PlanRequest of {request.ByteSize()} bytes "
+                  f"to {args.target}")
             response = stub.Plan(request, timeout=args.deadline_s, wait_for_ready=True)
         except grpc.RpcError as e:
             print(f"plan_example: Plan failed: {e.code().name}: {e.details()}", file=sys.stderr)
