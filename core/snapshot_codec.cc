@@ -309,10 +309,7 @@ absl::Status ApplySnapshotDelta(const SnapshotContent& delta, SnapshotContent* m
   if (map->base) return absl::InvalidArgumentError("map: is itself a delta, not a whole map");
   const SnapshotGeometry& a = delta.geometry;
   const SnapshotGeometry& b = map->geometry;
-  if (a.origin_m != b.origin_m || a.resolution_m != b.resolution_m || a.dims_vox != b.dims_vox ||
-      a.block_size_vox != b.block_size_vox) {
-    return absl::InvalidArgumentError("delta: its grid differs from its base's");
-  }
+  if (!(a == b)) return absl::InvalidArgumentError("delta: its grid differs from its base's");
   if (delta.base->map_version != map->map_version) {
     return absl::InvalidArgumentError(absl::StrCat("delta: based on map_version ", delta.base->map_version,
                                                    ", the map is at ", map->map_version));

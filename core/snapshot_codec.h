@@ -38,6 +38,10 @@ struct SnapshotGeometry {
   Eigen::Vector3i BlockDims() const;
   int64_t BlockLinearIndex(const Eigen::Vector3i& block) const;
   int VoxelsPerBlock() const { return block_size_vox * block_size_vox * block_size_vox; }
+  bool operator==(const SnapshotGeometry& o) const {
+    return origin_m == o.origin_m && resolution_m == o.resolution_m && dims_vox == o.dims_vox &&
+           block_size_vox == o.block_size_vox;
+  }
 };
 
 struct SnapshotBlock {

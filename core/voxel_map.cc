@@ -416,11 +416,7 @@ bool VoxelMap::ApplySnapshotDelta(const SnapshotContent& delta) {
       g.origin_m != origin_m_) {
     return false;
   }
-  const VoxelMapOptions defaults;
-  options_.distinct_view_distance_m =
-      delta.distinct_view_distance_m > 0 ? delta.distinct_view_distance_m : defaults.distinct_view_distance_m;
-  options_.distinct_view_angle_rad =
-      delta.distinct_view_angle_rad > 0 ? delta.distinct_view_angle_rad : defaults.distinct_view_angle_rad;
+  TakeDistinctViewThresholds(delta);
   LoadSnapshotBlocks(delta, /*incremental=*/true);
   return true;
 }
@@ -435,13 +431,17 @@ bool VoxelMap::ReloadSnapshotContent(const SnapshotContent& content) {
   std::size_t held = 0;
   for (const SnapshotBlock& in : content.blocks) held += block_table_[BlockSlot(in.index * g.block_size_vox)] >= 0;
   if (held != blocks_.size()) return false;
+  TakeDistinctViewThresholds(content);
+  LoadSnapshotBlocks(content, /*incremental=*/loaded_at_ == mutations_);
+  return true;
+}
+
+void VoxelMap::TakeDistinctViewThresholds(const SnapshotContent& content) {
   const VoxelMapOptions defaults;
   options_.distinct_view_distance_m =
       content.distinct_view_distance_m > 0 ? content.distinct_view_distance_m : defaults.distinct_view_distance_m;
   options_.distinct_view_angle_rad =
       content.distinct_view_angle_rad > 0 ? content.distinct_view_angle_rad : defaults.distinct_view_angle_rad;
-  LoadSnapshotBlocks(content, /*incremental=*/loaded_at_ == mutations_);
-  return true;
 }
 
 void VoxelMap::LoadSnapshotBlocks(const SnapshotContent& content, bool incremental) {

@@ -210,6 +210,9 @@ class VoxelMap {
   // `incremental`: the map holds the last load untouched since, and blocks
   // whose states and counts are unchanged are skipped.
   void LoadSnapshotBlocks(const SnapshotContent& content, bool incremental);
+  // The content's distinct-view thresholds, the defaults where it has none
+  // (ReloadSnapshotContent, ApplySnapshotDelta: as FromSnapshotContent with default options).
+  void TakeDistinctViewThresholds(const SnapshotContent& content);
   // Snapshot content of the blocks `take` accepts (by Block).
   SnapshotContent SnapshotContentOf(absl::FunctionRef<bool(const Block&)> take) const;
   // Marks a block's content changed (safe from several integrator threads).

@@ -12,15 +12,22 @@ using Clock = std::chrono::steady_clock;
 
 double Ms(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double, std::milli>(b - a).count(); }
 
-bool SameGeometry(const SnapshotGeometry& a, const SnapshotGeometry& b) {
-  return a.origin_m == b.origin_m && a.resolution_m == b.resolution_m && a.dims_vox == b.dims_vox &&
-         a.block_size_vox == b.block_size_vox;
-}
-
 bool SameOptions(const InternalSpaceOptions& a, const InternalSpaceOptions& b) {
   return a.cell_m == b.cell_m && a.max_points == b.max_points && a.ring_views == b.ring_views &&
          a.view_from_above == b.view_from_above && a.view_distance == b.view_distance && a.image_px == b.image_px &&
          a.clearance_m == b.clearance_m && a.ghpr.gamma == b.ghpr.gamma;
+}
+
+// Appends the occupied voxels of `block` (linear index `at`) to `out`; none
+// for a block without surface (one count per occupied voxel: blocks of free
+// space only are skipped unread).
+void AppendOccupied(const SnapshotBlock& block, int64_t at, int per_block, OccupiedVoxels* out) {
+  if (block.observations.empty()) return;
+  for (int i = 0; i < per_block; ++i)
+    if (block.states[i] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out->offsets.push_back(static_cast<uint16_t>(i));
+  out->counts.insert(out->counts.end(), block.observations.begin(), block.observations.end());
+  out->blocks.push_back(at);
+  out->begin.push_back(static_cast<uint32_t>(out->offsets.size()));
 }
 
 }  // namespace
@@ -28,17 +35,8 @@ bool SameOptions(const InternalSpaceOptions& a, const InternalSpaceOptions& b) {
 OccupiedVoxels OccupiedVoxelsOf(const SnapshotContent& content) {
   OccupiedVoxels out;
   const SnapshotGeometry& g = content.geometry;
-  const int per_block = g.VoxelsPerBlock();
   out.begin.push_back(0);
-  for (const SnapshotBlock& block : content.blocks) {
-    // One observation count per occupied voxel: blocks of free space only are skipped unread.
-    if (block.observations.empty()) continue;
-    for (int i = 0; i < per_block; ++i)
-      if (block.states[i] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out.offsets.push_back(static_cast<uint16_t>(i));
-    out.counts.insert(out.counts.end(), block.observations.begin(), block.observations.end());
-    out.blocks.push_back(g.BlockLinearIndex(block.index));
-    out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
-  }
+  for (const SnapshotBlock& block : content.blocks) AppendOccupied(block, g.BlockLinearIndex(block.index), g.VoxelsPerBlock(), &out);
   return out;
 }
 
@@ -59,12 +57,7 @@ OccupiedVoxels OccupiedVoxelsWithDelta(const OccupiedVoxels& before, const Snaps
     const int64_t at = g.BlockLinearIndex(block.index);
     for (; i < before.blocks.size() && before.blocks[i] < at; ++i) copy_before(i);
     if (i < before.blocks.size() && before.blocks[i] == at) ++i;  // replaced by the delta's
-    if (block.observations.empty()) continue;
-    for (int v = 0; v < per_block; ++v)
-      if (block.states[v] == static_cast<uint8_t>(VoxelStateCode::kOccupied)) out.offsets.push_back(static_cast<uint16_t>(v));
-    out.counts.insert(out.counts.end(), block.observations.begin(), block.observations.end());
-    out.blocks.push_back(at);
-    out.begin.push_back(static_cast<uint32_t>(out.offsets.size()));
+    AppendOccupied(block, at, per_block, &out);
   }
   for (; i < before.blocks.size(); ++i) copy_before(i);
   return out;
@@ -149,7 +142,7 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
   MapSyncStats local;
   MapSyncStats& s = stats != nullptr ? *stats : local;
   s = MapSyncStats();
-  const bool compatible = map_ != nullptr && esdf_ != nullptr && SameGeometry(geometry_, content.geometry) &&
+  const bool compatible = map_ != nullptr && esdf_ != nullptr && geometry_ == content.geometry &&
                           esdf_max_distance_m_ == esdf_options.max_distance_m;
   if (compatible && crc32 != 0 && crc32 == crc32_ && content.map_version == map_version_) {
     s.kind = MapSyncStats::Kind::kReused;
