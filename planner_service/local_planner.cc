@@ -13,6 +13,9 @@ absl::Status LocalPlannerOptions::Validate() const {
   if (!(min_quality > 0)) return absl::InvalidArgumentError("min_quality: must be > 0");
   if (viewpoints_per_layer < 1) return absl::InvalidArgumentError("viewpoints_per_layer: must be >= 1");
   if (!(view_distance_m > 0)) return absl::InvalidArgumentError("view_distance_m: must be > 0");
+  if (!(max_detour_share >= 1) || !(max_detour_m >= 0)) {
+    return absl::InvalidArgumentError("max_detour_share: must be >= 1; max_detour_m: must be >= 0");
+  }
   return motion.Validate();
 }
 
@@ -162,6 +165,15 @@ absl::StatusOr<LocalPath> PlanLocalPath(const Pose4& start, const Pose4& goal,
                                           c.normal.cast<double>(), options)
                                       .q());
     }
+  }
+  double length = 0.0;
+  for (std::size_t k = 1; k < path.poses.size(); ++k)
+    length += (path.poses[k].position_m - path.poses[k - 1].position_m).norm();
+  if (length > options.max_detour_share * (goal.position_m - start.position_m).norm() + options.max_detour_m) {
+    LocalPath straight;
+    straight.poses = {start, goal};
+    straight.detour_dropped = true;
+    return straight;
   }
   return path;
 }

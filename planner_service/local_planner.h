@@ -39,6 +39,15 @@ struct LocalPlannerOptions {
   double view_distance_m = 5.0;               // from the clusters, along their normals
   double lateral_spread_m = 1.5;              // sampling around the ideal position
   double height_spread_m = 1.0;
+  // A path through the layers longer than max_detour_share x the straight
+  // distance to the goal + max_detour_m is replaced by the straight way
+  // (LocalPath::detour_dropped); infinity keeps every path. The layer views
+  // lie 5 m out from the clusters wherever the drone is: on village_house a
+  // local path of 11.6 m (47 s) led to a view 4.3 m away, behind and below
+  // the drone; the drone flew 8 s of it, replanned, and the next plan put the
+  // same views in front of it again, for 8 plans.
+  double max_detour_share = 1.3;
+  double max_detour_m = 1.5;
   GlobalTourOptions motion;                   // v_max and omega of c_g
   absl::Status Validate() const;
 };
@@ -66,6 +75,8 @@ struct LocalPath {
   std::vector<Pose4> poses;             // current pose ... next best view
   std::vector<double> unit_quality;     // Q of each triangulation unit
   double cost = 0.0;                    // sum of c_l
+  // The layers' path made too long a detour: `poses` is {start, goal}.
+  bool detour_dropped = false;
 };
 
 // Plans the local path from `start` to `goal` over `clusters` (in travel

@@ -1,6 +1,12 @@
 #include "planner_service/local_planner.h"
 
+#include <limits>
+
 #include <gtest/gtest.h>
+
+#include "core/esdf.h"
+#include "core/voxel_map.h"
+#include "planner_service/astar.h"
 
 namespace predrecon::planner {
 namespace {
@@ -85,6 +91,70 @@ TEST(LocalPlannerTest, PicksTheMvsBetterPathUnlessMotionAloneCounts) {
   EXPECT_LT(Quality(start, a, 1, 1, c, n, LocalPlannerOptions()).q(), 0.1);
   EXPECT_EQ(run(0.8)[1], 1);  // the paper's alpha1: B, the better triangulation
   EXPECT_EQ(run(0.0)[1], 0);  // motion only: A, the shorter move
+}
+
+// The layers' path is flown when it is on the way to the goal, and replaced
+// by the straight way when it is a detour. Two clusters on a wall facing -y
+// at y = 8 (points only, in free space): the layer between them lies 5 m out,
+// round y = 3.
+TEST(LocalPlannerTest, ADetourThroughTheLayersGivesWayToTheStraightPath) {
+  VoxelMapOptions o;
+  o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(14, 12, 5));
+  VoxelMap map = VoxelMap::Create(o).value();
+  VoxelState before, after;
+  const Eigen::Vector3i n = map.dims_vox();
+  for (int z = 0; z < n.z(); ++z)
+    for (int y = 0; y < n.y(); ++y)
+      for (int x = 0; x < n.x(); ++x)
+        for (int k = 0; k < 3; ++k) map.Update({x, y, z}, false, &before, &after);
+  auto esdf = Esdf::Create(&map).value();
+  esdf->Update({}, {});
+  ViewpointOptions vo;
+  vo.flight_bounds_m = o.bounds_m;
+  vo.clearance_m = 0.5;
+  const ViewpointSampler sampler(&map, esdf.get(), PinholeCamera::FromFov(640, 360, M_PI / 3, M_PI / 4, 0.25, 11.0),
+                                 0.0, vo);
+  const PathFinder paths(&map, esdf.get());
+  std::vector<SurfaceClusterInfo> clusters(2);
+  std::vector<std::vector<Eigen::Vector3f>> points(2);
+  for (int c = 0; c < 2; ++c) {
+    clusters[c].centroid_m = Eigen::Vector3f(6.0f + 2.0f * c, 8.0f, 2.0f);
+    clusters[c].normal = Eigen::Vector3f(0, -1, 0);
+    for (float dx = -0.5f; dx <= 0.5f; dx += 0.25f)
+      for (float dz = -0.5f; dz <= 0.5f; dz += 0.25f) points[c].emplace_back(6.0f + 2.0f * c + dx, 8.0f, 2.0f + dz);
+  }
+  LocalPlannerOptions options;
+  const auto length = [](const LocalPath& p) {
+    double l = 0;
+    for (std::size_t k = 1; k < p.poses.size(); ++k) l += (p.poses[k].position_m - p.poses[k - 1].position_m).norm();
+    return l;
+  };
+  // Along the wall, 5 m out: the layer's views are on the way.
+  const Pose4 start = Facing({4.5, 3, 2}, {6, 8, 2}), goal = Facing({9.5, 3, 2}, {8, 8, 2});
+  auto along = PlanLocalPath(start, goal, clusters, points, sampler, paths, options);
+  ASSERT_TRUE(along.ok()) << along.status();
+  EXPECT_FALSE(along->detour_dropped);
+  ASSERT_EQ(along->poses.size(), 3u);
+  EXPECT_LE(length(*along), 1.3 * 5.0 + 1.5);
+  // From beside the wall to a view 1 m on: the layer's views are 5 m away.
+  const Pose4 near = Facing({3, 7.0, 2}, {6, 8, 2}), next = Facing({3, 6.0, 2}, {6, 8, 2});
+  auto kept = options;
+  kept.max_detour_share = std::numeric_limits<double>::infinity();
+  auto detour = PlanLocalPath(near, next, clusters, points, sampler, paths, kept);
+  ASSERT_TRUE(detour.ok()) << detour.status();
+  ASSERT_EQ(detour->poses.size(), 3u);
+  EXPECT_GT(length(*detour), 1.3 * 1.0 + 1.5);
+  auto straight = PlanLocalPath(near, next, clusters, points, sampler, paths, options);
+  ASSERT_TRUE(straight.ok()) << straight.status();
+  EXPECT_TRUE(straight->detour_dropped);
+  ASSERT_EQ(straight->poses.size(), 2u);
+  EXPECT_EQ(straight->poses[0].position_m, near.position_m);
+  EXPECT_EQ(straight->poses[1].position_m, next.position_m);
+  // A bound below the straight line is refused.
+  auto bad = options;
+  bad.max_detour_share = 0.5;
+  EXPECT_EQ(PlanLocalPath(near, next, clusters, points, sampler, paths, bad).status().code(),
+            absl::StatusCode::kInvalidArgument);
 }
 
 }  // namespace
