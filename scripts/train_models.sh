@@ -15,9 +15,9 @@ DATA=${DATA:-data/spm}
 BUILDINGS=${BUILDINGS:-160}
 EPOCHS=${EPOCHS:-12}
 
-"$BIN/predrecon-spm-data" --out="$DATA" --buildings="$BUILDINGS" --views=5 --seed=1
+"$BIN/predrecon-spm-data" --out="$DATA" --buildings="$BUILDINGS" --views=5 --seed=1 --flights=shipped
 for scene in palace village_house; do
-  "$BIN/predrecon-spm-data" --out="data/spm_$scene" --scene="$scene" --buildings=1 --views=3 --seed=7
+  "$BIN/predrecon-spm-data" --out="data/spm_$scene" --scene="$scene" --buildings=1 --views=3 --seed=7 --flights=shipped
 done
 
 common=(--data="$DATA" --epochs="$EPOCHS" --batch=8 --lr=1e-3 --lr_decay=0.7 --lr_step=4 --seed=1

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <limits>
 #include <sstream>
 
 #include "absl/strings/str_cat.h"
@@ -78,9 +79,122 @@ std::string FlightKindName(FlightKind kind) {
     case FlightKind::kOneSide: return "one_side";
     case FlightKind::kArc: return "arc";
     case FlightKind::kLowOrbit: return "low_orbit";
+    case FlightKind::kFirstLook: return "first_look";
+    case FlightKind::kHighPass: return "high_pass";
   }
   return "?";
 }
+
+namespace {
+
+double Uniform(std::mt19937_64& rng, double lo, double hi) {
+  return lo + (hi - lo) * (static_cast<double>(rng() >> 11) / static_cast<double>(1ull << 53));
+}
+
+// Where the ray from the footprint's centre `c` at azimuth `a` leaves the
+// footprint (half-extents `half`) grown by `d`: at least d outside it. (An
+// ellipse through the grown extents cuts the corners: on a 34 x 26 m block
+// 3 m out, a pose at 45 degrees was inside the building.)
+Eigen::Vector2d AroundFootprint(const Eigen::Vector2d& c, const Eigen::Vector2d& half, double d, double a) {
+  const Eigen::Vector2d u(std::cos(a), std::sin(a));
+  double t = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 2; ++i)
+    if (std::abs(u[i]) > 1e-9) t = std::min(t, (half[i] + d) / std::abs(u[i]));
+  return c + t * u;
+}
+
+}  // namespace
+
+PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, std::mt19937_64& rng) {
+  PartialFlight f;
+  const bool shipped = set == FlightSet::kShipped;
+  f.kind = static_cast<FlightKind>(rng() % (shipped ? 3 : kFlightKinds));
+  const Eigen::Vector3d c = bounds.center();
+  const Eigen::Vector3d half = bounds.sizes() / 2.0;
+  const double height = bounds.max().z();
+  const double standoff = Uniform(rng, 3.0, 7.0);
+  auto add = [&](const Eigen::Vector3d& p) {
+    Pose4 pose;
+    pose.position_m = p;
+    const Eigen::Vector2d to_c = c.head<2>() - p.head<2>();
+    pose.yaw_rad = std::atan2(to_c.y(), to_c.x());
+    f.poses.push_back(pose);
+    const double aim_z = Uniform(rng, 0.3, 0.7) * height;
+    f.pitch_rad.push_back(std::clamp(std::atan2(aim_z - p.z(), std::max(to_c.norm() - half.head<2>().minCoeff(), 2.0)),
+                                     -0.9, 0.4));
+  };
+  if (f.kind == FlightKind::kOneSide) {
+    const int side = static_cast<int>(rng() % 4);  // facing -y, +x, +y, -x
+    const Eigen::Vector2d normals[4] = {{0, -1}, {1, 0}, {0, 1}, {-1, 0}};
+    const Eigen::Vector2d n = normals[side], t(-n.y(), n.x());
+    const double depth = std::abs(n.x()) * half.x() + std::abs(n.y()) * half.y();
+    const double reach = std::abs(t.x()) * half.x() + std::abs(t.y()) * half.y() + standoff;
+    const double z0 = Uniform(rng, 1.5, height + 2.0), z1 = Uniform(rng, 1.5, height + 2.0);
+    for (int k = 0; k < frames; ++k) {
+      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+      const Eigen::Vector2d xy = c.head<2>() + n * (depth + standoff) + t * (-reach + 2.0 * reach * u);
+      Pose4 pose;
+      pose.position_m = Eigen::Vector3d(xy.x(), xy.y(), z0 + (z1 - z0) * u);
+      pose.yaw_rad = std::atan2(-n.y(), -n.x());  // face the wall
+      f.poses.push_back(pose);
+      f.pitch_rad.push_back(std::clamp(std::atan2(0.5 * height - pose.position_m.z(), standoff), -0.9, 0.4));
+    }
+    return f;
+  }
+  if (f.kind == FlightKind::kFirstLook) {
+    // Take-off beside the building, then a 92-degree turn centred on it, the
+    // depth camera at a mission's 17 degrees down.
+    const double a = Uniform(rng, -M_PI, M_PI);
+    const double d = Uniform(rng, 4.0, 9.0);
+    const Eigen::Vector2d xy = AroundFootprint(c.head<2>(), half.head<2>(), d, a);
+    const Eigen::Vector3d p(xy.x(), xy.y(), bounds.min().z() + Uniform(rng, 2.5, 5.0));
+    const double facing = std::atan2(c.y() - p.y(), c.x() - p.x());
+    const double turn = 92.0 * M_PI / 180.0;
+    for (int k = 0; k < frames; ++k) {
+      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+      Pose4 pose;
+      pose.position_m = p;
+      pose.yaw_rad = NormalizeAngle(facing - turn / 2 + turn * u);
+      f.poses.push_back(pose);
+      f.pitch_rad.push_back(-17.0 * M_PI / 180.0);
+    }
+    return f;
+  }
+  if (f.kind == FlightKind::kHighPass) {
+    // A straight pass over the roof, 2-5 m above it, facing along the pass
+    // and looking down; it starts and ends outside the footprint.
+    const double a = Uniform(rng, -M_PI, M_PI);
+    const Eigen::Vector2d dir(std::cos(a), std::sin(a)), side(-dir.y(), dir.x());
+    const double reach = half.head<2>().norm() + Uniform(rng, 2.0, 5.0);
+    const Eigen::Vector2d mid = c.head<2>() + side * Uniform(rng, -0.5, 0.5) * half.head<2>().minCoeff();
+    const double z = bounds.max().z() + Uniform(rng, 2.0, 5.0);
+    const double pitch = Uniform(rng, -0.9, -0.5);
+    for (int k = 0; k < frames; ++k) {
+      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+      const Eigen::Vector2d xy = mid + dir * (-reach + 2.0 * reach * u);
+      Pose4 pose;
+      pose.position_m = Eigen::Vector3d(xy.x(), xy.y(), z);
+      pose.yaw_rad = a;
+      f.poses.push_back(pose);
+      f.pitch_rad.push_back(pitch);
+    }
+    return f;
+  }
+  const bool low = f.kind == FlightKind::kLowOrbit;
+  const double span = low ? 2.0 * M_PI * (frames - 1) / frames : Uniform(rng, M_PI / 3.0, 5.0 * M_PI / 3.0);
+  const double start = Uniform(rng, -M_PI, M_PI);
+  const double z = low ? Uniform(rng, 1.2, 2.5) : Uniform(rng, 2.0, height + 4.0);
+  for (int k = 0; k < frames; ++k) {
+    const double t = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+    const double a = start + span * t;
+    const Eigen::Vector2d xy =
+        shipped ? Eigen::Vector2d(c.x() + (half.x() + standoff) * std::cos(a), c.y() + (half.y() + standoff) * std::sin(a))
+                : AroundFootprint(c.head<2>(), half.head<2>(), standoff, a);
+    add(Eigen::Vector3d(xy.x(), xy.y(), z));
+  }
+  return f;
+}
+
 
 Split SplitOfBuilding(uint64_t seed, uint32_t building_index, double val_fraction, double test_fraction) {
   // splitmix64 of (seed, index): the split does not depend on how many buildings are generated.
@@ -172,7 +286,7 @@ absl::StatusOr<std::vector<BuildingRecord>> ReadShard(const std::string& path) {
     r.views.resize(views);
     for (PartialView& v : r.views) {
       uint8_t kind = 0;
-      if (!in.Get(&kind) || kind > 2 || !in.Get(&v.frames) || !in.Get(&v.completeness) ||
+      if (!in.Get(&kind) || kind >= kFlightKinds || !in.Get(&v.frames) || !in.Get(&v.completeness) ||
           !in.Points(origin, step, &v.points_m)) {
         return truncated;
       }

@@ -15,6 +15,7 @@
 #pragma once
 
 #include <cstdint>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -27,9 +28,33 @@ namespace predrecon::spm {
 enum class Split : uint8_t { kTrain = 0, kVal = 1, kTest = 2 };
 std::string SplitName(Split split);
 
-// How the drone flew to see the partial view.
-enum class FlightKind : uint8_t { kOneSide = 0, kArc = 1, kLowOrbit = 2 };
+// How the drone flew to see the partial view. kFirstLook is a mission's
+// start: one place beside the building, the camera turning 92 degrees to
+// face it (what the SPM gets first); kHighPass a straight pass over the roof
+// looking down.
+enum class FlightKind : uint8_t { kOneSide = 0, kArc = 1, kLowOrbit = 2, kFirstLook = 3, kHighPass = 4 };
+inline constexpr int kFlightKinds = 5;
 std::string FlightKindName(FlightKind kind);
+
+// A flight's depth-camera poses: the drone's pose and the camera's pitch
+// (radians, negative down) per frame.
+struct PartialFlight {
+  FlightKind kind = FlightKind::kOneSide;
+  std::vector<Pose4> poses;
+  std::vector<double> pitch_rad;
+};
+
+// Which flights RandomFlight draws from. kShipped: one side, arc and low
+// orbit as the shipped weights' data had them (models/MODEL_CARD.md; the
+// orbits on an ellipse through the footprint grown by the standoff, which
+// cuts a large block's corners). kMissions: all five kinds, every pose
+// outside the bounds.
+enum class FlightSet { kShipped, kMissions };
+
+// A random partial flight of `frames` poses around a building with `bounds`
+// (world frame, metres; the ground at bounds.min().z()), its kind drawn
+// uniformly from `set`.
+PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, std::mt19937_64& rng);
 
 struct PartialView {
   FlightKind flight = FlightKind::kOneSide;

@@ -2,8 +2,9 @@
 // (issue 4). For building i: sim::RandomBuildingSpec(seed + i), its complete
 // exterior surface (sim::SampleExteriorSurface, the target) and several
 // partial views, each the surface voxels of a VoxelMap integrated along a
-// random partial flight (up to three segments, each one side, an arc or a
-// low orbit of up to --frames depth frames, stopping at a completeness drawn
+// random partial flight (up to three segments, each one side, an arc, a
+// low orbit, a mission's first look or a pass over the roof, of up to
+// --frames depth frames, stopping at a completeness drawn
 // from [--min_completeness, --max_completeness]), down-sampled to
 // --input_points. A view records its first segment's kind. Deterministic from
 // --seed; train/val/test split by building; shards of --buildings_per_shard
@@ -59,6 +60,9 @@ ABSL_FLAG(double, val_fraction, 0.1, "fraction of buildings in the validation sp
 ABSL_FLAG(double, test_fraction, 0.1, "fraction of buildings in the test split");
 ABSL_FLAG(bool, verbose, false, "print each flight attempt and the time spent per building stage");
 ABSL_FLAG(int, threads, 2, "render and integration threads");
+ABSL_FLAG(std::string, flights, "missions",
+          "partial flights: missions (one side, arc, low orbit, a mission's first look, a pass over the roof; "
+          "every pose outside the building) or shipped (the first three as the shipped weights' data had them)");
 ABSL_FLAG(std::string, scene, "",
           "a built-in scene (palace, village_house, box_house) instead of random buildings: every building index "
           "is that scene with other flights (for evaluation pictures; all records go to the test split)");
@@ -71,62 +75,13 @@ using predrecon::spm::BuildingRecord;
 using predrecon::spm::FlightKind;
 using predrecon::spm::PartialView;
 
-struct Flight {
-  FlightKind kind;
-  std::vector<Pose4> poses;
-  std::vector<double> pitch_rad;
-};
+predrecon::spm::FlightSet FlightSetFlag() {
+  return absl::GetFlag(FLAGS_flights) == "shipped" ? predrecon::spm::FlightSet::kShipped
+                                                   : predrecon::spm::FlightSet::kMissions;
+}
 
 double Uniform(std::mt19937_64& rng, double lo, double hi) {
   return lo + (hi - lo) * (static_cast<double>(rng() >> 11) / static_cast<double>(1ull << 53));
-}
-
-// A random partial flight around `bounds` (world frame, metres).
-Flight RandomFlight(const predrecon::Bounds3d& bounds, int frames, std::mt19937_64& rng) {
-  Flight f;
-  f.kind = static_cast<FlightKind>(rng() % 3);
-  const Eigen::Vector3d c = bounds.center();
-  const Eigen::Vector3d half = bounds.sizes() / 2.0;
-  const double height = bounds.max().z();
-  const double standoff = Uniform(rng, 3.0, 7.0);
-  auto add = [&](const Eigen::Vector3d& p) {
-    Pose4 pose;
-    pose.position_m = p;
-    const Eigen::Vector2d to_c = c.head<2>() - p.head<2>();
-    pose.yaw_rad = std::atan2(to_c.y(), to_c.x());
-    f.poses.push_back(pose);
-    const double aim_z = Uniform(rng, 0.3, 0.7) * height;
-    f.pitch_rad.push_back(std::clamp(std::atan2(aim_z - p.z(), std::max(to_c.norm() - half.head<2>().minCoeff(), 2.0)),
-                                     -0.9, 0.4));
-  };
-  if (f.kind == FlightKind::kOneSide) {
-    const int side = static_cast<int>(rng() % 4);  // facing -y, +x, +y, -x
-    const Eigen::Vector2d normals[4] = {{0, -1}, {1, 0}, {0, 1}, {-1, 0}};
-    const Eigen::Vector2d n = normals[side], t(-n.y(), n.x());
-    const double depth = std::abs(n.x()) * half.x() + std::abs(n.y()) * half.y();
-    const double reach = std::abs(t.x()) * half.x() + std::abs(t.y()) * half.y() + standoff;
-    const double z0 = Uniform(rng, 1.5, height + 2.0), z1 = Uniform(rng, 1.5, height + 2.0);
-    for (int k = 0; k < frames; ++k) {
-      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
-      const Eigen::Vector2d xy = c.head<2>() + n * (depth + standoff) + t * (-reach + 2.0 * reach * u);
-      Pose4 pose;
-      pose.position_m = Eigen::Vector3d(xy.x(), xy.y(), z0 + (z1 - z0) * u);
-      pose.yaw_rad = std::atan2(-n.y(), -n.x());  // face the wall
-      f.poses.push_back(pose);
-      f.pitch_rad.push_back(std::clamp(std::atan2(0.5 * height - pose.position_m.z(), standoff), -0.9, 0.4));
-    }
-    return f;
-  }
-  const bool low = f.kind == FlightKind::kLowOrbit;
-  const double span = low ? 2.0 * M_PI * (frames - 1) / frames : Uniform(rng, M_PI / 3.0, 5.0 * M_PI / 3.0);
-  const double start = Uniform(rng, -M_PI, M_PI);
-  const double z = low ? Uniform(rng, 1.2, 2.5) : Uniform(rng, 2.0, height + 4.0);
-  for (int k = 0; k < frames; ++k) {
-    const double t = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
-    const double a = start + span * t;
-    add(Eigen::Vector3d(c.x() + (half.x() + standoff) * std::cos(a), c.y() + (half.y() + standoff) * std::sin(a), z));
-  }
-  return f;
 }
 
 // Fraction of `target` within one voxel (3 x 3 x 3 neighbourhood) of an occupied voxel.
@@ -193,7 +148,7 @@ absl::StatusOr<BuildingRecord> MakeBuilding(uint64_t base_seed, uint32_t index) 
       // Up to three flight segments on one map (a drone mid-mission), until the wanted completeness.
       FlightKind kind = FlightKind::kOneSide;
       for (int segment = 0; segment < 3 && completeness < wanted; ++segment) {
-        const Flight flight = RandomFlight(b, absl::GetFlag(FLAGS_frames), rng);
+        const predrecon::spm::PartialFlight flight = predrecon::spm::RandomFlight(b, absl::GetFlag(FLAGS_frames), FlightSetFlag(), rng);
         if (segment == 0) kind = flight.kind;
         for (std::size_t k = 0; k < flight.poses.size() && completeness < wanted; ++k) {
           ASSIGN_OR_RETURN(predrecon::DepthFrame frame, renderer.RenderDepth(camera, predrecon::CameraPoseInWorld(
@@ -235,6 +190,11 @@ int Run() {
       absl::GetFlag(FLAGS_input_points) <= 0 || absl::GetFlag(FLAGS_min_completeness) < 0 ||
       absl::GetFlag(FLAGS_min_completeness) >= absl::GetFlag(FLAGS_max_completeness)) {
     std::fprintf(stderr, "predrecon-spm-data: need --out, positive counts and min < max completeness\n");
+    return 2;
+  }
+  if (absl::GetFlag(FLAGS_flights) != "missions" && absl::GetFlag(FLAGS_flights) != "shipped") {
+    std::fprintf(stderr, "predrecon-spm-data: --flights must be missions or shipped, not \"%s\"\n",
+                 absl::GetFlag(FLAGS_flights).c_str());
     return 2;
   }
   std::filesystem::create_directories(out);
@@ -305,12 +265,12 @@ int Run() {
   }
   std::ofstream manifest(out + "/manifest.json");
   manifest << absl::StrFormat(
-      "{\n  \"format\": \"predrecon-spm-data\",\n  \"shard_version\": 1,\n  \"seed\": %llu,\n  \"buildings\": %d,\n"
+      "{\n  \"format\": \"predrecon-spm-data\",\n  \"shard_version\": 1,\n  \"flights\": \"%s\",\n  \"seed\": %llu,\n  \"buildings\": %d,\n"
       "  \"views_per_building\": %d,\n  \"input_points\": %d,\n  \"target_points\": %d,\n  \"frames\": %d,\n"
       "  \"completeness\": [%.3f, %.3f],\n  \"camera_px\": [%d, %d],\n  \"resolution_m\": %.3f,\n"
       "  \"split_fractions\": {\"val\": %.3f, \"test\": %.3f},\n  \"pairs\": {\"train\": %d, \"val\": %d, \"test\": %d},\n"
       "  \"shards\": [\n%s  ]\n}\n",
-      static_cast<unsigned long long>(seed), buildings, absl::GetFlag(FLAGS_views), absl::GetFlag(FLAGS_input_points),
+      absl::GetFlag(FLAGS_flights), static_cast<unsigned long long>(seed), buildings, absl::GetFlag(FLAGS_views), absl::GetFlag(FLAGS_input_points),
       absl::GetFlag(FLAGS_target_points), absl::GetFlag(FLAGS_frames), absl::GetFlag(FLAGS_min_completeness),
       absl::GetFlag(FLAGS_max_completeness), absl::GetFlag(FLAGS_width_px), absl::GetFlag(FLAGS_height_px),
       absl::GetFlag(FLAGS_resolution_m), absl::GetFlag(FLAGS_val_fraction), absl::GetFlag(FLAGS_test_fraction),
