@@ -85,11 +85,14 @@ std::string FlightKindName(FlightKind kind) {
   return "?";
 }
 
-namespace {
-
 double Uniform(std::mt19937_64& rng, double lo, double hi) {
   return lo + (hi - lo) * (static_cast<double>(rng() >> 11) / static_cast<double>(1ull << 53));
 }
+
+namespace {
+
+// Frame k of `frames` as a share of the flight, 0 .. 1 (0.5 for one frame).
+double Along(int k, int frames) { return frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1); }
 
 // Where the ray from the footprint's centre `c` at azimuth `a` leaves the
 // footprint (half-extents `half`) grown by `d`: at least d outside it. (An
@@ -131,7 +134,7 @@ PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, st
     const double reach = std::abs(t.x()) * half.x() + std::abs(t.y()) * half.y() + standoff;
     const double z0 = Uniform(rng, 1.5, height + 2.0), z1 = Uniform(rng, 1.5, height + 2.0);
     for (int k = 0; k < frames; ++k) {
-      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+      const double u = Along(k, frames);
       const Eigen::Vector2d xy = c.head<2>() + n * (depth + standoff) + t * (-reach + 2.0 * reach * u);
       Pose4 pose;
       pose.position_m = Eigen::Vector3d(xy.x(), xy.y(), z0 + (z1 - z0) * u);
@@ -151,7 +154,7 @@ PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, st
     const double facing = std::atan2(c.y() - p.y(), c.x() - p.x());
     const double turn = 92.0 * M_PI / 180.0;
     for (int k = 0; k < frames; ++k) {
-      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+      const double u = Along(k, frames);
       Pose4 pose;
       pose.position_m = p;
       pose.yaw_rad = NormalizeAngle(facing - turn / 2 + turn * u);
@@ -170,7 +173,7 @@ PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, st
     const double z = bounds.max().z() + Uniform(rng, 2.0, 5.0);
     const double pitch = Uniform(rng, -0.9, -0.5);
     for (int k = 0; k < frames; ++k) {
-      const double u = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+      const double u = Along(k, frames);
       const Eigen::Vector2d xy = mid + dir * (-reach + 2.0 * reach * u);
       Pose4 pose;
       pose.position_m = Eigen::Vector3d(xy.x(), xy.y(), z);
@@ -185,7 +188,7 @@ PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, st
   const double start = Uniform(rng, -M_PI, M_PI);
   const double z = low ? Uniform(rng, 1.2, 2.5) : Uniform(rng, 2.0, height + 4.0);
   for (int k = 0; k < frames; ++k) {
-    const double t = frames == 1 ? 0.5 : static_cast<double>(k) / (frames - 1);
+    const double t = Along(k, frames);
     const double a = start + span * t;
     const Eigen::Vector2d xy =
         shipped ? Eigen::Vector2d(c.x() + (half.x() + standoff) * std::cos(a), c.y() + (half.y() + standoff) * std::sin(a))
@@ -194,7 +197,6 @@ PartialFlight RandomFlight(const Bounds3d& bounds, int frames, FlightSet set, st
   }
   return f;
 }
-
 
 Split SplitOfBuilding(uint64_t seed, uint32_t building_index, double val_fraction, double test_fraction) {
   // splitmix64 of (seed, index): the split does not depend on how many buildings are generated.

@@ -51,6 +51,10 @@ struct PartialFlight {
 // outside the bounds.
 enum class FlightSet { kShipped, kMissions };
 
+// A uniform draw from [lo, hi) (53 random bits of `rng`): the data tool's
+// draws and RandomFlight's.
+double Uniform(std::mt19937_64& rng, double lo, double hi);
+
 // A random partial flight of `frames` poses around a building with `bounds`
 // (world frame, metres; the ground at bounds.min().z()), its kind drawn
 // uniformly from `set`.

@@ -80,10 +80,6 @@ predrecon::spm::FlightSet FlightSetFlag() {
                                                    : predrecon::spm::FlightSet::kMissions;
 }
 
-double Uniform(std::mt19937_64& rng, double lo, double hi) {
-  return lo + (hi - lo) * (static_cast<double>(rng() >> 11) / static_cast<double>(1ull << 53));
-}
-
 // Fraction of `target` within one voxel (3 x 3 x 3 neighbourhood) of an occupied voxel.
 double Completeness(const predrecon::VoxelMap& map, const std::vector<Eigen::Vector3f>& target) {
   int64_t hit = 0;
@@ -139,7 +135,7 @@ absl::StatusOr<BuildingRecord> MakeBuilding(uint64_t base_seed, uint32_t index) 
   const double lo = absl::GetFlag(FLAGS_min_completeness), hi = absl::GetFlag(FLAGS_max_completeness);
   for (int view = 0; view < absl::GetFlag(FLAGS_views); ++view) {
     std::mt19937_64 rng(record.seed * 7919 + view);
-    const double wanted = Uniform(rng, lo, hi);
+    const double wanted = predrecon::spm::Uniform(rng, lo, hi);
     for (int attempt = 0; attempt < 3; ++attempt) {
       ASSIGN_OR_RETURN(predrecon::VoxelMap map, predrecon::VoxelMap::Create(map_options));
       predrecon::DepthIntegrator integrator(integrator_options);
