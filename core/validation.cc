@@ -312,6 +312,13 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
   for (int i = 0; i < state.views_taken_size(); ++i) {
     RETURN_IF_ERROR(ValidatePose(state.views_taken(i), absl::StrCat(Sub(field, "views_taken"), "[", i, "]")));
   }
+  if (state.recent_coverage_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "recent_coverage"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
+  }
+  for (int i = 0; i < state.recent_coverage_size(); ++i) {
+    RETURN_IF_ERROR(ValidateFinite(state.recent_coverage(i).time_s(),
+                                   absl::StrCat(Sub(field, "recent_coverage"), "[", i, "].time_s")));
+  }
   return absl::OkStatus();
 }
 

@@ -223,6 +223,7 @@ constexpr double kCoverageTimeWithoutGain_s = 120.0;    // flight without 0.5 % 
 constexpr uint32_t kAttemptsBeforeGivingUp = 8;        // plans with the same target in all, still uncovered
 constexpr int kAttemptsKept = 32;                      // recent targets whose plans are counted
 constexpr int kViewsTakenKept = 64;                    // reached target views kept (MissionState.views_taken)
+constexpr int kRecentCoverageKept = 64;                // coverage samples kept (MissionState.recent_coverage)
 constexpr int kTargetsTried = 3;                       // tour targets tried for a trajectory per plan
 constexpr double kCommittedMatch_m = 1.5;              // a committed tour target matches a cluster this near
 constexpr double kTourHysteresis = 0.15;               // a new tour replaces the committed one when this much cheaper
@@ -235,6 +236,51 @@ constexpr int kFrontierClusterPoints = 15;             // frontier cells (0.4 m)
 constexpr uint32_t kFrontierViewsBeforeGivingUp = 1;   // one view reached: what it shows is mapped or never will be
 constexpr uint32_t kFrontierViewsWithoutGain = 3;      // its views reached in a row that add under 1 % to the surface
 constexpr double kFrontierTimeWithoutGain_s = 50.0;    // or its flight (mission time) that does
+
+// The coverage progress of MissionState (best_*, coverage_gain_time_s,
+// recent_coverage) after a plan at `time_s` whose map holds `covered` and
+// `observed` surface voxels: a gain is 0.5 % (and 10 voxels) more of either
+// than at the last gain. The counts also fall as the map refines (grazing
+// surface voxels settle free, 20 % of them on the ROS box_house mission), so
+// the level at the last gain is lowered to the highest count of the last
+// kCoverageFallWindow_s, never below: a fall that lasts lowers it, while a
+// swing of a few per cent with where the drone is (down and back up within
+// seconds) passes for no gain. (Lowered to every fall at once, the swings
+// back up were gains: on palace the last 213 m of a 776 m flight. With a
+// 60 s window a hip-roof building ended at 94.4 % after a real 120 s without
+// new surface, where the flight went on to 99.9 %.)
+constexpr double kCoverageFallWindow_s = 30.0;
+void UpdateCoverageProgress(const v1::MissionState& prev, double time_s, uint32_t covered, uint32_t observed,
+                            v1::MissionState* next) {
+  uint32_t level_covered = prev.best_covered_voxels(), level_observed = prev.best_observed_voxels();
+  next->clear_recent_coverage();
+  uint32_t recent_covered = 0, recent_observed = 0;
+  bool any_recent = false;
+  for (const v1::CoverageSample& s : prev.recent_coverage()) {
+    if (!(s.time_s() > time_s - kCoverageFallWindow_s) || s.time_s() > time_s) continue;
+    any_recent = true;
+    recent_covered = std::max(recent_covered, s.covered_voxels());
+    recent_observed = std::max(recent_observed, s.observed_voxels());
+    *next->add_recent_coverage() = s;
+  }
+  if (any_recent) {
+    level_covered = std::min(level_covered, recent_covered);
+    level_observed = std::min(level_observed, recent_observed);
+  }
+  const bool first = prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0;
+  if (first || covered >= 1.005 * level_covered + 10 || observed >= 1.005 * level_observed + 10) {
+    next->set_coverage_gain_time_s(time_s);
+    level_covered = covered;
+    level_observed = observed;
+  }
+  next->set_best_covered_voxels(level_covered);
+  next->set_best_observed_voxels(level_observed);
+  if (next->recent_coverage_size() >= kRecentCoverageKept) next->mutable_recent_coverage()->DeleteSubrange(0, 1);
+  v1::CoverageSample* sample = next->add_recent_coverage();
+  sample->set_time_s(time_s);
+  sample->set_covered_voxels(covered);
+  sample->set_observed_voxels(observed);
+}
 
 // One more plan with the target at `centroid` (the same target as a recent
 // one within kSameTarget_m); returns its plans so far.
@@ -555,21 +601,10 @@ class HierarchicalPlanner final : public Planner {
     if (!frontier_pass && !explore) {
       // Coverage progress (MissionState.best_*): kCoverageTimeWithoutGain_s of
       // flight without 0.5 % more surface covered or observed than at the last
-      // gain end the mission, whatever is left. The counts also fall as the
-      // map refines (grazing surface voxels settle free): a fall lowers the
-      // reference, so only new surface counts, not the peak's noise.
+      // gain end the mission, whatever is left.
       const auto covered = static_cast<uint32_t>(uncovered.covered_surface_voxels);
       const auto observed = static_cast<uint32_t>(uncovered.observed_surface_voxels);
-      const bool first = prev.best_covered_voxels() == 0 && prev.best_observed_voxels() == 0;
-      if (first || covered >= 1.005 * prev.best_covered_voxels() + 10 ||
-          observed >= 1.005 * prev.best_observed_voxels() + 10) {
-        next.set_coverage_gain_time_s(in.time_s);
-        next.set_best_covered_voxels(covered);
-        next.set_best_observed_voxels(observed);
-      } else {
-        next.set_best_covered_voxels(std::min(covered, prev.best_covered_voxels()));
-        next.set_best_observed_voxels(std::min(observed, prev.best_observed_voxels()));
-      }
+      UpdateCoverageProgress(prev, in.time_s, covered, observed, &next);
       const double since_gain_s = in.time_s - next.coverage_gain_time_s();
       if (since_gain_s >= kCoverageTimeWithoutGain_s) {
         next.set_has_target(false);

@@ -157,6 +157,14 @@ TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
   for (int i = 0; i < 100000; ++i) p.mutable_state()->add_views_taken();
   ExpectInvalid(ValidatePlanRequest(p), "state.views_taken");
   p = ValidPlanRequest();
+  p.mutable_state()->add_recent_coverage()->set_time_s(40.0);
+  EXPECT_TRUE(ValidatePlanRequest(p).ok());
+  p.mutable_state()->add_recent_coverage()->set_time_s(std::nan(""));
+  ExpectInvalid(ValidatePlanRequest(p), "state.recent_coverage[1].time_s");
+  p = ValidPlanRequest();
+  for (int i = 0; i < 100000; ++i) p.mutable_state()->add_recent_coverage();
+  ExpectInvalid(ValidatePlanRequest(p), "state.recent_coverage");
+  p = ValidPlanRequest();
   p.mutable_state()->set_coverage_gain_time_s(std::numeric_limits<double>::infinity());
   ExpectInvalid(ValidatePlanRequest(p), "state.coverage_gain_time_s");
 }

@@ -400,7 +400,9 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsInSpaceTheMapHasSeenFreeAreLeftOu
 // surface covered or observed than at the last gain end the mission COMPLETE,
 // whatever targets are left (a prediction that moves each cycle keeps new
 // ones coming); more surface restarts the clock, and a map whose counts fell
-// (it refined) gains from where it fell to.
+// is measured from where they fell to once the fall has lasted 30 s
+// (MissionState.recent_coverage), not at once: the counts swing with where
+// the drone is, and a swing back up is no gain.
 TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   auto planner = UncachedPlanner();
   input_.time_s = 500.0;
@@ -435,17 +437,43 @@ TEST_F(HierarchicalPlannerTest, TwoMinutesWithoutCoverageGainEndTheMission) {
   EXPECT_EQ(gained->status(), v1::PLAN_STATUS_OK) << gained->message();
   EXPECT_EQ(gained->state().coverage_gain_time_s(), 620.0);
   EXPECT_EQ(gained->state().best_observed_voxels(), observed);
-  // A map whose counts fell below the reference lowers it (no gain, no restart).
-  v1::MissionState higher = later->state();
-  higher.set_best_covered_voxels(covered * 2);
-  higher.set_best_observed_voxels(observed * 2);
-  input_.state = higher;
-  input_.time_s = 560.0;
+  // The plans keep their counts of the last 30 s.
+  ASSERT_EQ(later->state().recent_coverage_size(), 1);  // the plan at 500 s is more than 30 s before 600 s
+  EXPECT_EQ(later->state().recent_coverage(0).time_s(), 600.0);
+  EXPECT_EQ(later->state().recent_coverage(0).covered_voxels(), covered);
+  // A map whose counts are below the level at the last gain, with a plan of
+  // the last 30 s at that level (a swing down): the level stays, no gain ...
+  v1::MissionState swing;
+  swing.set_best_covered_voxels(covered * 2);
+  swing.set_best_observed_voxels(observed * 2);
+  swing.set_coverage_gain_time_s(500.0);
+  v1::CoverageSample* high = swing.add_recent_coverage();
+  high->set_time_s(580.0);
+  high->set_covered_voxels(covered * 2);
+  high->set_observed_voxels(observed * 2);
+  input_.state = swing;
+  input_.time_s = 600.0;
+  auto swung = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(swung.ok()) << swung.status();
+  EXPECT_EQ(swung->state().coverage_gain_time_s(), 500.0);
+  EXPECT_EQ(swung->state().best_covered_voxels(), covered * 2);
+  EXPECT_EQ(swung->state().best_observed_voxels(), observed * 2);
+  // ... and with the last 30 s of plans all lower (a fall that lasted) it is
+  // lowered to their highest: from half the map, the map is a gain.
+  v1::MissionState fall = swing;
+  fall.clear_recent_coverage();
+  for (double t : {575.0, 590.0}) {
+    v1::CoverageSample* low = fall.add_recent_coverage();
+    low->set_time_s(t);
+    low->set_covered_voxels(covered / 2);
+    low->set_observed_voxels(observed / 2);
+  }
+  input_.state = fall;
   auto fell = planner->Plan(input_, Budget(60));
   ASSERT_TRUE(fell.ok()) << fell.status();
-  EXPECT_EQ(fell->state().coverage_gain_time_s(), 500.0);
-  EXPECT_EQ(fell->state().best_observed_voxels(), observed);
+  EXPECT_EQ(fell->state().coverage_gain_time_s(), 600.0);
   EXPECT_EQ(fell->state().best_covered_voxels(), covered);
+  EXPECT_EQ(fell->state().recent_coverage_size(), 3);
 }
 
 // The frontier is asked for while its views show more of the building:
