@@ -255,15 +255,13 @@ void UpdateCoverageProgress(const v1::MissionState& prev, double time_s, uint32_
   uint32_t level_covered = prev.best_covered_voxels(), level_observed = prev.best_observed_voxels();
   next->clear_recent_coverage();
   uint32_t recent_covered = 0, recent_observed = 0;
-  bool any_recent = false;
   for (const v1::CoverageSample& s : prev.recent_coverage()) {
     if (!(s.time_s() > time_s - kCoverageFallWindow_s) || s.time_s() > time_s) continue;
-    any_recent = true;
     recent_covered = std::max(recent_covered, s.covered_voxels());
     recent_observed = std::max(recent_observed, s.observed_voxels());
     *next->add_recent_coverage() = s;
   }
-  if (any_recent) {
+  if (next->recent_coverage_size() > 0) {
     level_covered = std::min(level_covered, recent_covered);
     level_observed = std::min(level_observed, recent_observed);
   }
