@@ -24,12 +24,20 @@ inline constexpr double kWorldLimit_m = 1.0e4;
 // coordinate beyond +-2^24 cells (far outside any grid within the world
 // limit) or NaN comes back as -2^24 or 2^24, outside every grid, instead of
 // the undefined behaviour of casting it to int.
+// (Truncation less one below zero: the same as std::floor in range, and
+// several times cheaper where the CPU baseline has no rounding instruction;
+// ray walks call it for every voxel.)
 inline Eigen::Vector3i FloorToCell(const Eigen::Vector3d& g) {
   constexpr double kMax = 1 << 24;
   Eigen::Vector3i c;
   for (int i = 0; i < 3; ++i) {
-    const double f = std::floor(g[i]);
-    c[i] = static_cast<int>(f >= -kMax && f <= kMax ? f : (f > 0 ? kMax : -kMax));  // NaN: -kMax
+    const double x = g[i];
+    if (x >= -kMax && x <= kMax) {
+      const int t = static_cast<int>(x);
+      c[i] = t - (x < t);
+    } else {
+      c[i] = x > 0 ? static_cast<int>(kMax) : -static_cast<int>(kMax);  // NaN: -kMax
+    }
   }
   return c;
 }

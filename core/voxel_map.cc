@@ -294,39 +294,62 @@ void VoxelMap::ForEachFrontierVoxel(absl::FunctionRef<void(const Eigen::Vector3i
   const auto kFree = static_cast<uint8_t>(VoxelState::kFree), kUnknown = static_cast<uint8_t>(VoxelState::kUnknown);
   // Strides of one step along x, y, z inside a block.
   const int stride[3] = {1, 1 << s, 1 << (2 * s)};
+  const auto has_unknown = [&](const Block& k) {
+    return std::memchr(k.state.data(), kUnknown, k.state.size()) != nullptr;
+  };
   ForEachBlock(take_block, [&](const Eigen::Vector3i& base, const Block& block) {
+    // The six neighbour blocks, looked up once: [axis][0] below, [axis][1]
+    // above. A step out of a map voxel through a face stays in the map
+    // exactly when the neighbour block's base does (bases are multiples of b).
+    bool in_map[3][2];
+    const Block* neighbour[3][2];
+    bool unknown_across[3][2];  // the face can lead into unknown space
+    bool any_across = false;
+    for (int a = 0; a < 3; ++a)
+      for (int d = 0; d < 2; ++d) {
+        const Eigen::Vector3i n = base + Eigen::Vector3i::Unit(a) * (d == 0 ? -b : b);
+        in_map[a][d] = InMap(n);  // outside the map is not unknown here
+        neighbour[a][d] = in_map[a][d] ? FindBlock(n) : nullptr;
+        unknown_across[a][d] = in_map[a][d] && (neighbour[a][d] == nullptr || has_unknown(*neighbour[a][d]));
+        any_across = any_across || unknown_across[a][d];
+      }
     // A block without unknown voxels, among neighbour blocks without any
-    // either, holds no frontier (most free space, away from what is unseen).
-    const auto has_unknown = [&](const Block& k) {
-      return std::memchr(k.state.data(), kUnknown, k.state.size()) != nullptr;
-    };
-    if (!has_unknown(block)) {
-      bool near_unknown = false;
-      for (int a = 0; a < 3 && !near_unknown; ++a)
-        for (int step : {-1, 1}) {
-          const Eigen::Vector3i n = base + Eigen::Vector3i::Unit(a) * (step * b);
-          if (!InMap(n)) continue;  // outside the map is not unknown here
-          const Block* k = FindBlock(n);
-          if (k == nullptr || has_unknown(*k)) {
-            near_unknown = true;
-            break;
-          }
-        }
-      if (!near_unknown) return;
-    }
+    // either, holds no frontier (most free space, away from what is unseen);
+    // in one without, only the voxels on a face toward unknown can be.
+    const bool own_unknown = has_unknown(block);
+    if (!own_unknown && !any_across) return;
+    // A block wholly inside the map needs no bounds checks inside it.
+    const bool whole = ((base.array() + b) <= dims_vox_.array()).all();
     for (int i = 0; i < b * b * b; ++i) {
       if (block.state[i] != kFree) continue;
       const int local[3] = {i & m, (i >> s) & m, i >> (2 * s)};
+      if (!own_unknown) {
+        bool on_face = false;
+        for (int a = 0; a < 3 && !on_face; ++a)
+          on_face = (local[a] == 0 && unknown_across[a][0]) || (local[a] == m && unknown_across[a][1]);
+        if (!on_face) continue;
+      }
       const Eigen::Vector3i v = base + Eigen::Vector3i(local[0], local[1], local[2]);
-      if (!InMap(v)) continue;
+      if (!whole && !InMap(v)) continue;
       Eigen::Vector3i into_unknown = Eigen::Vector3i::Zero();
       for (int a = 0; a < 3; ++a)
-        for (int step : {-1, 1}) {
+        for (int d = 0; d < 2; ++d) {
+          const int step = d == 0 ? -1 : 1;
           const int l = local[a] + step;
-          const Eigen::Vector3i u = v + Eigen::Vector3i::Unit(a) * step;
-          // A neighbour inside the block is read from its state array.
-          const bool unknown = l >= 0 && l < b ? block.state[i + step * stride[a]] == kUnknown && InMap(u)
-                                               : InMap(u) && State(u) == VoxelState::kUnknown;
+          bool unknown;
+          if (l >= 0 && l < b) {
+            // A neighbour inside the block is read from its state array.
+            unknown = block.state[i + step * stride[a]] == kUnknown &&
+                      (whole || InMap(Eigen::Vector3i(v + Eigen::Vector3i::Unit(a) * step)));
+          } else if (!in_map[a][d]) {
+            unknown = false;
+          } else if (neighbour[a][d] == nullptr) {
+            unknown = true;  // an unallocated block is unknown
+          } else {
+            int wrapped[3] = {local[0], local[1], local[2]};
+            wrapped[a] = l < 0 ? m : 0;
+            unknown = neighbour[a][d]->state[wrapped[0] | (wrapped[1] << s) | (wrapped[2] << (2 * s))] == kUnknown;
+          }
           if (unknown) into_unknown[a] += step;
         }
       if (into_unknown != Eigen::Vector3i::Zero()) fn(v, into_unknown);

@@ -5,9 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <thread>
 
 #include "absl/container/flat_hash_map.h"
-#include "absl/container/flat_hash_set.h"
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
 #include "absl/strings/str_join.h"
@@ -46,7 +46,13 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, const std::vector<Eige
                                      double ground_m, const Esdf* structure = nullptr, double reach_m = 0.0,
                                      double min_above_ground_m = 0.3) {
   std::vector<UncoveredPoint> out;
-  absl::flat_hash_set<int64_t> taken;
+  // The 4^3-voxel cells that have their frontier point already.
+  const Eigen::Vector3i cells = (map.dims_vox().array() + 3) / 4;
+  std::vector<uint8_t> taken(static_cast<std::size_t>(cells.cast<int64_t>().prod()), 0);
+  const auto cell_key = [&cells](const Eigen::Vector3i& v) {
+    return (int64_t{v.z() / 4} * cells.y() + v.y() / 4) * cells.x() + v.x() / 4;
+  };
+  VoxelMap::StateReader state(map);
   // The highest occupied voxel of every column (above the ground), -1 where
   // none: unknown under it is inside the building, behind a roof the rays
   // missed a voxel of.
@@ -88,6 +94,8 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, const std::vector<Eige
   const int min_z = map.VoxelIndex(Eigen::Vector3d(0, 0, ground_m + min_above_ground_m)).z();
   map.ForEachFrontierVoxel([&](const Eigen::Vector3i& v, const Eigen::Vector3i& into_unknown_steps) {
     if (v.z() < min_z) return;
+    uint8_t& cell_taken = taken[cell_key(v)];
+    if (cell_taken != 0) return;
     // (The ESDF answers its max_distance_m for anything farther.)
     if (structure != nullptr) {
       const double clearance = structure->VoxelDistance(v);
@@ -96,8 +104,6 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, const std::vector<Eige
     const Eigen::Vector3f into_unknown = into_unknown_steps.cast<float>();
     const Eigen::Vector3f p = map.VoxelCenter(v).cast<float>();
     if (p.z() < ground_m + min_above_ground_m) return;
-    const Eigen::Vector3i cell = v.array() / 4;
-    if (taken.contains(map.LinearIndex(cell))) return;
     if (structure != nullptr) {
       // The unknown must go on for a metre, outside the building: a hole the
       // rays missed between seen voxels, or the inside under a roof, is no
@@ -107,12 +113,12 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, const std::vector<Eige
       int unknown = 0;
       for (int k = 1; k <= steps; ++k) {
         const Eigen::Vector3i u = (v.cast<float>() + d * static_cast<float>(k)).array().round().cast<int>();
-        if (map.InMap(u) && map.State(u) != VoxelState::kUnknown) continue;
+        if (map.InMap(u) && state(u) != VoxelState::kUnknown) continue;
         unknown += roof_above(u);
       }
       if (5 * unknown < 4 * steps) return;
     }
-    taken.insert(map.LinearIndex(cell));
+    cell_taken = 1;
     out.push_back({p, into_unknown.normalized(), false, true});
   }, [&](const Eigen::Vector3i& b) {
     return (b.z() + 1) * bs > min_z && (near_structure.empty() || near_structure[block_key(b)] != 0);
@@ -571,16 +577,28 @@ class HierarchicalPlanner final : public Planner {
     uncovered_options.min_normal_z = LowestViewableNormalZ(config.capture_camera().pitch_rad(),
                                                        config.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
     const std::vector<Eigen::Vector3i>& occupied = state.occupied_voxels();
+    // The frontier (when asked for) and the surface are independent reads of
+    // the map: with two threads or more they are found side by side, and
+    // joined in the same order as on one.
+    std::vector<UncoveredPoint> frontier;
+    const auto find_frontier = [&] {
+      frontier = explore ? Frontier(*map, occupied, config.ground_height_m())
+                         : Frontier(*map, occupied, config.ground_height_m(), esdf, kStructureReach_m,
+                                    kStructureAboveGround_m);
+    };
+    const bool wants_frontier = explore || frontier_pass || frontier_in_coverage;
+    std::thread frontier_thread;
+    if (wants_frontier && threads_ > 1) frontier_thread = std::thread(find_frontier);
     UncoveredSurface uncovered = ExtractUncoveredSurface(*map, occupied, explore ? PointCloud3f() : predicted,
                                                          uncovered_options, {}, &state.occupied_counts());
-    if (explore) {
-      std::vector<UncoveredPoint> frontier = Frontier(*map, occupied, config.ground_height_m());
-      uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
-    } else if (frontier_pass) {
-      uncovered.points = Frontier(*map, occupied, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
-    } else if (frontier_in_coverage) {
-      std::vector<UncoveredPoint> frontier =
-          Frontier(*map, occupied, config.ground_height_m(), esdf, kStructureReach_m, kStructureAboveGround_m);
+    if (frontier_thread.joinable()) {
+      frontier_thread.join();
+    } else if (wants_frontier) {
+      find_frontier();
+    }
+    if (frontier_pass) {
+      uncovered.points = std::move(frontier);
+    } else if (wants_frontier) {
       uncovered.points.insert(uncovered.points.end(), frontier.begin(), frontier.end());
     }
     // The mission so far: regions given up on are not asked for again.

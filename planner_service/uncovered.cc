@@ -51,14 +51,38 @@ Eigen::Vector3f NormalAt(const std::vector<Eigen::Vector3f>& points, const inter
 
 // True when the way out of p along its outward normal meets an occupied
 // voxel within radius_m: p lies behind (inside) a surface the map has seen.
-bool OccludedAlongNormal(const VoxelMap& map, const Eigen::Vector3d& p, const Eigen::Vector3f& normal, double radius_m) {
+bool OccludedAlongNormal(const VoxelMap& map, VoxelMap::StateReader& state, const Eigen::Vector3d& p,
+                         const Eigen::Vector3f& normal, double radius_m) {
   if (normal.squaredNorm() < 0.25f) return false;
   const Eigen::Vector3d n = normal.cast<double>().normalized();
   const double step = 0.5 * map.resolution();
   for (double t = step; t <= radius_m + 1e-9; t += step) {
-    if (map.IsOccupied(map.VoxelIndex(p + t * n))) return true;
+    if (state(map.VoxelIndex(p + t * n)) == VoxelState::kOccupied) return true;
   }
   return false;
+}
+
+// The voxel offsets d in [-r_vox, r_vox]^3 whose centre can lie within
+// radius_m of a point in the voxel at offset 0 (the nearest possible
+// distance per axis is |d| - 1/2 voxel, less a margin for rounding), the
+// nearest first: a search for any occupied voxel in the ball stops sooner.
+std::vector<Eigen::Vector3i> BallOffsets(int r_vox, double radius_m, double resolution_m) {
+  std::vector<std::pair<int, Eigen::Vector3i>> found;
+  const double r = radius_m / resolution_m;
+  for (int dz = -r_vox; dz <= r_vox; ++dz)
+    for (int dy = -r_vox; dy <= r_vox; ++dy)
+      for (int dx = -r_vox; dx <= r_vox; ++dx) {
+        double gap2 = 0.0;
+        for (int d : {dx, dy, dz}) {
+          const double gap = std::max(0.0, std::abs(d) - 0.5 - 0.01);
+          gap2 += gap * gap;
+        }
+        if (gap2 <= r * r + 1e-9) found.push_back({dx * dx + dy * dy + dz * dz, Eigen::Vector3i(dx, dy, dz)});
+      }
+  std::stable_sort(found.begin(), found.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  std::vector<Eigen::Vector3i> out;
+  for (const auto& f : found) out.push_back(f.second);
+  return out;
 }
 
 bool FacesGround(const Eigen::Vector3f& normal, double min_normal_z) {
@@ -123,6 +147,7 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<
       grid = std::make_unique<internal::PointGrid>(prediction.points_m, static_cast<float>(options.normal_radius_m));
     const int r_vox = static_cast<int>(std::ceil(options.observed_radius_m / map.resolution()));
     const double r2 = options.observed_radius_m * options.observed_radius_m;
+    const std::vector<Eigen::Vector3i> ball = BallOffsets(r_vox, options.observed_radius_m, map.resolution());
     VoxelMap::StateReader state(map);
     for (std::size_t i = 0; i < prediction.size(); ++i) {
       const Eigen::Vector3f& p = prediction.points_m[i];
@@ -131,12 +156,13 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<
       const Eigen::Vector3i v = map.VoxelIndex(pd);
       if (state(v) == VoxelState::kFree) continue;  // known free: the prediction is wrong there
       bool observed = false;
-      for (int dz = -r_vox; dz <= r_vox && !observed; ++dz)
-        for (int dy = -r_vox; dy <= r_vox && !observed; ++dy)
-          for (int dx = -r_vox; dx <= r_vox && !observed; ++dx) {
-            const Eigen::Vector3i u = v + Eigen::Vector3i(dx, dy, dz);
-            if ((map.VoxelCenter(u) - pd).squaredNorm() <= r2 && state(u) == VoxelState::kOccupied) observed = true;
-          }
+      for (const Eigen::Vector3i& d : ball) {
+        const Eigen::Vector3i u = v + d;
+        if (state(u) == VoxelState::kOccupied && (map.VoxelCenter(u) - pd).squaredNorm() <= r2) {
+          observed = true;
+          break;
+        }
+      }
       if (observed) continue;
       Eigen::Vector3f normal =
           grid == nullptr ? prediction.normals[i]
@@ -146,7 +172,7 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<
         const Eigen::Vector3d probe = pd + normal.cast<double>() * map.resolution() * 3;
         if (inside(probe)) normal = -normal;
       }
-      if (options.hidden_radius_m > 0 && OccludedAlongNormal(map, pd, normal, options.hidden_radius_m)) {
+      if (options.hidden_radius_m > 0 && OccludedAlongNormal(map, state, pd, normal, options.hidden_radius_m)) {
         ++out.hidden_points;
         continue;
       }

@@ -12,6 +12,7 @@ endfunction()
 
 predrecon_add_test(proto_convert_test core/proto_convert_test.cc predrecon_core)
 predrecon_add_test(camera_test core/camera_test.cc predrecon_core)
+predrecon_add_test(geometry_test core/geometry_test.cc predrecon_core)
 predrecon_add_test(voxel_map_test core/voxel_map_test.cc predrecon_core)
 predrecon_add_test(esdf_test core/esdf_test.cc predrecon_core)
 predrecon_add_test(depth_integrator_test core/depth_integrator_test.cc predrecon_core predrecon_sim)

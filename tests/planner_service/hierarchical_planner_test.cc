@@ -612,6 +612,8 @@ TEST_F(HierarchicalPlannerTest, ParallelAndSerialScoringGiveTheSamePlans) {
     auto plan = MakeHierarchicalPlanner(parallel)->Plan(input_, Budget(60));
     ASSERT_TRUE(plan.ok()) << plan.status();
     EXPECT_EQ(plan->status(), reference->status());
+    // The surface and the frontier (found side by side on 2 threads or more) are the same points.
+    EXPECT_EQ(plan->uncovered().ShortDebugString(), reference->uncovered().ShortDebugString());
     ASSERT_EQ(plan->clusters_size(), reference->clusters_size());
     ASSERT_EQ(plan->global_viewpoints_size(), reference->global_viewpoints_size()) << threads << " threads";
     for (int i = 0; i < plan->global_viewpoints_size(); ++i) {
