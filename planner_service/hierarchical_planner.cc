@@ -4,8 +4,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
-#include <thread>
+#include <optional>
 
 #include "absl/container/flat_hash_map.h"
 #include "absl/strings/str_cat.h"
@@ -577,9 +578,21 @@ class HierarchicalPlanner final : public Planner {
     uncovered_options.min_normal_z = LowestViewableNormalZ(config.capture_camera().pitch_rad(),
                                                        config.capture_camera().vfov_rad(), kMaxViewIncidence_rad);
     const std::vector<Eigen::Vector3i>& occupied = state.occupied_voxels();
-    // The frontier (when asked for) and the surface are independent reads of
-    // the map: with two threads or more they are found side by side, and
-    // joined in the same order as on one.
+    // The internal space S_I of M_P (GHPR from views around it;
+    // internal_space.h), needed from the clustering on. M_P already holds the
+    // observed points SPM was given.
+    const bool use_internal = (!p.has_enable_ghpr() || p.enable_ghpr()) && !explore && !predicted.empty();
+    InternalSpaceOptions internal_options;
+    internal_options.clearance_m = config.safety_margin_m();
+    std::vector<Eigen::Vector3f> credible;
+    int64_t seen_free = 0;
+    const InternalSpace* cached_internal = nullptr;
+    std::optional<absl::StatusOr<InternalSpace>> built_internal;
+    const auto build_internal = [&] {
+      credible = NotSeenFree(predicted, *map, &seen_free);
+      cached_internal = state.FindInternalSpace(credible, internal_options);
+      if (cached_internal == nullptr) built_internal = InternalSpace::Build(credible, internal_options);
+    };
     std::vector<UncoveredPoint> frontier;
     const auto find_frontier = [&] {
       frontier = explore ? Frontier(*map, occupied, config.ground_height_m())
@@ -587,15 +600,21 @@ class HierarchicalPlanner final : public Planner {
                                     kStructureAboveGround_m);
     };
     const bool wants_frontier = explore || frontier_pass || frontier_in_coverage;
-    std::thread frontier_thread;
-    if (wants_frontier && threads_ > 1) frontier_thread = std::thread(find_frontier);
-    UncoveredSurface uncovered = ExtractUncoveredSurface(*map, occupied, explore ? PointCloud3f() : predicted,
-                                                         uncovered_options, {}, &state.occupied_counts());
-    if (frontier_thread.joinable()) {
-      frontier_thread.join();
-    } else if (wants_frontier) {
-      find_frontier();
-    }
+    UncoveredSurface uncovered;
+    const auto extract = [&] {
+      uncovered = ExtractUncoveredSurface(*map, occupied, explore ? PointCloud3f() : predicted, uncovered_options,
+                                          {}, &state.occupied_counts());
+    };
+    // The frontier, S_I and the surface are independent reads of the map and
+    // M_P, each into its own result. With more threads than one they are
+    // found side by side here (the longest first); on one, S_I waits for its
+    // stage below.
+    const bool internal_here = use_internal && threads_ > 1;
+    std::vector<std::function<void()>> tasks;
+    if (wants_frontier) tasks.push_back(find_frontier);
+    if (internal_here) tasks.push_back(build_internal);
+    tasks.push_back(extract);
+    internal::ParallelFor(static_cast<int>(tasks.size()), threads_, [&](int i) { tasks[i](); });
     if (frontier_pass) {
       uncovered.points = std::move(frontier);
     } else if (wants_frontier) {
@@ -660,30 +679,24 @@ class HierarchicalPlanner final : public Planner {
         return response;
       }
     }
-    // The internal space S_I of M_P (GHPR from views around it; internal_space.h).
-    // M_P already holds the observed points SPM was given.
+    // S_I (above): built here on one thread, in the uncovered stage on more.
     t = Clock::now();
     static const InternalSpace kNoInternalSpace;
     const InternalSpace* internal_space = &kNoInternalSpace;
     std::string internal_note;
-    const bool use_internal = !p.has_enable_ghpr() || p.enable_ghpr();
-    if (use_internal && !explore && !predicted.empty()) {
-      InternalSpaceOptions internal_options;
-      internal_options.clearance_m = config.safety_margin_m();
-      int64_t seen_free = 0;
-      std::vector<Eigen::Vector3f> credible = NotSeenFree(predicted, *map, &seen_free);
+    if (use_internal) {
+      if (!internal_here) build_internal();
       if (seen_free > 0) {
         internal_note = absl::StrCat("; S_I without the ", seen_free, " predicted points in space the map has seen free");
       }
-      internal_space = state.FindInternalSpace(credible, internal_options);
+      internal_space = cached_internal;
       if (internal_space == nullptr) {
-        auto built = InternalSpace::Build(credible, internal_options);
-        if (built.ok()) {
-          state.SetInternalSpace(credible, internal_options, *std::move(built));
+        if (built_internal->ok()) {
+          state.SetInternalSpace(credible, internal_options, **std::move(built_internal));
           internal_space = state.FindInternalSpace(credible, internal_options);
         } else {
           internal_space = &kNoInternalSpace;
-          internal_note = absl::StrCat(internal_note, "; no internal space: ", built.status().message());
+          internal_note = absl::StrCat(internal_note, "; no internal space: ", built_internal->status().message());
         }
       }
     }
