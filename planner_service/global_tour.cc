@@ -57,8 +57,12 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
       if (chained(i, k) == kInf) continue;
       for (int j = 0; j < n; ++j) chained(i, j) = std::min(chained(i, j), chained(i, k) + chained(k, j));
     }
-  // A* for the pairs no chain joins, while the budget lasts.
-  int64_t expansions = 0;
+  // A* for the pairs no chain joins, in row order while the budget lasts: a
+  // search runs when the ones before it expanded fewer cells than the
+  // budget. The searches are independent, so they run `threads` at a time
+  // and are then taken in order; the ones a batch ran past the budget are
+  // dropped (the same pairs searched, the same lengths, as one at a time).
+  std::vector<std::pair<int, int>> searches;
   for (int i = 0; i < n; ++i) {
     for (int j = i + 1; j < n; ++j) {
       if (length(i, j) >= 0) continue;
@@ -67,19 +71,33 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
         ++tour.chained_pairs;
         continue;
       }
-      if (expansions < options.path_search_expansions) {
-        if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
-        const PathResult r = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop);
-        ++tour.path_queries;
-        expansions += r.expansions;
-        if (r.found()) {
-          length(i, j) = length(j, i) = r.length_m;
-          continue;
-        }
-      }
-      ++tour.unreachable_pairs;  // stays -1
+      searches.emplace_back(i, j);
     }
   }
+  int64_t expansions = 0;
+  const int batch = std::max(1, options.threads);
+  std::vector<PathResult> found(static_cast<std::size_t>(batch));
+  std::size_t next = 0;
+  while (next < searches.size() && expansions < options.path_search_expansions) {
+    if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
+    const int count = static_cast<int>(std::min<std::size_t>(batch, searches.size() - next));
+    internal::ParallelFor(count, batch, [&](int k) {
+      const auto [i, j] = searches[next + k];
+      found[k] = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop);
+    });
+    for (int k = 0; k < count && expansions < options.path_search_expansions; ++k, ++next) {
+      const PathResult& r = found[k];
+      const auto [i, j] = searches[next];
+      ++tour.path_queries;
+      expansions += r.expansions;
+      if (r.found()) {
+        length(i, j) = length(j, i) = r.length_m;
+      } else {
+        ++tour.unreachable_pairs;  // stays -1
+      }
+    }
+  }
+  tour.unreachable_pairs += static_cast<int>(searches.size() - next);  // past the budget: stay -1
   tour.costs = Eigen::MatrixXd::Zero(n, n);
   for (int k = 0; k < n; ++k) {
     for (int h = 1; h < n; ++h) {  // column 0 stays 0: the open path ends anywhere
