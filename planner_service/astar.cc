@@ -115,6 +115,11 @@ bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& 
 
 bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m,
                              const Eigen::Vector3d& direction_m) const {
+  return SegmentFreeFrom(a_m, b_m, direction_m, false);
+}
+
+bool PathFinder::SegmentFreeFrom(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m,
+                                 const Eigen::Vector3d& direction_m, bool a_traversable) const {
   const double len = (b_m - a_m).norm();
   const int steps = std::max(1, static_cast<int>(std::ceil(len / (0.5 * map_->resolution()))));
   const bool blind = options_.blind.enabled() && options_.blind.IsBlind(direction_m);
@@ -124,7 +129,8 @@ bool PathFinder::SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& 
     const Eigen::Vector3d p = a_m + (b_m - a_m) * (static_cast<double>(i) / steps);
     const Eigen::Vector3i v = map_->VoxelIndex(p);
     if (v == last) continue;
-    if (!Traversable(p) || (blind && BlindUnknown(p))) return false;
+    // (Sample 0 is a_m exactly: a + (b - a) * 0.)
+    if (!((i == 0 && a_traversable) || Traversable(p)) || (blind && BlindUnknown(p))) return false;
     last = v;
   }
   return true;
@@ -186,6 +192,11 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
           if (x || y || z) n.emplace_back(x, y, z);
     return n;
   }();
+  static const std::vector<double> kNeighbourLength = [] {  // |d| of each, in cells
+    std::vector<double> l;
+    for (const Eigen::Vector3i& d : kNeighbours) l.push_back(d.cast<double>().norm());
+    return l;
+  }();
 
   const auto cell_ok = [&](uint8_t& c, const Eigen::Vector3d& np, const Eigen::Vector3i& d) {
     if (!(c & 1)) c |= 1 | (Traversable(np) ? 2 : 0);
@@ -220,9 +231,10 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     }
     const double g = node.g;
     const Eigen::Vector3i cell = node.cell;
-    for (const Eigen::Vector3i& d : kNeighbours) {
+    for (std::size_t n = 0; n < kNeighbours.size(); ++n) {
+      const Eigen::Vector3i& d = kNeighbours[n];
       const Eigen::Vector3i nc = cell + d;
-      const double ng = g + d.cast<double>().norm() * step;
+      const double ng = g + kNeighbourLength[n] * step;
       const int64_t nk = key(nc);
       // A closed cell, or one reached as cheaply before, gains nothing: its
       // checks (which cannot change the outcome) are skipped.
@@ -231,8 +243,10 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
       const Eigen::Vector3d np = to_point(nc);
       if (!cell_ok(it->second.checks, np, d)) continue;
       // Diagonal moves must not cut a blocked corner: check the segment at
-      // full resolution when the step is coarse.
-      if (options_.grid_step_vox > 1 && !SegmentFree(p, np)) continue;
+      // full resolution when the step is coarse (from p, which is
+      // traversable: the start was checked, every other cell before it was
+      // queued).
+      if (options_.grid_step_vox > 1 && !SegmentFreeFrom(p, np, np - p, true)) continue;
       it->second.g = ng;
       it->second.parent = k;
       open.push({ng + (goal_m - np).norm(), nk});

@@ -131,6 +131,11 @@ class PathFinder {
   const PathOptions& options() const { return options_; }
 
  private:
+  // SegmentFree() where Traversable(a_m) is already known to be true (the
+  // first sample is a_m itself: only its blind test is left).
+  bool SegmentFreeFrom(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m, const Eigen::Vector3d& direction_m,
+                       bool a_traversable) const;
+
   const VoxelMap* map_;
   const Esdf* esdf_;
   PathOptions options_;
