@@ -600,21 +600,26 @@ class HierarchicalPlanner final : public Planner {
                                     kStructureAboveGround_m);
     };
     const bool wants_frontier = explore || frontier_pass || frontier_in_coverage;
-    UncoveredSurface uncovered;
-    const auto extract = [&] {
-      uncovered = ExtractUncoveredSurface(*map, occupied, explore ? PointCloud3f() : predicted, uncovered_options,
-                                          {}, &state.occupied_counts());
+    // The surface left to cover: the observed part, then the predicted.
+    UncoveredSurface uncovered, uncovered_predicted;
+    const auto extract_observed = [&] {
+      uncovered = ExtractObservedUncovered(*map, occupied, uncovered_options, &state.occupied_counts());
     };
-    // The frontier, S_I and the surface are independent reads of the map and
-    // M_P, each into its own result. With more threads than one they are
-    // found side by side here (the longest first); on one, S_I waits for its
-    // stage below.
+    const auto extract_predicted = [&] {
+      uncovered_predicted = ExtractPredictedUncovered(*map, explore ? PointCloud3f() : predicted, uncovered_options);
+    };
+    // The frontier, S_I and the two parts of the surface are independent
+    // reads of the map and M_P, each into its own result. With more threads
+    // than one they are found side by side here (the longest first); on one,
+    // S_I waits for its stage below.
     const bool internal_here = use_internal && threads_ > 1;
     std::vector<std::function<void()>> tasks;
     if (wants_frontier) tasks.push_back(find_frontier);
     if (internal_here) tasks.push_back(build_internal);
-    tasks.push_back(extract);
+    tasks.push_back(extract_predicted);
+    tasks.push_back(extract_observed);
     internal::ParallelFor(static_cast<int>(tasks.size()), threads_, [&](int i) { tasks[i](); });
+    AppendUncovered(uncovered_predicted, &uncovered);
     if (frontier_pass) {
       uncovered.points = std::move(frontier);
     } else if (wants_frontier) {

@@ -110,6 +110,24 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<
                                          const PointCloud3f& prediction, const UncoveredOptions& options,
                                          const std::function<bool(const Eigen::Vector3d&)>& inside,
                                          const std::vector<uint16_t>* observation_counts) {
+  UncoveredSurface out = ExtractObservedUncovered(map, occupied, options, observation_counts);
+  AppendUncovered(ExtractPredictedUncovered(map, prediction, options, inside), &out);
+  return out;
+}
+
+void AppendUncovered(const UncoveredSurface& part, UncoveredSurface* into) {
+  into->points.insert(into->points.end(), part.points.begin(), part.points.end());
+  into->predicted_points += part.predicted_points;
+  into->observed_points += part.observed_points;
+  into->observed_surface_voxels += part.observed_surface_voxels;
+  into->covered_surface_voxels += part.covered_surface_voxels;
+  into->hidden_points += part.hidden_points;
+  into->unviewable_points += part.unviewable_points;
+}
+
+UncoveredSurface ExtractObservedUncovered(const VoxelMap& map, const std::vector<Eigen::Vector3i>& occupied,
+                                          const UncoveredOptions& options,
+                                          const std::vector<uint16_t>* observation_counts) {
   UncoveredSurface out;
   const float ground = static_cast<float>(options.ground_height_m + options.ground_margin_m);
   if (observation_counts != nullptr && observation_counts->size() != occupied.size()) observation_counts = nullptr;
@@ -133,8 +151,14 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const std::vector<
     out.points.push_back({p, normal, false});
     ++out.observed_points;
   }
+  return out;
+}
 
-  // Predicted points the map has not observed.
+UncoveredSurface ExtractPredictedUncovered(const VoxelMap& map, const PointCloud3f& prediction,
+                                           const UncoveredOptions& options,
+                                           const std::function<bool(const Eigen::Vector3d&)>& inside) {
+  UncoveredSurface out;
+  const float ground = static_cast<float>(options.ground_height_m + options.ground_margin_m);
   if (!prediction.empty()) {
     Eigen::Vector3f centroid = Eigen::Vector3f::Zero();
     for (const auto& p : prediction.points_m) centroid += p;

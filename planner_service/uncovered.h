@@ -75,6 +75,19 @@ UncoveredSurface ExtractUncoveredSurface(const VoxelMap& map, const PointCloud3f
                                          const UncoveredOptions& options,
                                          const std::function<bool(const Eigen::Vector3d&)>& inside = {});
 
+// ExtractUncoveredSurface() in its two independent parts (a planner may run
+// them side by side): the observed surface voxels seen from too few
+// viewpoints, and the predicted points not yet observed; each part's counts
+// and points. ExtractUncoveredSurface() is the first with the second
+// appended by AppendUncovered() (points after points, counts summed).
+UncoveredSurface ExtractObservedUncovered(const VoxelMap& map, const std::vector<Eigen::Vector3i>& occupied,
+                                          const UncoveredOptions& options,
+                                          const std::vector<uint16_t>* observation_counts = nullptr);
+UncoveredSurface ExtractPredictedUncovered(const VoxelMap& map, const PointCloud3f& prediction,
+                                           const UncoveredOptions& options,
+                                           const std::function<bool(const Eigen::Vector3d&)>& inside = {});
+void AppendUncovered(const UncoveredSurface& part, UncoveredSurface* into);
+
 // Unit normals of `points` by PCA over neighbours within `radius_m` (a
 // uniform-grid search), oriented away from `interior_m`. Points with fewer
 // than 3 neighbours get the direction away from `interior_m`.
