@@ -37,6 +37,9 @@ constexpr int32_t kOut = int32_t{1} << 29;
 // dist_sq_ holds this many unused entries before voxel 0 and after the last
 // voxel, so that a window of 4 around a row's neighbours can always be loaded.
 constexpr std::size_t kPad = 4;
+// At most this many voxels' arrays are reserved up front (about 21 bytes each:
+// 700 MB of address space, no memory until used).
+constexpr int64_t kReservedVoxels = int64_t{1} << 25;
 
 // The distance as the FIESTA wave has always computed it: the float norm of
 // the integer offset.
@@ -79,6 +82,18 @@ Esdf::Esdf(const VoxelMap* map, EsdfOptions options)
   block_dims_ = map->block_dims_;
   shift_ = map->block_shift_;
   block_ = map->block_size();
+  // The arrays grow with the blocks the wave reaches. Grown by doubling, each
+  // growth copied the whole field into fresh pages (50-100 ms on a village
+  // or palace map: the planner's slowest map syncs). Reserved for the whole
+  // map up front they are never copied: a reservation is address space only,
+  // its pages are touched as blocks are allocated (up to kReservedVoxels;
+  // larger maps double past that).
+  const auto reserved = static_cast<std::size_t>(
+      std::min<int64_t>(static_cast<int64_t>(table_.size()) << (3 * shift_), kReservedVoxels));
+  dist_sq_.reserve(kPad + reserved + kPad);
+  links_.reserve(reserved);
+  head_.reserve(reserved);
+  settled_.reserve(reserved);
   // The largest squared distance whose float distance is within max_vox_
   // (DistVox is non-decreasing, so this is a threshold).
   const double guess = std::floor(std::min<double>(double{max_vox_} * max_vox_, kMaxMapSq));

@@ -18,7 +18,8 @@
 // max_distance_m of the changed obstacles.
 //
 // Memory: about 21 bytes per voxel of every block within max_distance_m of an
-// obstacle (more while the arrays grow by doubling).
+// obstacle. The arrays are reserved for the whole map at creation (up to 2^25
+// voxels): address space, not memory, until the blocks are used.
 //
 // Units: metres. Thread-safety: queries may run concurrently with each other,
 // not with Update/Rebuild.
