@@ -137,7 +137,7 @@ bool PathFinder::SegmentFreeFrom(const Eigen::Vector3d& a_m, const Eigen::Vector
 }
 
 PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vector3d& goal_m,
-                                const StopCondition& stop) const {
+                                const StopCondition& stop, PathSearchCache* cache) const {
   PathResult result;
   result.length_m = std::numeric_limits<double>::infinity();
   if (!Traversable(start_m)) {
@@ -206,6 +206,15 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     return !(c & 8);
   };
 
+  // The moves known from earlier searches on this grid (the same start and finder).
+  PathSearchCache local;
+  PathSearchCache& known = cache != nullptr ? *cache : local;
+  if (known.finder_ != this || !(known.start_m_ == start_m)) {
+    known.moves_.clear();
+    known.finder_ = this;
+    known.start_m_ = start_m;
+  }
+
   int64_t reached = -1;
   while (!open.empty()) {
     const auto [f, k] = open.top();
@@ -231,6 +240,7 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
     }
     const double g = node.g;
     const Eigen::Vector3i cell = node.cell;
+    uint64_t& moves = known.moves_[k];  // (no other cell is added to known.moves_ in the loop)
     for (std::size_t n = 0; n < kNeighbours.size(); ++n) {
       const Eigen::Vector3i& d = kNeighbours[n];
       const Eigen::Vector3i nc = cell + d;
@@ -241,12 +251,17 @@ PathResult PathFinder::FindPath(const Eigen::Vector3d& start_m, const Eigen::Vec
       auto [it, added] = nodes.try_emplace(nk, Node{std::numeric_limits<double>::infinity(), -1, false, 0, nc});
       if (!added && (it->second.closed || ng >= it->second.g)) continue;
       const Eigen::Vector3d np = to_point(nc);
-      if (!cell_ok(it->second.checks, np, d)) continue;
-      // Diagonal moves must not cut a blocked corner: check the segment at
-      // full resolution when the step is coarse (from p, which is
-      // traversable: the start was checked, every other cell before it was
-      // queued).
-      if (options_.grid_step_vox > 1 && !SegmentFreeFrom(p, np, np - p, true)) continue;
+      const uint64_t known_bit = uint64_t{1} << n, open_bit = uint64_t{1} << (32 + n);
+      if (!(moves & known_bit)) {
+        // Diagonal moves must not cut a blocked corner: check the segment at
+        // full resolution when the step is coarse (from p, which is
+        // traversable: the start was checked, every other cell before it was
+        // queued).
+        const bool ok = cell_ok(it->second.checks, np, d) &&
+                        (options_.grid_step_vox <= 1 || SegmentFreeFrom(p, np, np - p, true));
+        moves |= known_bit | (ok ? open_bit : 0);
+      }
+      if (!(moves & open_bit)) continue;
       it->second.g = ng;
       it->second.parent = k;
       open.push({ng + (goal_m - np).norm(), nk});

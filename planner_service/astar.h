@@ -19,6 +19,7 @@
 
 #include <Eigen/Core>
 
+#include "absl/container/flat_hash_map.h"
 #include "absl/status/status.h"
 #include "core/esdf.h"
 #include "core/stop_condition.h"
@@ -102,6 +103,27 @@ struct PathResult {
   bool found() const { return status == PathStatus::kStraight || status == PathStatus::kFound; }
 };
 
+class PathFinder;
+
+// What A* learnt about the moves of one start's grid, for the next search
+// from the same start (a cost matrix's row): whether each of a cell's 26
+// moves is open (the cell it enters traversable, not blind-unknown for the
+// move, and the segment free). Those depend on the start, the cell and the
+// direction only, so a search that uses them finds the same path with the
+// same expansions; they are forgotten when the start or the finder changes.
+// One per thread.
+class PathSearchCache {
+ public:
+  // Cells with a move known, from the searches since the start last changed.
+  std::size_t cells() const { return moves_.size(); }
+
+ private:
+  friend class PathFinder;
+  const PathFinder* finder_ = nullptr;
+  Eigen::Vector3d start_m_ = Eigen::Vector3d::Zero();
+  absl::flat_hash_map<int64_t, uint64_t> moves_;  // per cell: bit n move n known, bit 32 + n open
+};
+
 class PathFinder {
  public:
   // Borrows the map and the ESDF, which must outlive the finder.
@@ -125,8 +147,10 @@ class PathFinder {
   // anywhere; the move they are part of does not).
   bool SegmentFree(const Eigen::Vector3d& a_m, const Eigen::Vector3d& b_m, const Eigen::Vector3d& direction_m) const;
 
+  // With `cache` (optional), searches from the same start reuse each
+  // other's move checks (PathSearchCache): the same result, less work.
   PathResult FindPath(const Eigen::Vector3d& start_m, const Eigen::Vector3d& goal_m,
-                      const StopCondition& stop = {}) const;
+                      const StopCondition& stop = {}, PathSearchCache* cache = nullptr) const;
 
   const PathOptions& options() const { return options_; }
 

@@ -59,45 +59,76 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
     }
   // A* for the pairs no chain joins, in row order while the budget lasts: a
   // search runs when the ones before it expanded fewer cells than the
-  // budget. The searches are independent, so they run `threads` at a time
-  // and are then taken in order; the ones a batch ran past the budget are
-  // dropped (the same pairs searched, the same lengths, as one at a time).
+  // budget. With `chain_found_paths`, each path found joins the chains, and
+  // a pair a chain joins by the time its turn comes is not searched (around
+  // a large building A* from one side rarely reaches a view it could reach
+  // through another node: those searches spent the whole budget). The
+  // searches are independent, so they run `threads` at a time and are then
+  // taken in order; a result whose pair a chain joined meanwhile, or that
+  // comes after the budget ran out, is dropped: the same pairs are searched,
+  // with the same lengths, as one at a time.
   std::vector<std::pair<int, int>> searches;
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j)
+      if (length(i, j) < 0 && chained(i, j) == kInf) searches.emplace_back(i, j);
+  // A path of length l between i and j, into the chains.
+  const auto add_to_chains = [&](int i, int j, double l) {
+    for (int a = 0; a < n; ++a) {
+      const double via_i = chained(a, i), via_j = chained(a, j);
+      if (via_i == kInf && via_j == kInf) continue;
+      for (int b = 0; b < n; ++b) {
+        const double c = std::min(via_i + l + chained(j, b), via_j + l + chained(i, b));
+        if (c < chained(a, b)) chained(a, b) = c;
+      }
+    }
+  };
+  const auto joined = [&](std::size_t q) {
+    return options.chain_found_paths && chained(searches[q].first, searches[q].second) < kInf;
+  };
+  int64_t expansions = 0;
+  const int batch = std::max(1, options.threads);
+  std::vector<PathResult> found(static_cast<std::size_t>(batch));
+  // Each slot of a batch keeps what its searches learnt of their start's
+  // grid (astar.h): the next search of the same row in that slot reuses it.
+  std::vector<PathSearchCache> caches(static_cast<std::size_t>(batch));
+  std::vector<std::size_t> launched;
+  std::size_t next = 0;
+  while (next < searches.size() && expansions < options.path_search_expansions) {
+    if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
+    launched.clear();
+    for (std::size_t q = next; q < searches.size() && static_cast<int>(launched.size()) < batch; ++q)
+      if (!joined(q)) launched.push_back(q);
+    internal::ParallelFor(static_cast<int>(launched.size()), batch, [&](int k) {
+      const auto [i, j] = searches[launched[k]];
+      found[k] = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop, &caches[k]);
+    });
+    const std::size_t end = launched.empty() ? searches.size() : launched.back() + 1;
+    for (std::size_t k = 0; next < end && expansions < options.path_search_expansions; ++next) {
+      const auto [i, j] = searches[next];
+      const bool ran = k < launched.size() && launched[k] == next;
+      const PathResult* r = ran ? &found[k++] : nullptr;
+      if (joined(next)) continue;  // the chain's length, below
+      ++tour.path_queries;
+      expansions += r->expansions;
+      if (r->found()) {
+        length(i, j) = length(j, i) = r->length_m;
+        if (options.chain_found_paths) add_to_chains(i, j, r->length_m);
+      }
+    }
+  }
+  // The pairs without a segment or a path of their own: joined by a chain
+  // (the shortest, of free segments and paths found), or unreachable (cost
+  // unreachable_cost_s): their search failed, or the budget ran out first.
+  for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j) {
       if (length(i, j) >= 0) continue;
       if (chained(i, j) < kInf) {
         length(i, j) = length(j, i) = chained(i, j);
         ++tour.chained_pairs;
-        continue;
-      }
-      searches.emplace_back(i, j);
-    }
-  }
-  int64_t expansions = 0;
-  const int batch = std::max(1, options.threads);
-  std::vector<PathResult> found(static_cast<std::size_t>(batch));
-  std::size_t next = 0;
-  while (next < searches.size() && expansions < options.path_search_expansions) {
-    if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
-    const int count = static_cast<int>(std::min<std::size_t>(batch, searches.size() - next));
-    internal::ParallelFor(count, batch, [&](int k) {
-      const auto [i, j] = searches[next + k];
-      found[k] = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop);
-    });
-    for (int k = 0; k < count && expansions < options.path_search_expansions; ++k, ++next) {
-      const PathResult& r = found[k];
-      const auto [i, j] = searches[next];
-      ++tour.path_queries;
-      expansions += r.expansions;
-      if (r.found()) {
-        length(i, j) = length(j, i) = r.length_m;
       } else {
-        ++tour.unreachable_pairs;  // stays -1
+        ++tour.unreachable_pairs;
       }
     }
-  }
-  tour.unreachable_pairs += static_cast<int>(searches.size() - next);  // past the budget: stay -1
   tour.costs = Eigen::MatrixXd::Zero(n, n);
   for (int k = 0; k < n; ++k) {
     for (int h = 1; h < n; ++h) {  // column 0 stays 0: the open path ends anywhere

@@ -9,10 +9,10 @@
 // first the shortest chain of free straight segments through other nodes
 // (Floyd-Warshall over the free segments: a flyable path, at most as short
 // as the best one), then A* (astar.h) for the pairs no chain connects, while
-// `path_search_expansions` last for all of them together; A* searches around
-// a large building rarely end within their own budget, so chaining first is
-// what keeps the matrix fast. Pairs left without a path cost
-// `unreachable_cost_s`.
+// `path_search_expansions` last for all of them together, each path found
+// joining the chains; A* searches around a large building rarely end within
+// their own budget, so chaining first is what keeps the matrix fast. Pairs
+// left without a path cost `unreachable_cost_s`.
 //
 // Thread-safety: a pure function over a borrowed, read-only PathFinder.
 #pragma once
@@ -43,6 +43,11 @@ struct GlobalTourOptions {
   // remaining blocked pairs count as unreachable. A count, not a time, so the
   // matrix is the same under any load.
   int64_t path_search_expansions = 100000;
+  // Paths A* finds join the chains: a pair they chain by its turn is not
+  // searched (its length: the chain's). Off: every pair without a chain of
+  // free segments is searched while the budget lasts (the offline planner,
+  // whose budget is large and which wants each pair's own path).
+  bool chain_found_paths = true;
   AtspOptions atsp;
   // Threads for the straight-segment checks of the matrix (the caller's
   // among them); the matrix is the same whatever the count.
@@ -55,7 +60,7 @@ struct GlobalTour {
   Eigen::MatrixXd costs;   // Upsilon_G, (N + 1) x (N + 1), node 0 = the current pose
   AtspSummary atsp;
   int path_queries = 0;    // A* searches run (straight segments excluded)
-  int chained_pairs = 0;   // pairs joined by a chain of free straight segments through other nodes
+  int chained_pairs = 0;   // pairs joined by a chain through other nodes (free segments, paths found)
   int unreachable_pairs = 0;
   double cost_matrix_ms = 0.0;
   double atsp_ms = 0.0;

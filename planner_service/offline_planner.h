@@ -112,6 +112,7 @@ struct OfflinePlannerOptions {
   GlobalTourOptions tour = [] {
     GlobalTourOptions t;
     t.path_search_expansions = 50000000;
+    t.chain_found_paths = false;  // each pair its own path: the budget is large, the tour wants true lengths
     t.yaw_rate_radps = 2.0;  // the tour minimises path length first: yaw turns weigh a quarter of their time
     t.atsp.max_iterations = 20000;
     return t;

@@ -66,6 +66,34 @@ TEST_F(PathFinderTest, GoesAroundAWallThroughTheGap) {
   EXPECT_TRUE(through_gap);
 }
 
+TEST_F(PathFinderTest, SearchesFromOneStartShareTheirMoveChecksAndFindTheSame) {
+  Build(false);
+  PathFinder finder(map_.get(), esdf_.get(), Options());
+  PathFinder other(map_.get(), esdf_.get(), Options());
+  const Eigen::Vector3d start(1.0, 1.0, 1.0), start2(1.2, 0.8, 1.1);
+  const std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> queries = {
+      {start, {3.0, 1.0, 1.0}}, {start, {3.2, 0.6, 1.4}}, {start, {2.8, 2.0, 0.8}},
+      {start2, {3.0, 1.0, 1.0}}, {start, {3.0, 1.5, 1.2}}};
+  PathSearchCache cache;
+  int found = 0;
+  for (const auto& [a, b] : queries) {
+    const PathResult alone = finder.FindPath(a, b);
+    const PathResult shared = finder.FindPath(a, b, {}, &cache);
+    ASSERT_EQ(shared.status, alone.status) << PathStatusName(shared.status);
+    EXPECT_EQ(shared.expansions, alone.expansions);
+    EXPECT_EQ(shared.waypoints_m, alone.waypoints_m);
+    EXPECT_EQ(shared.length_m, alone.length_m);
+    EXPECT_GT(cache.cells(), 0u);
+    found += shared.status == PathStatus::kFound;
+  }
+  EXPECT_EQ(found, static_cast<int>(queries.size()));  // all around the wall: A* ran every time
+  // A cache of another finder's grid (or another start's) is started afresh.
+  const PathResult again = other.FindPath(start, {2.9, 2.4, 1.0}, {}, &cache);
+  PathSearchCache fresh;
+  EXPECT_EQ(again.waypoints_m, other.FindPath(start, {2.9, 2.4, 1.0}, {}, &fresh).waypoints_m);
+  EXPECT_EQ(cache.cells(), fresh.cells());
+}
+
 TEST_F(PathFinderTest, NoPathThroughAClosedWall) {
   Build(true);
   PathOptions o = Options();

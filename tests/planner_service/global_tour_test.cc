@@ -105,6 +105,58 @@ TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
   EXPECT_GT(direct->costs(1, 2), MotionCost(6.0, 0, 0, options));
 }
 
+TEST_F(GlobalTourTest, PathsFoundJoinTheChainsAndSpareTheirSearches) {
+  // A wall along x = 0 for y < 2; all views on its two sides, none beyond its
+  // end: no chain of free segments crosses it, A* must go round.
+  VoxelState before, after;
+  std::vector<Eigen::Vector3i> wall;
+  for (int z = 0; z < 40; ++z)
+    for (int y = 0; y < 120; ++y)
+      for (int x = 99; x <= 100; ++x) {
+        for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
+        after = VoxelState::kUnknown;
+        wall.emplace_back(x, y, z);
+      }
+  esdf_->Update(wall, {});
+  PathOptions patient;
+  patient.clearance_m = 0.3;
+  patient.max_expansions = 1000000;
+  const PathFinder paths(map_.get(), esdf_.get(), patient);
+  const std::vector<Pose4> views = {At(-3, -5), At(-2, -3), At(3, -5), At(2, -3)};
+  GlobalTourOptions joined;
+  joined.path_search_expansions = 10000000;
+  GlobalTourOptions each = joined;
+  each.chain_found_paths = false;
+  for (int threads : {1, 2}) {
+    joined.threads = each.threads = threads;
+    auto a = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, paths, joined);
+    auto b = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, paths, each);
+    ASSERT_TRUE(a.ok() && b.ok());
+    // Without: each of the 3 x 2 pairs across the wall is searched. With: the
+    // first (the current pose to the first view across) and then only the
+    // pairs no chain through it joins.
+    EXPECT_EQ(b->path_queries, 6) << threads;
+    EXPECT_LT(a->path_queries, b->path_queries) << threads;
+    EXPECT_GT(a->chained_pairs, b->chained_pairs) << threads;
+    EXPECT_EQ(a->unreachable_pairs, 0);
+    EXPECT_EQ(b->unreachable_pairs, 0);
+    // A chain is a flyable path (an upper bound): never shorter than the
+    // pair's own search, and never unreachable.
+    for (int i = 0; i < 5; ++i)
+      for (int j = 1; j < 5; ++j) {
+        if (i == j) continue;
+        EXPECT_GE(a->costs(i, j), b->costs(i, j) - 1e-9) << i << "," << j;
+        EXPECT_LT(a->costs(i, j), joined.unreachable_cost_s) << i << "," << j;
+      }
+    if (threads == 2) continue;
+    joined.threads = 2;
+    auto c = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, paths, joined);
+    ASSERT_TRUE(c.ok());
+    EXPECT_EQ(c->costs, a->costs);
+    EXPECT_EQ(c->path_queries, a->path_queries);
+  }
+}
+
 TEST_F(GlobalTourTest, TheMatrixIsTheSameOnSeveralThreads) {
   VoxelState before, after;
   std::vector<Eigen::Vector3i> wall;
