@@ -137,8 +137,30 @@ void DiffOccupied(const OccupiedVoxels& before, const OccupiedVoxels& after, con
   }
 }
 
+void DroneMapState::FinishEsdf() {
+  if (!esdf_pending_) return;
+  esdf_pending_ = false;
+  if (esdf_rebuild_) {
+    esdf_->Rebuild();
+  } else {
+    esdf_->Update(pending_occupied_, pending_freed_);
+  }
+  pending_occupied_.clear();
+  pending_freed_.clear();
+}
+
+void DroneMapState::UpdateEsdf(std::vector<Eigen::Vector3i> newly_occupied, std::vector<Eigen::Vector3i> newly_freed,
+                               bool rebuild, bool defer) {
+  pending_occupied_ = std::move(newly_occupied);
+  pending_freed_ = std::move(newly_freed);
+  esdf_rebuild_ = rebuild;
+  esdf_pending_ = true;
+  if (!defer) FinishEsdf();
+}
+
 absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32, const EsdfOptions& esdf_options,
-                                 MapSyncStats* stats) {
+                                 MapSyncStats* stats, bool defer_esdf) {
+  FinishEsdf();  // the last sync's, if it was deferred and never finished
   MapSyncStats local;
   MapSyncStats& s = stats != nullptr ? *stats : local;
   s = MapSyncStats();
@@ -165,10 +187,10 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
     DiffOccupied(occupied_, occupied, content.geometry, &newly_occupied, &newly_freed);
     s.diff_ms = Ms(t, Clock::now());
     t = Clock::now();
-    esdf_->Update(newly_occupied, newly_freed);
     s.kind = MapSyncStats::Kind::kUpdated;
     s.newly_occupied = static_cast<int64_t>(newly_occupied.size());
     s.newly_freed = static_cast<int64_t>(newly_freed.size());
+    UpdateEsdf(std::move(newly_occupied), std::move(newly_freed), /*rebuild=*/false, defer_esdf);
     s.esdf_ms = Ms(t, Clock::now());
     occupied_ = std::move(occupied);
     occupied_list_ = ListOccupied(occupied_, content.geometry);
@@ -197,10 +219,10 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
     s.diff_ms = Ms(t, Clock::now());
     t = Clock::now();
     if (!reloaded) *map_ = *std::move(fresh);  // the ESDF keeps pointing at *map_, now the new map
-    esdf_->Update(newly_occupied, newly_freed);
     s.kind = MapSyncStats::Kind::kUpdated;
     s.newly_occupied = static_cast<int64_t>(newly_occupied.size());
     s.newly_freed = static_cast<int64_t>(newly_freed.size());
+    UpdateEsdf(std::move(newly_occupied), std::move(newly_freed), /*rebuild=*/false, defer_esdf);
   } else {
     s.diff_ms = Ms(t, Clock::now());
     t = Clock::now();
@@ -212,7 +234,7 @@ absl::Status DroneMapState::Sync(const SnapshotContent& content, uint32_t crc32,
       return esdf.status();
     }
     esdf_ = *std::move(esdf);
-    esdf_->Rebuild();
+    UpdateEsdf({}, {}, /*rebuild=*/true, defer_esdf);
     s.kind = MapSyncStats::Kind::kBuilt;
     s.newly_occupied = map_->occupied_count();
   }

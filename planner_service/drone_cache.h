@@ -49,7 +49,7 @@ struct MapSyncStats {
   int64_t newly_freed = 0;
   double decode_ms = 0.0;  // VoxelMap from the snapshot content
   double diff_ms = 0.0;    // the occupied voxels and their changes
-  double esdf_ms = 0.0;    // rebuild or incremental update
+  double esdf_ms = 0.0;    // rebuild or incremental update (about 0 when deferred)
 };
 
 // The occupied voxels of a snapshot, per block (ascending block index, only
@@ -87,8 +87,16 @@ class DroneMapState {
   // VoxelMap::FromSnapshotContent and Esdf::Create (the state is then
   // empty); FAILED_PRECONDITION naming map.base for a delta on a map this
   // state does not hold (the state unchanged).
+  // With `defer_esdf`, the ESDF's update (or build) is left for
+  // FinishEsdf(): the map and the occupied voxels are up to date, esdf() is
+  // not until then (the planner updates it beside the stages that read only
+  // the map). A later Sync finishes a deferred update first.
   absl::Status Sync(const SnapshotContent& content, uint32_t crc32, const EsdfOptions& esdf_options,
-                    MapSyncStats* stats = nullptr);
+                    MapSyncStats* stats = nullptr, bool defer_esdf = false);
+  // The deferred ESDF update of the last Sync, if any. It reads the map and
+  // writes the ESDF only: the map may be read beside it, the ESDF not.
+  void FinishEsdf();
+  bool esdf_pending() const { return esdf_pending_; }
   bool has_map() const { return map_ != nullptr; }
   const VoxelMap& map() const { return *map_; }
   const Esdf& esdf() const { return *esdf_; }
@@ -113,6 +121,12 @@ class DroneMapState {
   uint32_t crc32_ = 0;
   OccupiedVoxels occupied_;
   std::vector<Eigen::Vector3i> occupied_list_;
+  // The ESDF's update, done now or left for FinishEsdf().
+  void UpdateEsdf(std::vector<Eigen::Vector3i> newly_occupied, std::vector<Eigen::Vector3i> newly_freed, bool rebuild,
+                  bool defer);
+  bool esdf_pending_ = false;
+  bool esdf_rebuild_ = false;
+  std::vector<Eigen::Vector3i> pending_occupied_, pending_freed_;
 
   bool has_internal_ = false;
   std::vector<Eigen::Vector3f> internal_surface_;

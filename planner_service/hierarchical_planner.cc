@@ -503,7 +503,12 @@ class HierarchicalPlanner final : public Planner {
     EsdfOptions esdf_options;
     esdf_options.max_distance_m = std::max(1.0, in.config.safety_margin_m() + 0.5);
     MapSyncStats sync;
-    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options, &sync); !s.ok()) return s;
+    // With more threads than one the ESDF's update is left for the uncovered
+    // stage, where it runs beside the parts that read only the map.
+    if (absl::Status s = state->Sync(in.map, in.map_crc32, esdf_options, &sync, /*defer_esdf=*/threads_ > 1);
+        !s.ok()) {
+      return s;
+    }
     const double decode_ms = in.decode_ms;
     const double map_sync_ms = Ms(t, Clock::now());
     const v1::MapCacheOutcome cache_outcome = !use_cache                                   ? v1::MAP_CACHE_OFF
@@ -611,10 +616,19 @@ class HierarchicalPlanner final : public Planner {
     // The frontier, S_I and the two parts of the surface are independent
     // reads of the map and M_P, each into its own result. With more threads
     // than one they are found side by side here (the longest first); on one,
-    // S_I waits for its stage below.
+    // S_I waits for its stage below. The ESDF's update, when Plan left it
+    // for here (more threads than one), runs beside them too: only the
+    // frontier reads the ESDF, so it follows the update in the same task.
     const bool internal_here = use_internal && threads_ > 1;
     std::vector<std::function<void()>> tasks;
-    if (wants_frontier) tasks.push_back(find_frontier);
+    if (state.esdf_pending()) {
+      tasks.push_back([&] {
+        state.FinishEsdf();
+        if (wants_frontier) find_frontier();
+      });
+    } else if (wants_frontier) {
+      tasks.push_back(find_frontier);
+    }
     if (internal_here) tasks.push_back(build_internal);
     tasks.push_back(extract_predicted);
     tasks.push_back(extract_observed);

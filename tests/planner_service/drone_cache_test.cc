@@ -90,6 +90,40 @@ TEST_F(DroneCacheTest, TheIncrementalEsdfEqualsARebuild) {
   ExpectSameAsRebuilt(state, options);
 }
 
+TEST_F(DroneCacheTest, ADeferredEsdfUpdateIsFinishedOnRequestOrByTheNextSync) {
+  ASSERT_EQ(snapshots_.size(), 3u);
+  EsdfOptions options;
+  DroneMapState state;
+  MapSyncStats stats;
+  // Built: the map at once, the ESDF (all at its cap) until FinishEsdf.
+  ASSERT_TRUE(state.Sync(snapshots_[0], 11, options, &stats, /*defer_esdf=*/true).ok());
+  EXPECT_EQ(stats.kind, MapSyncStats::Kind::kBuilt);
+  EXPECT_TRUE(state.esdf_pending());
+  EXPECT_EQ(state.occupied_voxels(), state.map().OccupiedVoxels());
+  ASSERT_FALSE(state.occupied_voxels().empty());
+  EXPECT_EQ(state.esdf().VoxelDistance(state.occupied_voxels().front()), options.max_distance_m);
+  state.FinishEsdf();
+  EXPECT_FALSE(state.esdf_pending());
+  EXPECT_EQ(state.esdf().VoxelDistance(state.occupied_voxels().front()), 0.0);
+  ExpectSameAsRebuilt(state, options);
+  state.FinishEsdf();  // nothing left: no change
+  ExpectSameAsRebuilt(state, options);
+  // Updated and deferred, then the next sync comes first: it finishes the
+  // deferred update before its own.
+  ASSERT_TRUE(state.Sync(snapshots_[1], 12, options, &stats, /*defer_esdf=*/true).ok());
+  EXPECT_EQ(stats.kind, MapSyncStats::Kind::kUpdated);
+  EXPECT_TRUE(state.esdf_pending());
+  ASSERT_TRUE(state.Sync(snapshots_[2], 13, options, &stats).ok());
+  EXPECT_FALSE(state.esdf_pending());
+  ExpectSameAsRebuilt(state, options);
+  // The same snapshot again (reused) after a deferred one: finished too.
+  ASSERT_TRUE(state.Sync(snapshots_[1], 14, options, &stats, /*defer_esdf=*/true).ok());
+  ASSERT_TRUE(state.Sync(snapshots_[1], 14, options, &stats, /*defer_esdf=*/true).ok());
+  EXPECT_EQ(stats.kind, MapSyncStats::Kind::kReused);
+  EXPECT_FALSE(state.esdf_pending());
+  ExpectSameAsRebuilt(state, options);
+}
+
 TEST_F(DroneCacheTest, FreedVoxelsInsideABlockAreFound) {
   SnapshotContent before = snapshots_[2];
   SnapshotContent after = before;
