@@ -60,9 +60,10 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   // A* for the pairs no chain joins, in row order while the budget lasts: a
   // search runs when the ones before it expanded fewer cells than the
   // budget. With `chain_found_paths`, each path found joins the chains, and
-  // a pair a chain joins by the time its turn comes is not searched (around
-  // a large building A* from one side rarely reaches a view it could reach
-  // through another node: those searches spent the whole budget). The
+  // a pair a chain joins by the time its turn comes is not searched (except
+  // the drone's, below): around a large building A* from one side rarely
+  // reaches a view it could reach through another node, and those searches
+  // spent the whole budget. The
   // searches are independent, so they run `threads` at a time and are then
   // taken in order; a result whose pair a chain joined meanwhile, or that
   // comes after the budget ran out, is dropped: the same pairs are searched,
@@ -82,8 +83,13 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
       }
     }
   };
+  // The drone's own pairs (row 0) are always searched and join only the
+  // chains of free segments: the first leg is flown to the next view
+  // directly, so a view the drone reaches only through another one must not
+  // look near to it.
+  const Eigen::RowVectorXd drone_chains = chained.row(0);
   const auto joined = [&](std::size_t q) {
-    return options.chain_found_paths && chained(searches[q].first, searches[q].second) < kInf;
+    return options.chain_found_paths && searches[q].first != 0 && chained(searches[q].first, searches[q].second) < kInf;
   };
   int64_t expansions = 0;
   const int batch = std::max(1, options.threads);
@@ -122,8 +128,8 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j) {
       if (length(i, j) >= 0) continue;
-      if (chained(i, j) < kInf) {
-        length(i, j) = length(j, i) = chained(i, j);
+      if (const double chain = i == 0 ? drone_chains(j) : chained(i, j); chain < kInf) {
+        length(i, j) = length(j, i) = chain;
         ++tour.chained_pairs;
       } else {
         ++tour.unreachable_pairs;

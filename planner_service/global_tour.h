@@ -44,7 +44,8 @@ struct GlobalTourOptions {
   // matrix is the same under any load.
   int64_t path_search_expansions = 100000;
   // Paths A* finds join the chains: a pair they chain by its turn is not
-  // searched (its length: the chain's). Off: every pair without a chain of
+  // searched (its length: the chain's), except the current pose's pairs,
+  // which are always searched (the next view is flown to directly). Off: every pair without a chain of
   // free segments is searched while the budget lasts (the offline planner,
   // whose budget is large and which wants each pair's own path).
   bool chain_found_paths = true;

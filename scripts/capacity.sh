@@ -6,8 +6,9 @@
 # latency.png,rss.txt,peak_rss.txt}.
 #   scripts/capacity.sh --drones=N --recordings=A.prmission,B.prmission [--duration_s=600]
 #                       [--port=50071] [--out=out/capacity_N] [--build=build]
+#                       [--server_args="--planner_cache_drones=10 ..."] (more predrecon-server flags)
 set -euo pipefail
-drones=""; recordings=""; duration=600; port=50071; out=""; build=build
+drones=""; recordings=""; duration=600; port=50071; out=""; build=build; server_args=""
 for arg in "$@"; do
   case $arg in
     --drones=*) drones=${arg#*=} ;;
@@ -16,6 +17,7 @@ for arg in "$@"; do
     --port=*) port=${arg#*=} ;;
     --out=*) out=${arg#*=} ;;
     --build=*) build=${arg#*=} ;;
+    --server_args=*) server_args=${arg#*=} ;;
     *) echo "capacity.sh: unknown argument $arg" >&2; exit 2 ;;
   esac
 done
@@ -25,7 +27,7 @@ fi
 out=${out:-out/capacity_$drones}
 rm -rf "$out"; mkdir -p "$out"
 OMP_WAIT_POLICY=PASSIVE "$build/bin/predrecon-server" --listen=127.0.0.1:$port --services=spm,planner \
-  --spm_weights=models/spm.weights > "$out/server.log" 2>&1 &
+  --spm_weights=models/spm.weights $server_args > "$out/server.log" 2>&1 &
 server=$!
 trap 'kill $server 2>/dev/null || true' EXIT
 sleep 5

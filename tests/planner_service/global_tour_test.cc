@@ -132,11 +132,12 @@ TEST_F(GlobalTourTest, PathsFoundJoinTheChainsAndSpareTheirSearches) {
     auto a = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, paths, joined);
     auto b = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, paths, each);
     ASSERT_TRUE(a.ok() && b.ok());
-    // Without: each of the 3 x 2 pairs across the wall is searched. With: the
-    // first (the current pose to the first view across) and then only the
-    // pairs no chain through it joins.
+    // Without: each of the 3 x 2 pairs across the wall is searched. With:
+    // the current pose's two (always searched), and then none: a chain
+    // through the current pose joins the views' pairs across.
     EXPECT_EQ(b->path_queries, 6) << threads;
-    EXPECT_LT(a->path_queries, b->path_queries) << threads;
+    EXPECT_EQ(a->path_queries, 2) << threads;
+    for (int j = 1; j < 5; ++j) EXPECT_EQ(a->costs(0, j), b->costs(0, j)) << j;  // the drone's row: its own paths
     EXPECT_GT(a->chained_pairs, b->chained_pairs) << threads;
     EXPECT_EQ(a->unreachable_pairs, 0);
     EXPECT_EQ(b->unreachable_pairs, 0);
