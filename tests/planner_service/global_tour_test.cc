@@ -20,6 +20,19 @@ class GlobalTourTest : public ::testing::Test {
     po.clearance_m = 0.3;
     paths_ = std::make_unique<PathFinder>(map_.get(), esdf_.get(), po);
   }
+  // A wall along x = 0 for y < 2 m, at all heights, into the map and the ESDF.
+  void AddWall() {
+    VoxelState before, after;
+    std::vector<Eigen::Vector3i> wall;
+    for (int z = 0; z < 40; ++z)
+      for (int y = 0; y < 120; ++y)
+        for (int x = 99; x <= 100; ++x) {
+          for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
+          after = VoxelState::kUnknown;
+          wall.emplace_back(x, y, z);
+        }
+    esdf_->Update(wall, {});
+  }
   static Pose4 At(double x, double y, double yaw = 0) {
     Pose4 p;
     p.position_m = {x, y, 2};
@@ -70,16 +83,7 @@ TEST_F(GlobalTourTest, ConsistencyCostKeepsTheLastDirection) {
 TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
   // A wall along x = 0 for y < 2 (all heights) between two viewpoints; a third
   // one beyond its end sees both.
-  VoxelState before, after;
-  std::vector<Eigen::Vector3i> wall;
-  for (int z = 0; z < 40; ++z)
-    for (int y = 0; y < 120; ++y)
-      for (int x = 99; x <= 100; ++x) {
-        for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
-        after = VoxelState::kUnknown;
-        wall.emplace_back(x, y, z);
-      }
-  esdf_->Update(wall, {});
+  AddWall();
   const std::vector<Pose4> views = {At(-3, -5), At(3, -5), At(0, 6)};
   GlobalTourOptions options;
   auto tour = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), views, *paths_, options);
@@ -108,16 +112,7 @@ TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
 TEST_F(GlobalTourTest, PathsFoundJoinTheChainsAndSpareTheirSearches) {
   // A wall along x = 0 for y < 2; all views on its two sides, none beyond its
   // end: no chain of free segments crosses it, A* must go round.
-  VoxelState before, after;
-  std::vector<Eigen::Vector3i> wall;
-  for (int z = 0; z < 40; ++z)
-    for (int y = 0; y < 120; ++y)
-      for (int x = 99; x <= 100; ++x) {
-        for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
-        after = VoxelState::kUnknown;
-        wall.emplace_back(x, y, z);
-      }
-  esdf_->Update(wall, {});
+  AddWall();
   PathOptions patient;
   patient.clearance_m = 0.3;
   patient.max_expansions = 1000000;
@@ -159,16 +154,7 @@ TEST_F(GlobalTourTest, PathsFoundJoinTheChainsAndSpareTheirSearches) {
 }
 
 TEST_F(GlobalTourTest, TheMatrixIsTheSameOnSeveralThreads) {
-  VoxelState before, after;
-  std::vector<Eigen::Vector3i> wall;
-  for (int z = 0; z < 40; ++z)
-    for (int y = 0; y < 120; ++y)
-      for (int x = 99; x <= 100; ++x) {
-        for (int k = 0; k < 10 && after != VoxelState::kOccupied; ++k) map_->Update({x, y, z}, true, &before, &after);
-        after = VoxelState::kUnknown;
-        wall.emplace_back(x, y, z);
-      }
-  esdf_->Update(wall, {});
+  AddWall();
   std::vector<Pose4> views;
   for (int i = 0; i < 12; ++i) views.push_back(At(-4 + (i % 4) * 2.5, -5 + (i / 4) * 4.5));
   GlobalTourOptions serial;
