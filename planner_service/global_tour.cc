@@ -63,11 +63,11 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   // a pair a chain joins by the time its turn comes is not searched (except
   // the drone's, below): around a large building A* from one side rarely
   // reaches a view it could reach through another node, and those searches
-  // spent the whole budget. The
-  // searches are independent, so they run `threads` at a time and are then
-  // taken in order; a result whose pair a chain joined meanwhile, or that
-  // comes after the budget ran out, is dropped: the same pairs are searched,
-  // with the same lengths, as one at a time.
+  // spent the whole budget. The searches are independent, so they run
+  // `threads` at a time and are then taken in order; a result whose pair a
+  // chain joined meanwhile, or that comes after the budget ran out, is
+  // dropped: the same pairs are searched, with the same lengths, as one at a
+  // time.
   std::vector<std::pair<int, int>> searches;
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
@@ -111,8 +111,7 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
     const std::size_t end = launched.empty() ? searches.size() : launched.back() + 1;
     for (std::size_t k = 0; next < end && expansions < options.path_search_expansions; ++next) {
       const auto [i, j] = searches[next];
-      const bool ran = k < launched.size() && launched[k] == next;
-      const PathResult* r = ran ? &found[k++] : nullptr;
+      const PathResult* r = k < launched.size() && launched[k] == next ? &found[k++] : nullptr;
       if (joined(next)) continue;  // the chain's length, below
       ++tour.path_queries;
       expansions += r->expansions;
