@@ -5,7 +5,7 @@
 find_path(QHULL_R_INCLUDE_DIR libqhull_r/qhull_ra.h REQUIRED)
 find_library(QHULL_R_LIBRARY NAMES qhull_r REQUIRED)
 
-add_library(predrecon_planner STATIC planner.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc ghpr.cc internal_space.cc drone_cache.cc)
+add_library(predrecon_planner STATIC planner.cc internal/parallel_for.cc astar.cc uncovered.cc clustering.cc viewpoints.cc global_tour.cc local_planner.cc ghpr.cc internal_space.cc drone_cache.cc)
 target_link_libraries(predrecon_planner PUBLIC predrecon_core predrecon_atsp PRIVATE ${QHULL_R_LIBRARY})
 target_include_directories(predrecon_planner PRIVATE ${QHULL_R_INCLUDE_DIR})
 

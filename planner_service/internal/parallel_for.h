@@ -4,32 +4,35 @@
 // safe to call concurrently for different indices; results that depend on
 // the index only (written to their own slot) come out the same whatever the
 // thread count.
+//
+// The helpers come from one process-wide pool of workers (parallel_for.cc),
+// started on first use and kept: a worker that finishes a job stays awake a
+// few milliseconds for the next one before it sleeps. One plan calls
+// ParallelFor a few times with short single-threaded stages in between; a
+// thread started per call, or a worker asleep, begins only when its core
+// wakes, which in flight (a virtual machine's idle core) took 1 ms at the
+// median and 3.5 ms at p90, against 0.1 ms when the core was busy a moment
+// before. A caller never waits for a worker to become free: the workers that
+// are idle join its job, and it does the rest itself (so nested and
+// concurrent calls are safe and cannot deadlock).
 #pragma once
 
 #include <algorithm>
-#include <atomic>
-#include <thread>
-#include <vector>
+
+#include "absl/functional/function_ref.h"
 
 namespace predrecon::planner::internal {
 
+// body(0) .. body(n - 1) with up to threads - 1 pool workers beside the caller.
+void ParallelForImpl(int n, int threads, absl::FunctionRef<void(int)> body);
+
 template <typename F>
 void ParallelFor(int n, int threads, F&& f) {
-  threads = std::min(threads, n);
-  if (threads <= 1) {
+  if (std::min(threads, n) <= 1) {
     for (int i = 0; i < n; ++i) f(i);
     return;
   }
-  std::atomic<int> next{0};
-  auto work = [&] {
-    for (int i = next.fetch_add(1, std::memory_order_relaxed); i < n; i = next.fetch_add(1, std::memory_order_relaxed))
-      f(i);
-  };
-  std::vector<std::thread> helpers;
-  helpers.reserve(threads - 1);
-  for (int t = 1; t < threads; ++t) helpers.emplace_back(work);
-  work();
-  for (std::thread& h : helpers) h.join();
+  ParallelForImpl(n, threads, absl::FunctionRef<void(int)>(f));
 }
 
 }  // namespace predrecon::planner::internal
