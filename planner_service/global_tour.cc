@@ -67,7 +67,7 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   // `threads` at a time and are then taken in order; a result whose pair a
   // chain joined meanwhile, or that comes after the budget ran out, is
   // dropped: the same pairs are searched, with the same lengths, as one at a
-  // time.
+  // time. A search is not launched beside one whose path would join its pair.
   std::vector<std::pair<int, int>> searches;
   for (int i = 0; i < n; ++i)
     for (int j = i + 1; j < n; ++j)
@@ -91,6 +91,18 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   const auto joined = [&](std::size_t q) {
     return options.chain_found_paths && searches[q].first != 0 && chained(searches[q].first, searches[q].second) < kInf;
   };
+  // Whether a path found for one of the searches `before` would join the
+  // pair of search q into the chains as they are (add_to_chains): each of
+  // its ends already chained to an end of that search's pair.
+  const auto may_join = [&](std::size_t q, const std::vector<std::size_t>& before) {
+    if (!options.chain_found_paths || searches[q].first == 0) return false;
+    const auto [p, r] = searches[q];
+    for (std::size_t l : before) {
+      const auto [i, j] = searches[l];
+      if ((chained(p, i) < kInf || chained(p, j) < kInf) && (chained(r, i) < kInf || chained(r, j) < kInf)) return true;
+    }
+    return false;
+  };
   int64_t expansions = 0;
   const int batch = std::max(1, options.threads);
   std::vector<PathResult> found(static_cast<std::size_t>(batch));
@@ -102,17 +114,26 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
   while (next < searches.size() && expansions < options.path_search_expansions) {
     if (absl::Status s = stop.Check("global tour"); !s.ok()) return s;
     launched.clear();
-    for (std::size_t q = next; q < searches.size() && static_cast<int>(launched.size()) < batch; ++q)
-      if (!joined(q)) launched.push_back(q);
+    for (std::size_t q = next; q < searches.size() && static_cast<int>(launched.size()) < batch; ++q) {
+      if (joined(q)) continue;
+      // A pair that a path found by a search launched before it would join
+      // waits for the next batch: run beside it, its search was thrown away
+      // (five palace plans spent 45-90 ms on such a search, beside the
+      // drone's own of 900-3 400 expansions).
+      if (!launched.empty() && may_join(q, launched)) break;
+      launched.push_back(q);
+    }
     internal::ParallelFor(static_cast<int>(launched.size()), batch, [&](int k) {
       const auto [i, j] = searches[launched[k]];
       found[k] = paths.FindPath(nodes[i].position_m, nodes[j].position_m, stop, &caches[k]);
     });
     const std::size_t end = launched.empty() ? searches.size() : launched.back() + 1;
+    int used = 0;
     for (std::size_t k = 0; next < end && expansions < options.path_search_expansions; ++next) {
       const auto [i, j] = searches[next];
       const PathResult* r = k < launched.size() && launched[k] == next ? &found[k++] : nullptr;
       if (joined(next)) continue;  // the chain's length, below
+      ++used;
       ++tour.path_queries;
       expansions += r->expansions;
       if (r->found()) {
@@ -120,6 +141,7 @@ absl::StatusOr<GlobalTour> PlanGlobalTour(const Pose4& current, const Eigen::Vec
         if (options.chain_found_paths) add_to_chains(i, j, r->length_m);
       }
     }
+    tour.path_searches_dropped += static_cast<int>(launched.size()) - used;
   }
   // The pairs without a segment or a path of their own: joined by a chain
   // (the shortest, of free segments and paths found), or unreachable (cost

@@ -61,6 +61,9 @@ struct GlobalTour {
   Eigen::MatrixXd costs;   // Upsilon_G, (N + 1) x (N + 1), node 0 = the current pose
   AtspSummary atsp;
   int path_queries = 0;    // A* searches run (straight segments excluded)
+  // Searches run beside others (threads > 1) whose result went unused: a path
+  // found by one before them joined their pair, or the budget ran out first.
+  int path_searches_dropped = 0;
   int chained_pairs = 0;   // pairs joined by a chain through other nodes (free segments, paths found)
   int unreachable_pairs = 0;
   double cost_matrix_ms = 0.0;

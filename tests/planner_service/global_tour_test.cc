@@ -153,6 +153,30 @@ TEST_F(GlobalTourTest, PathsFoundJoinTheChainsAndSpareTheirSearches) {
   }
 }
 
+TEST_F(GlobalTourTest, ASearchAPathFoundBeforeItWouldJoinIsNotRunBesideIt) {
+  // The drone and two views east of the wall, one view west of it: the
+  // searches are the drone's to the west view, then the west view's to the
+  // two east ones, which the drone's path joins through the drone.
+  AddWall();
+  PathOptions patient;
+  patient.clearance_m = 0.3;
+  patient.max_expansions = 1000000;
+  const PathFinder paths(map_.get(), esdf_.get(), patient);
+  const std::vector<Pose4> views = {At(-3, -5), At(3, -5), At(2, -3)};
+  GlobalTourOptions options;
+  options.path_search_expansions = 10000000;
+  auto one = PlanGlobalTour(At(3, -6), Eigen::Vector3d::Zero(), views, paths, options);
+  options.threads = 2;
+  auto two = PlanGlobalTour(At(3, -6), Eigen::Vector3d::Zero(), views, paths, options);
+  ASSERT_TRUE(one.ok() && two.ok());
+  EXPECT_EQ(one->path_queries, 1);
+  EXPECT_EQ(two->path_queries, 1);
+  EXPECT_EQ(two->path_searches_dropped, 0);  // the west view's search waited, then was not needed
+  EXPECT_EQ(two->costs, one->costs);
+  EXPECT_EQ(two->chained_pairs, one->chained_pairs);
+  EXPECT_GT(two->chained_pairs, 0);
+}
+
 TEST_F(GlobalTourTest, TheMatrixIsTheSameOnSeveralThreads) {
   AddWall();
   std::vector<Pose4> views;
