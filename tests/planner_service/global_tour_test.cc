@@ -20,6 +20,13 @@ class GlobalTourTest : public ::testing::Test {
     po.clearance_m = 0.3;
     paths_ = std::make_unique<PathFinder>(map_.get(), esdf_.get(), po);
   }
+  // Paths at 0.3 m clearance with room for long searches round the wall.
+  static PathOptions Patient() {
+    PathOptions o;
+    o.clearance_m = 0.3;
+    o.max_expansions = 1000000;
+    return o;
+  }
   // A wall along x = 0 for y < 2 m, at all heights, into the map and the ESDF.
   void AddWall() {
     VoxelState before, after;
@@ -96,10 +103,7 @@ TEST_F(GlobalTourTest, BlockedPairsGoAlongChainsOfFreeSegments) {
   EXPECT_NEAR(tour->costs(1, 2), MotionCost(via_c, 0, 0, options), 1e-9);
   // Without C, A* goes around the wall's end (given the expansions): shorter than
   // via C, longer than straight.
-  PathOptions patient;
-  patient.clearance_m = 0.3;
-  patient.max_expansions = 1000000;
-  const PathFinder paths(map_.get(), esdf_.get(), patient);
+  const PathFinder paths(map_.get(), esdf_.get(), Patient());
   options.path_search_expansions = 10000000;
   auto direct = PlanGlobalTour(At(-3, -6), Eigen::Vector3d::Zero(), {views[0], views[1]}, paths, options);
   ASSERT_TRUE(direct.ok()) << direct.status();
@@ -113,10 +117,7 @@ TEST_F(GlobalTourTest, PathsFoundJoinTheChainsAndSpareTheirSearches) {
   // A wall along x = 0 for y < 2; all views on its two sides, none beyond its
   // end: no chain of free segments crosses it, A* must go round.
   AddWall();
-  PathOptions patient;
-  patient.clearance_m = 0.3;
-  patient.max_expansions = 1000000;
-  const PathFinder paths(map_.get(), esdf_.get(), patient);
+  const PathFinder paths(map_.get(), esdf_.get(), Patient());
   const std::vector<Pose4> views = {At(-3, -5), At(-2, -3), At(3, -5), At(2, -3)};
   GlobalTourOptions joined;
   joined.path_search_expansions = 10000000;
@@ -158,10 +159,7 @@ TEST_F(GlobalTourTest, ASearchAPathFoundBeforeItWouldJoinIsNotRunBesideIt) {
   // searches are the drone's to the west view, then the west view's to the
   // two east ones, which the drone's path joins through the drone.
   AddWall();
-  PathOptions patient;
-  patient.clearance_m = 0.3;
-  patient.max_expansions = 1000000;
-  const PathFinder paths(map_.get(), esdf_.get(), patient);
+  const PathFinder paths(map_.get(), esdf_.get(), Patient());
   const std::vector<Pose4> views = {At(-3, -5), At(3, -5), At(2, -3)};
   GlobalTourOptions options;
   options.path_search_expansions = 10000000;
