@@ -27,14 +27,24 @@ TEST(ParallelForTest, EveryIndexRunsOnceWhateverTheThreadCount) {
 }
 
 TEST(ParallelForTest, WorkIsSharedWithPoolWorkers) {
-  // Each index waits a little, so the caller alone cannot take all of them
-  // before a worker that starts (or wakes) within milliseconds joins.
+  // Each index waits until two threads have taken one (10 s at most), so the
+  // caller alone cannot finish them all before a worker joins, however
+  // loaded the machine.
   std::mutex mu;
   std::set<std::thread::id> ids;
-  ParallelFor(60, 2, [&](int) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    std::lock_guard<std::mutex> lock(mu);
-    ids.insert(std::this_thread::get_id());
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(10);
+  ParallelFor(20, 2, [&](int) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      ids.insert(std::this_thread::get_id());
+    }
+    while (std::chrono::steady_clock::now() < deadline) {
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (ids.size() >= 2) break;
+      }
+      std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
   });
   EXPECT_EQ(ids.size(), 2u);
   EXPECT_EQ(ids.count(std::this_thread::get_id()), 1u);
