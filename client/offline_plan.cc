@@ -93,7 +93,7 @@ absl::StatusOr<v1::CoveragePlan> PlanOfflineForSurface(const std::vector<Eigen::
   auto plan = planner::PlanOfflineCoverage(problem, options.planner, stop);
   if (!plan.ok()) return plan.status();
   v1::CoveragePlan out = Finish(*plan, problem, config, name);
-  out.mutable_stats()->set_expected_covered_share(Share(plan->covered));
+  out.mutable_stats()->set_expected_covered_share(Share(plan->flown_covered));
   return out;
 }
 
@@ -133,7 +133,7 @@ absl::StatusOr<v1::CoveragePlan> PlanReflight(const std::string& mission_dir, co
   if (!plan.ok()) return plan.status();
   v1::CoveragePlan out = Finish(*plan, problem, config, absl::StrCat("re-flight of ", mission_dir));
   out.mutable_stats()->set_prior_covered_share(Share(before));
-  out.mutable_stats()->set_expected_covered_share(Share(plan->covered));
+  out.mutable_stats()->set_expected_covered_share(Share(plan->flown_covered));
   return out;
 }
 

@@ -94,6 +94,137 @@ class Visibility {
   std::unique_ptr<ViewpointSampler> sampler_;
 };
 
+// The flown coverage model, kept up to date while the tour changes: the
+// images taken along each leg of the tour (a straight line from the last
+// view to the next view's pair, every `spacing_m`, the yaw turning
+// uniformly, then the pair itself), and per target sample the directions
+// those images see it from. A sample is covered when two of them are the
+// triangulation angle apart (as CoveredByViews).
+class FlownCoverage {
+ public:
+  struct Leg {
+    std::vector<int> samples;
+    std::vector<Eigen::Vector3f> directions;  // unit, sample -> camera
+  };
+
+  FlownCoverage(const Visibility& visibility, const OfflinePlanProblem& problem, std::vector<int> targets,
+                double spacing_m, double min_angle_rad)
+      : visibility_(visibility),
+        problem_(problem),
+        targets_(std::move(targets)),
+        spacing_m_(spacing_m),
+        cos_min_angle_(static_cast<float>(std::cos(min_angle_rad))),
+        seen_(problem.surface.size()) {}
+
+  // The images from `from` to the view (`entry` the pair's end nearer to `from`).
+  Leg Along(const Pose4& from, const Pose4& view, const Eigen::Vector3d& a, const Eigen::Vector3d& b) const {
+    const bool forward = (a - from.position_m).norm() <= (b - from.position_m).norm();
+    const Eigen::Vector3d entry = forward ? a : b, exit = forward ? b : a;
+    std::vector<Pose4> images;
+    const double length = (entry - from.position_m).norm();
+    const int steps = std::max(1, static_cast<int>(std::ceil(length / spacing_m_)));
+    const double turn = NormalizeAngle(view.yaw_rad - from.yaw_rad);
+    for (int k = 1; k <= steps; ++k) {
+      const double u = static_cast<double>(k) / steps;
+      Pose4 p;
+      p.position_m = from.position_m + u * (entry - from.position_m);
+      p.yaw_rad = from.yaw_rad + u * turn;
+      images.push_back(p);
+    }
+    const int pair_steps = std::max(1, static_cast<int>(std::ceil((exit - entry).norm() / spacing_m_)));
+    for (int k = 1; k <= pair_steps; ++k) {
+      Pose4 p = view;
+      p.position_m = entry + (static_cast<double>(k) / pair_steps) * (exit - entry);
+      images.push_back(p);
+    }
+    Leg leg;
+    const double range = problem_.camera.max_range_m;
+    for (const Pose4& image : images) {
+      const Eigen::Isometry3d T = CameraPoseInWorld(image, problem_.camera_pitch_rad).inverse();
+      for (int i : targets_) {
+        const Eigen::Vector3d s = problem_.surface.points_m[i].cast<double>();
+        if ((image.position_m - s).squaredNorm() > range * range) continue;
+        if (!visibility_.Sees(image, T, i)) continue;
+        leg.samples.push_back(i);
+        leg.directions.push_back((image.position_m - s).normalized().cast<float>());
+      }
+    }
+    return leg;
+  }
+
+  void Add(int id, Leg leg) {
+    for (size_t k = 0; k < leg.samples.size(); ++k) seen_[leg.samples[k]].push_back({id, leg.directions[k]});
+    legs_[id] = std::move(leg);
+  }
+
+  void Remove(int id) {
+    auto it = legs_.find(id);
+    if (it == legs_.end()) return;
+    for (int i : it->second.samples) {
+      auto& list = seen_[i];
+      list.erase(std::remove_if(list.begin(), list.end(), [id](const auto& e) { return e.first == id; }), list.end());
+    }
+    legs_.erase(it);
+  }
+
+  // Covered samples gained (negative: lost) if the legs `removed` gave way to `added`.
+  int Change(const std::vector<int>& removed, const std::vector<const Leg*>& added) const {
+    absl::flat_hash_map<int, std::vector<Eigen::Vector3f>> extra;
+    for (const Leg* leg : added) {
+      for (size_t k = 0; k < leg->samples.size(); ++k) extra[leg->samples[k]].push_back(leg->directions[k]);
+    }
+    absl::flat_hash_set<int> affected;
+    for (int id : removed) {
+      auto it = legs_.find(id);
+      if (it != legs_.end()) affected.insert(it->second.samples.begin(), it->second.samples.end());
+    }
+    for (const auto& [i, dirs] : extra) affected.insert(i);
+    int change = 0;
+    std::vector<Eigen::Vector3f> dirs;
+    for (int i : affected) {
+      dirs.clear();
+      for (const auto& [id, d] : seen_[i]) dirs.push_back(d);
+      const bool before = AnyPairApart(dirs);
+      dirs.clear();
+      for (const auto& [id, d] : seen_[i]) {
+        if (std::find(removed.begin(), removed.end(), id) == removed.end()) dirs.push_back(d);
+      }
+      if (auto it = extra.find(i); it != extra.end()) dirs.insert(dirs.end(), it->second.begin(), it->second.end());
+      change += static_cast<int>(AnyPairApart(dirs)) - static_cast<int>(before);
+    }
+    return change;
+  }
+
+  int Covered() const {
+    int covered = 0;
+    std::vector<Eigen::Vector3f> dirs;
+    for (int i : targets_) {
+      dirs.clear();
+      for (const auto& [id, d] : seen_[i]) dirs.push_back(d);
+      covered += AnyPairApart(dirs);
+    }
+    return covered;
+  }
+
+ private:
+  bool AnyPairApart(const std::vector<Eigen::Vector3f>& dirs) const {
+    for (size_t a = 0; a < dirs.size(); ++a) {
+      for (size_t b = a + 1; b < dirs.size(); ++b) {
+        if (dirs[a].dot(dirs[b]) <= cos_min_angle_) return true;
+      }
+    }
+    return false;
+  }
+
+  const Visibility& visibility_;
+  const OfflinePlanProblem& problem_;
+  const std::vector<int> targets_;
+  const double spacing_m_;
+  const float cos_min_angle_;
+  std::vector<std::vector<std::pair<int, Eigen::Vector3f>>> seen_;
+  absl::flat_hash_map<int, Leg> legs_;
+};
+
 using SegmentFreeFn = std::function<bool(const Eigen::Vector3d&, const Eigen::Vector3d&)>;
 
 Eigen::Vector3d Sideways(double yaw) { return {-std::sin(yaw), std::cos(yaw), 0.0}; }
@@ -254,6 +385,11 @@ absl::Status OfflinePlannerOptions::Validate() const {
     return absl::InvalidArgumentError("clearance_m, bounds_margin_m, occlusion_tolerance_m: must be >= 0");
   }
   if (min_gain < 1) return absl::InvalidArgumentError("min_gain: must be >= 1");
+  if (refine_rounds < 0 || refine_max_loss < 0) return absl::InvalidArgumentError("refine_rounds, refine_max_loss: must be >= 0");
+  if (refine_proposals < 1) return absl::InvalidArgumentError("refine_proposals: must be >= 1");
+  if (!(refine_min_saving_m >= 0) || !(refine_blocked_factor >= 1)) {
+    return absl::InvalidArgumentError("refine_min_saving_m: must be >= 0; refine_blocked_factor: must be >= 1");
+  }
   for (double share : prune_gain_shares) {
     if (!(share > 0 && share < 1)) return absl::InvalidArgumentError("prune_gain_shares: each in (0, 1)");
   }
@@ -463,35 +599,34 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
   tour_options.v_max_mps = problem.v_max_mps;
   tour_options.threads = options.threads;
 
-  // 3b. The tail by cost: the core (views adding at least core_gain_share of
-  // the target each) is toured; then, one at a time, the candidate with the
-  // most newly covered samples per metre of detour (cheapest insertion into
-  // the tour so far, straight lines) joins, while it brings at least
-  // tail_share_per_m of the target per metre.
-  if (options.core_gain_share > 0) {
-    const int core_gain = std::max(options.min_gain,
-                                   static_cast<int>(std::ceil(options.core_gain_share * plan.target_samples)));
-    std::vector<int> core, core_gains;
-    for (size_t c = 0; c < chosen.size(); ++c) {
-      if (gains[c] >= core_gain) core.push_back(chosen[c]), core_gains.push_back(gains[c]);
-    }
+  // The views in the order of a tour from above the start.
+  auto toured = [&](const std::vector<int>& views) -> absl::StatusOr<std::vector<int>> {
     std::vector<Pose4> nodes;
-    for (int k : core) nodes.push_back(candidates[k].mid);
+    for (int k : views) nodes.push_back(candidates[k].mid);
     auto tour = PlanGlobalTour(takeoff, Eigen::Vector3d::Zero(), nodes, paths, tour_options, stop);
     if (!tour.ok()) return tour.status();
-    std::vector<Eigen::Vector3d> seq = {takeoff.position_m};
-    for (int idx : tour->order) seq.push_back(candidates[core[idx]].mid.position_m);
-    std::fill(covered.begin(), covered.end(), 0);
-    for (int k : core) {
+    std::vector<int> out;
+    for (int idx : tour->order) out.push_back(views[idx]);
+    return out;
+  };
+
+  // 3b. The tail by cost: one at a time, the candidate with the most newly
+  // covered samples per metre of detour (its cheapest insertion into the tour
+  // `seq`, straight lines) joins it, while it brings at least
+  // tail_share_per_m of the target per metre. Returns how many joined.
+  auto insert_by_gain = [&](std::vector<int>* seq) -> absl::StatusOr<int> {
+    std::vector<uint8_t> covered(n, 0), in_plan(candidates.size(), 0);
+    std::vector<Eigen::Vector3d> at_m = {takeoff.position_m};
+    for (int k : *seq) {
+      in_plan[k] = 1;
+      at_m.push_back(candidates[k].mid.position_m);
       for (int i : candidates[k].covers) covered[i] = 1;
     }
-    std::vector<uint8_t> in_plan(candidates.size(), 0);
-    for (int k : core) in_plan[k] = 1;
     const double per_m = options.tail_share_per_m * plan.target_samples;
-    const int tail_start = static_cast<int>(core.size());
+    int added = 0;
     for (;;) {
       if (absl::Status s = stop.Check("offline planning (tail)"); !s.ok()) return s;
-      int best = -1, best_gain = 0;
+      int best = -1;
       size_t best_at = 0;
       double best_ratio = 0.0;
       for (size_t k = 0; k < candidates.size(); ++k) {
@@ -500,26 +635,242 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
         for (int i : candidates[k].covers) gain += !covered[i];
         if (gain < options.min_gain) continue;
         const Eigen::Vector3d& p = candidates[k].mid.position_m;
-        double detour = (p - seq.back()).norm();  // appended at the end
-        size_t at = seq.size();
-        for (size_t j = 0; j + 1 < seq.size(); ++j) {
-          const double d = (p - seq[j]).norm() + (p - seq[j + 1]).norm() - (seq[j + 1] - seq[j]).norm();
+        double detour = (p - at_m.back()).norm();  // appended at the end
+        size_t at = at_m.size();
+        for (size_t j = 0; j + 1 < at_m.size(); ++j) {
+          const double d = (p - at_m[j]).norm() + (p - at_m[j + 1]).norm() - (at_m[j + 1] - at_m[j]).norm();
           if (d < detour) detour = d, at = j + 1;
         }
         const double ratio = gain / (detour + options.tail_detour_offset_m);
-        if (ratio > best_ratio) best_ratio = ratio, best = static_cast<int>(k), best_gain = gain, best_at = at;
+        if (ratio > best_ratio) best_ratio = ratio, best = static_cast<int>(k), best_at = at;
       }
       if (best < 0 || best_ratio < per_m) break;
       in_plan[best] = 1;
-      core.push_back(best);
-      core_gains.push_back(best_gain);
-      seq.insert(seq.begin() + static_cast<std::ptrdiff_t>(best_at), candidates[best].mid.position_m);
+      seq->insert(seq->begin() + static_cast<std::ptrdiff_t>(best_at - 1), best);
+      at_m.insert(at_m.begin() + static_cast<std::ptrdiff_t>(best_at), candidates[best].mid.position_m);
       for (int i : candidates[best].covers) covered[i] = 1;
+      ++added;
     }
-    log(absl::StrFormat("offline: %d core views (adding >= %d samples each), %zu more by gain per metre of detour",
-                        tail_start, core_gain, core.size() - tail_start));
-    chosen = std::move(core);
-    gains = std::move(core_gains);
+    return added;
+  };
+
+  // 3c. Views moved onto the tour's way: along the tour `seq`, each view in
+  // turn is dropped, or swapped for the candidate at the least detour between
+  // its neighbours in the tour, when that saves refine_min_saving_m of
+  // detour and keeps the coverage. Kept by the flown model (refine_flown:
+  // the images along the straight legs, FlownCoverage; the swaps tried are
+  // the refine_proposals least detours among the candidates that cover all
+  // but refine_max_loss of the samples only the view covers), or else by the
+  // views' own pairs (all but refine_max_loss of those samples; a view is
+  // dropped when no more depend on it). Returns how many views changed.
+  std::vector<int> target_list;
+  for (int i = 0; i < n; ++i) {
+    if (is_target(i)) target_list.push_back(i);
+  }
+  auto refine = [&](std::vector<int>* seq, double* saved_m) -> absl::StatusOr<int> {
+    std::vector<int> count(n, 0);
+    std::vector<uint8_t> in_plan(candidates.size(), 0);
+    for (int k : *seq) {
+      in_plan[k] = 1;
+      for (int i : candidates[k].covers) ++count[i];
+    }
+    // A leg's cost: its length when straight and free, else a longer way round.
+    auto leg = [&](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+      const double d = (b - a).norm();
+      return paths.SegmentFree(a, b) ? d : options.refine_blocked_factor * d;
+    };
+    auto pose_before = [&](size_t j) { return j == 0 ? takeoff : candidates[(*seq)[j - 1]].mid; };
+    auto along = [&](const FlownCoverage& model, const Pose4& from, int k) {
+      return model.Along(from, candidates[k].mid, candidates[k].a, candidates[k].b);
+    };
+    std::optional<FlownCoverage> model;
+    std::vector<int> leg_ids;  // per position in seq, the leg that ends there
+    int next_id = 0;
+    if (options.refine_flown) {
+      model.emplace(visibility, problem, target_list, problem.v_max_mps * options.capture_period_s,
+                    options.min_triangulation_angle_rad);
+      std::vector<FlownCoverage::Leg> legs(seq->size());
+      internal::ParallelFor(static_cast<int>(seq->size()), options.threads,
+                            [&](int j) { legs[j] = along(*model, pose_before(j), (*seq)[j]); });
+      for (auto& l : legs) {
+        leg_ids.push_back(next_id);
+        model->Add(next_id++, std::move(l));
+      }
+    }
+    // Under the flown model a change may lose samples at the rate a tail view must bring them.
+    const double loss_per_m = options.tail_share_per_m * plan.target_samples;
+    std::vector<int> stamp(n, -1);
+    int changed = 0;
+    for (size_t j = 0; j < seq->size();) {
+      if (absl::Status s = stop.Check("offline planning (refinement)"); !s.ok()) return s;
+      const Pose4 prev_pose = pose_before(j);
+      const Eigen::Vector3d prev = prev_pose.position_m;
+      const bool has_next = j + 1 < seq->size();
+      const Eigen::Vector3d next = has_next ? candidates[(*seq)[j + 1]].mid.position_m : Eigen::Vector3d::Zero();
+      const double bridge = has_next ? leg(prev, next) : 0.0;
+      auto detour = [&](const Eigen::Vector3d& p) { return leg(prev, p) + (has_next ? leg(p, next) - bridge : 0.0); };
+      const int v = (*seq)[j];
+      const double current = detour(candidates[v].mid.position_m);
+      std::vector<int> removed = {model ? leg_ids[j] : -1};
+      if (model && has_next) removed.push_back(leg_ids[j + 1]);
+      auto drop = [&](std::optional<FlownCoverage::Leg> bridge_leg) {
+        for (int i : candidates[v].covers) --count[i];
+        in_plan[v] = 0;
+        if (model) {
+          for (int id : removed) model->Remove(id);
+          if (bridge_leg) {
+            leg_ids[j + 1] = next_id;
+            model->Add(next_id++, std::move(*bridge_leg));
+          }
+          leg_ids.erase(leg_ids.begin() + static_cast<std::ptrdiff_t>(j));
+        }
+        seq->erase(seq->begin() + static_cast<std::ptrdiff_t>(j));
+        ++changed;
+        *saved_m += current;
+      };
+      const int mark = static_cast<int>(j);
+      int unique = 0;
+      for (int i : candidates[v].covers) {
+        if (count[i] == 1) stamp[i] = mark, ++unique;
+      }
+      auto unstamp = [&] {
+        for (int i : candidates[v].covers) stamp[i] = -1;
+      };
+      if (current >= options.refine_min_saving_m) {
+        if (model) {
+          std::optional<FlownCoverage::Leg> bridge_leg;
+          if (has_next) bridge_leg = along(*model, prev_pose, (*seq)[j + 1]);
+          std::vector<const FlownCoverage::Leg*> added;
+          if (bridge_leg) added.push_back(&*bridge_leg);
+          if (model->Change(removed, added) + loss_per_m * current >= 0) {
+            unstamp();
+            drop(std::move(bridge_leg));
+            continue;
+          }
+        } else if (unique <= options.refine_max_loss) {
+          unstamp();
+          drop(std::nullopt);
+          continue;
+        }
+      }
+      // The swaps worth trying, least detour first.
+      std::vector<std::pair<double, int>> proposals;
+      const double limit = current - options.refine_min_saving_m;
+      for (size_t k = 0; k < candidates.size(); ++k) {
+        if (in_plan[k]) continue;
+        const Eigen::Vector3d& p = candidates[k].mid.position_m;
+        // Straight lines bound every leg from below.
+        if ((p - prev).norm() + (has_next ? (next - p).norm() - bridge : 0.0) >= limit) continue;
+        int hits = 0;
+        for (int i : candidates[k].covers) hits += stamp[i] == mark;
+        if (unique - hits > options.refine_max_loss) continue;
+        const double cost = detour(p);
+        if (cost < limit) proposals.push_back({cost, static_cast<int>(k)});
+      }
+      unstamp();
+      std::sort(proposals.begin(), proposals.end());
+      if (!model && proposals.size() > 1) proposals.resize(1);
+      if (model && static_cast<int>(proposals.size()) > options.refine_proposals) {
+        proposals.resize(options.refine_proposals);
+      }
+      // Under the flown model: the first (least detour) that keeps the coverage.
+      std::vector<FlownCoverage::Leg> to(proposals.size()), from(proposals.size());
+      std::vector<int> change(proposals.size(), 0);
+      if (model) {
+        internal::ParallelFor(static_cast<int>(proposals.size()), options.threads, [&](int q) {
+          const int k = proposals[q].second;
+          to[q] = along(*model, prev_pose, k);
+          if (has_next) from[q] = along(*model, candidates[k].mid, (*seq)[j + 1]);
+          std::vector<const FlownCoverage::Leg*> added = {&to[q]};
+          if (has_next) added.push_back(&from[q]);
+          change[q] = model->Change(removed, added);
+        });
+      }
+      for (size_t q = 0; q < proposals.size(); ++q) {
+        if (change[q] + loss_per_m * (current - proposals[q].first) < 0) continue;
+        const int best = proposals[q].second;
+        for (int i : candidates[v].covers) --count[i];
+        for (int i : candidates[best].covers) ++count[i];
+        in_plan[v] = 0;
+        in_plan[best] = 1;
+        (*seq)[j] = best;
+        if (model) {
+          for (int id : removed) model->Remove(id);
+          leg_ids[j] = next_id;
+          model->Add(next_id++, std::move(to[q]));
+          if (has_next) {
+            leg_ids[j + 1] = next_id;
+            model->Add(next_id++, std::move(from[q]));
+          }
+        }
+        ++changed;
+        *saved_m += current - proposals[q].first;
+        break;
+      }
+      ++j;
+    }
+    if (model) {
+      log(absl::StrFormat("offline: flown model along the refined tour: %d of %zu target samples", model->Covered(),
+                          target_list.size()));
+    }
+    return changed;
+  };
+
+  if (options.core_gain_share > 0 || options.refine_rounds > 0) {
+    std::vector<int> start_views;
+    if (options.core_gain_share > 0) {
+      // The core: the views adding at least core_gain_share of the target each.
+      const int core_gain = std::max(options.min_gain,
+                                     static_cast<int>(std::ceil(options.core_gain_share * plan.target_samples)));
+      for (size_t c = 0; c < chosen.size(); ++c) {
+        if (gains[c] >= core_gain) start_views.push_back(chosen[c]);
+      }
+      log(absl::StrFormat("offline: %zu core views (adding >= %d samples each)", start_views.size(), core_gain));
+    } else {
+      start_views = chosen;
+    }
+    auto seq = toured(start_views);
+    if (!seq.ok()) return seq.status();
+    if (options.core_gain_share > 0) {
+      auto added = insert_by_gain(&*seq);
+      if (!added.ok()) return added.status();
+      log(absl::StrFormat("offline: %d more by gain per metre of detour (%zu views)", *added, seq->size()));
+    }
+    for (int round = 0; round < options.refine_rounds && !seq->empty(); ++round) {
+      seq = toured(*seq);
+      if (!seq.ok()) return seq.status();
+      double saved_m = 0.0;
+      auto changed = refine(&*seq, &saved_m);
+      if (!changed.ok()) return changed.status();
+      int added = 0;
+      if (options.core_gain_share > 0 && !options.refine_flown) {
+        auto more = insert_by_gain(&*seq);
+        if (!more.ok()) return more.status();
+        added = *more;
+      }
+      log(absl::StrFormat("offline: refinement round %d: %d views moved or dropped (%.1f m of detour saved), %d joined "
+                          "by gain per metre (%zu views)",
+                          round + 1, *changed, saved_m, added, seq->size()));
+      if (*changed == 0 && added == 0) break;
+    }
+    // What each view adds, in greedy order within the chosen set (the pruning below reads it).
+    std::vector<uint8_t> seen(n, 0);
+    std::vector<int> left = std::move(*seq);
+    chosen.clear();
+    gains.clear();
+    while (!left.empty()) {
+      size_t best = 0;
+      int best_gain = -1;
+      for (size_t c = 0; c < left.size(); ++c) {
+        int gain = 0;
+        for (int i : candidates[left[c]].covers) gain += !seen[i];
+        if (gain > best_gain) best_gain = gain, best = c;
+      }
+      chosen.push_back(left[best]);
+      gains.push_back(best_gain);
+      for (int i : candidates[left[best]].covers) seen[i] = 1;
+      left.erase(left.begin() + static_cast<std::ptrdiff_t>(best));
+    }
   }
 
   // 4. The tour from above the start, the legs and the timing, for the chosen
@@ -599,7 +950,9 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
     }
     const std::vector<uint8_t> by_images = CoveredByViews(problem, options, captures);
     out.covered_samples = out.flown_covered_samples = 0;
+    out.flown_covered.assign(n, 0);
     for (int i = 0; i < n; ++i) {
+      out.flown_covered[i] = !is_target(i) || by_images[i] != 0;
       if (!is_target(i)) continue;
       out.covered_samples += out.covered[i] != 0;
       out.flown_covered_samples += by_images[i] != 0;

@@ -100,6 +100,20 @@ struct OfflinePlannerOptions {
   double tail_share_per_m = 0.0002;
   double tail_detour_offset_m = 2.0;
   double coverage_tolerance = 0.005;
+  // Refinement (0 rounds: off): each toured view is dropped when no sample
+  // depends on it alone, or moved to the candidate that covers what depends
+  // on it (all but refine_max_loss samples) at the least detour from its
+  // neighbours in the tour, when that saves refine_min_saving_m; a blocked
+  // straight leg counts refine_blocked_factor times its length.
+  int refine_rounds = 3;
+  int refine_max_loss = 5;
+  double refine_min_saving_m = 0.2;
+  double refine_blocked_factor = 1.5;
+  // Judge the refinement's changes by the flown model (the images along the
+  // legs) rather than by the views' pairs alone, trying the
+  // refine_proposals least detours per view.
+  bool refine_flown = true;
+  int refine_proposals = 8;
   double capture_period_s = 0.4;  // CaptureOptions::period_s
   // Tour and legs.
   // Clearance from the config's safety margin; unknown space is free (full
@@ -162,6 +176,7 @@ struct OfflinePlan {
   int candidates = 0, unreachable_legs = 0;
   double path_length_m = 0.0, duration_s = 0.0, planning_s = 0.0;
   std::vector<uint8_t> covered;  // per surface sample, by the chosen views (or already, for non-targets)
+  std::vector<uint8_t> flown_covered;  // per surface sample, by the images along the flight (or already)
 };
 
 // The problem's camera, limits and bounds from a mission config (the map,

@@ -52,6 +52,10 @@ ABSL_FLAG(double, max_incidence_deg, 73.0, "largest usable angle between a view 
 ABSL_FLAG(double, coverage_tolerance, 0.005,
           "the greedy's tail is dropped while the flown coverage stays within this share of the full cover's");
 ABSL_FLAG(double, core_gain_share, 0.004, "views adding this share of the surface each are the core (0: no tail by cost)");
+ABSL_FLAG(int, refine_rounds, 3, "rounds of moving the toured views onto the tour's way (0: off)");
+ABSL_FLAG(bool, refine_flown, true, "judge the refinement by the images along the legs");
+ABSL_FLAG(int, refine_proposals, 8, "swaps tried per view under the flown model");
+ABSL_FLAG(int, refine_max_loss, 5, "samples a moved view may leave uncovered");
 ABSL_FLAG(double, tail_share_per_m, 0.0002, "a tail view must bring this share of the surface per metre of detour");
 ABSL_FLAG(double, time_budget_s, 600, "wall-clock budget of the planning, seconds (0: none); past it, an error");
 ABSL_FLAG(int, threads, 2, "worker threads (the plan is the same for any count)");
@@ -95,6 +99,10 @@ int main(int argc, char** argv) {
   options.planner.max_incidence_angle_rad = absl::GetFlag(FLAGS_max_incidence_deg) * M_PI / 180.0;
   options.planner.coverage_tolerance = absl::GetFlag(FLAGS_coverage_tolerance);
   options.planner.core_gain_share = absl::GetFlag(FLAGS_core_gain_share);
+  options.planner.refine_rounds = absl::GetFlag(FLAGS_refine_rounds);
+  options.planner.refine_max_loss = absl::GetFlag(FLAGS_refine_max_loss);
+  options.planner.refine_flown = absl::GetFlag(FLAGS_refine_flown);
+  options.planner.refine_proposals = absl::GetFlag(FLAGS_refine_proposals);
   options.planner.tail_share_per_m = absl::GetFlag(FLAGS_tail_share_per_m);
   if (const auto distances = absl::GetFlag(FLAGS_view_distances_m); !distances.empty()) {
     options.planner.view_distances_m.clear();

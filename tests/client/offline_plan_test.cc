@@ -144,7 +144,25 @@ TEST(OfflinePlanTest, EveryViewIsAdmissibleAndVisitedOnce) {
     EXPECT_LE(Eigen::Vector3d(vel[3 * k], vel[3 * k + 1], vel[3 * k + 2]).norm(), v_max + 1e-6);
   }
   EXPECT_NEAR(FromProto(plan.start().position_m()).z(), config.ground_height_m() + 0.3, 1e-9);
-  EXPECT_GE(plan.stats().covered_samples(), 0.98 * plan.stats().target_samples());
+  EXPECT_GE(plan.stats().flown_covered_samples(), 0.98 * plan.stats().target_samples());
+}
+
+// The refinement (views moved onto the tour's way, judged by the images along
+// the legs) shortens the box house's plan and keeps its flown coverage.
+TEST(OfflinePlanTest, TheRefinementShortensThePlanAndKeepsItsCoverage) {
+  const sim::Scene scene = BoxHouse();
+  OfflineFlightOptions unrefined;
+  unrefined.planner.refine_rounds = 0;
+  auto before = PlanOfflineForScene(scene, BoxConfig(scene), unrefined);
+  ASSERT_TRUE(before.ok()) << before.status();
+  const v1::CoveragePlan& after = BoxPlan();
+  std::cout << "box house: unrefined " << before->stats().path_length_m() << " m, "
+            << before->stats().flown_covered_samples() << " samples flown; refined "
+            << after.stats().path_length_m() << " m, " << after.stats().flown_covered_samples() << " of "
+            << after.stats().target_samples() << "\n";
+  EXPECT_LT(after.stats().path_length_m(), 0.95 * before->stats().path_length_m());
+  EXPECT_GE(after.stats().flown_covered_samples(),
+            before->stats().flown_covered_samples() - 0.005 * after.stats().target_samples());
 }
 
 TEST(OfflinePlanTest, TheSameInputGivesTheSamePlan) {
