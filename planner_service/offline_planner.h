@@ -25,6 +25,11 @@
 //     tail (views adding a few samples each) is tried without: the images
 //     taken on the way between views often cover those samples, and the
 //     shortest flight that keeps the flown coverage is chosen.
+//  3b. Refinement: with the views toured, each in turn is dropped, or
+//     swapped for the candidate at the least detour between its neighbours
+//     in the tour, when the flown coverage model (the images along straight
+//     legs, not only the pairs) keeps up: it may lose samples at the rate a
+//     tail view must bring them per metre. Toured again, a few rounds.
 //  4. The tour and the flight: the chosen views ordered by our ATSP solver
 //     over real path costs (PlanGlobalTour: A* around the building, Eq. 5
 //     motion cost), each pair's segment entered from its nearer end; legs

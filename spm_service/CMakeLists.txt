@@ -21,6 +21,10 @@ target_link_libraries(predrecon_spm_data PUBLIC predrecon_core absl::strings abs
 add_library(predrecon_spm_baselines STATIC baselines.cc)
 target_link_libraries(predrecon_spm_baselines PUBLIC predrecon_core absl::flat_hash_map)
 
+# Scores of a completion on the unseen part (torch-free).
+add_library(predrecon_spm_metrics STATIC completion_metrics.cc)
+target_link_libraries(predrecon_spm_metrics PUBLIC predrecon_core PRIVATE absl::flat_hash_map)
+
 # The inference engine (issue 4): loads a network, warms it up, batches
 # concurrent Predict calls. Its header is torch-free; linking it brings Torch.
 add_library(predrecon_spm_engine STATIC inference_engine.cc)

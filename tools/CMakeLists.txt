@@ -37,7 +37,7 @@ target_link_libraries(predrecon-bench-spm PRIVATE predrecon_spm_engine absl::str
 
 # SPM evaluation against PCN and geometric baselines, with pictures (issue 4).
 add_executable(predrecon-eval-spm spm_eval_main.cc)
-target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_spm_baselines
+target_link_libraries(predrecon-eval-spm PRIVATE predrecon_spm_net predrecon_spm_data predrecon_spm_baselines predrecon_spm_metrics
   predrecon_sim predrecon_pcl_io predrecon_cli absl::strings absl::str_format)
 
 # Offline replanning of recorded missions (issue 6; the planner benchmark's input, issue 5).

@@ -39,6 +39,7 @@
 #include "core/point_cloud_io.h"
 #include "sim/renderer.h"
 #include "spm_service/baselines.h"
+#include "spm_service/completion_metrics.h"
 #include "spm_service/dataset.h"
 #include "spm_service/internal/training.h"
 #include "spm_service/network.h"
@@ -54,6 +55,8 @@ ABSL_FLAG(int, input_points, 8192, "N_C: network inputs are resampled to this ma
 ABSL_FLAG(int, eval_points, 8192, "M_P and the ground truth are subsampled to this many points for the metrics");
 ABSL_FLAG(int, threads, 1, "LibTorch threads");
 ABSL_FLAG(uint64_t, seed, 1, "seed of resampling and subsampling");
+ABSL_FLAG(double, unseen_distance_m, 0.2,
+          "the unseen part: ground truth (and completed points) farther than this from every input point");
 ABSL_FLAG(std::string, markdown, "", "write the table as markdown to this file");
 ABSL_FLAG(std::string, pictures, "", "folder for PNG pictures (input | methods | ground truth per view)");
 ABSL_FLAG(std::string, picture_data, "", "comma-separated shard folders to draw (e.g. predrecon-spm-data --scene=palace)");
@@ -72,6 +75,10 @@ struct Method {
 
 struct Score {
   double cd_l1 = 0, cd_l2 = 0, f_score = 0;
+  // The unseen part (spm::ScoreUnseenPart at the F-score's threshold), summed
+  // over the pairs that have one (`unseen_pairs`), and the scale error.
+  double unseen_recall = 0, unseen_precision = 0, unseen_f = 0, scale_error = 0;
+  int unseen_pairs = 0;
 };
 
 torch::Tensor ToTensor(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3f& centre, float scale) {
@@ -344,10 +351,22 @@ int Run() {
       const PointCloud3f completed = methods[m].complete(input);
       latency[m].push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count());
       std::mt19937_64 sub(absl::GetFlag(FLAGS_seed) * 7 + i);
-      const Score s = Compare(Subsample(completed.points_m, absl::GetFlag(FLAGS_eval_points), sub), truth, centre, scale);
+      const std::vector<Eigen::Vector3f> points = Subsample(completed.points_m, absl::GetFlag(FLAGS_eval_points), sub);
+      const Score s = Compare(points, truth, centre, scale);
       sums[m].cd_l1 += s.cd_l1;
       sums[m].cd_l2 += s.cd_l2;
       sums[m].f_score += s.f_score;
+      spm::UnseenPartOptions unseen_options;
+      unseen_options.seen_distance_m = absl::GetFlag(FLAGS_unseen_distance_m);
+      unseen_options.threshold_m = 0.01 * scale;  // F-score@1 % in the normalised frame
+      const spm::UnseenPartScore u = spm::ScoreUnseenPart(pairs[i].input, points, truth, unseen_options);
+      if (u.unseen_truth > 0) {
+        sums[m].unseen_recall += u.recall;
+        sums[m].unseen_precision += u.precision;
+        sums[m].unseen_f += u.f_score;
+        ++sums[m].unseen_pairs;
+      }
+      sums[m].scale_error += spm::ScaleError(pairs[i].input, points, truth);
     }
     if ((i + 1) % 20 == 0 || i + 1 == pairs.size()) {
       const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -359,19 +378,28 @@ int Run() {
   double completeness = 0;
   for (const Pair& p : pairs) completeness += p.completeness;
   std::string table = absl::StrFormat(
-      "| method | CD-L1 (x1e-3) | CD-L2 (x1e-4) | F-score@1%% | parameters | CPU latency p50 (ms, %d thread%s) |\n"
-      "|---|---|---|---|---|---|\n",
+      "| method | CD-L1 (x1e-3) | CD-L2 (x1e-4) | F-score@1%% | unseen part: recall / precision / F@1%% | scale "
+      "error | parameters | CPU latency p50 (ms, %d thread%s) |\n"
+      "|---|---|---|---|---|---|---|---|\n",
       absl::GetFlag(FLAGS_threads), absl::GetFlag(FLAGS_threads) == 1 ? "" : "s");
   const double n = static_cast<double>(pairs.size());
   for (std::size_t m = 0; m < methods.size(); ++m) {
-    absl::StrAppendFormat(&table, "| %s | %.2f | %.2f | %.1f %% | %s | %.1f |\n", methods[m].name,
-                          1e3 * sums[m].cd_l1 / n, 1e4 * sums[m].cd_l2 / n, 100.0 * sums[m].f_score / n,
+    const double u = std::max(1, sums[m].unseen_pairs);
+    absl::StrAppendFormat(&table, "| %s | %.2f | %.2f | %.1f %% | %.1f / %.1f / **%.1f** %% | %.1f %% | %s | %.1f |\n",
+                          methods[m].name, 1e3 * sums[m].cd_l1 / n, 1e4 * sums[m].cd_l2 / n,
+                          100.0 * sums[m].f_score / n, 100.0 * sums[m].unseen_recall / u,
+                          100.0 * sums[m].unseen_precision / u, 100.0 * sums[m].unseen_f / u,
+                          100.0 * sums[m].scale_error / n,
                           methods[m].parameters > 0 ? absl::StrCat(methods[m].parameters) : "-",
                           Median(latency[m]));
   }
-  absl::StrAppendFormat(&table, "\n%zu %s pairs (mean completeness %.0f %%), N_C = %d, metrics on %d points.\n",
+  absl::StrAppendFormat(&table,
+                        "\n%zu %s pairs (mean completeness %.0f %%), N_C = %d, metrics on %d points. The unseen part: "
+                        "the ground truth farther than %.2f m from the input (%d pairs have one), against what the "
+                        "method added there (spm_service/completion_metrics.h).\n",
                         pairs.size(), split_name, 100.0 * completeness / n, absl::GetFlag(FLAGS_input_points),
-                        absl::GetFlag(FLAGS_eval_points));
+                        absl::GetFlag(FLAGS_eval_points), absl::GetFlag(FLAGS_unseen_distance_m),
+                        sums.empty() ? 0 : sums.front().unseen_pairs);
   std::printf("\n%s", table.c_str());
   if (!absl::GetFlag(FLAGS_markdown).empty()) {
     std::ofstream md(absl::GetFlag(FLAGS_markdown));
