@@ -40,20 +40,30 @@ torch::Tensor ChamferL1(const ChamferTerms& t) {
 
 torch::Tensor ChamferL2(const ChamferTerms& t) { return t.a_to_b_sq.mean(1) + t.b_to_a_sq.mean(1); }
 
-LossTerms Loss(const ForwardOutput& out, const torch::Tensor& target_m, const LossOptions& options) {
+LossTerms Loss(const ForwardOutput& out, const torch::Tensor& target_m, const LossOptions& options,
+               const torch::Tensor& input_m) {
   const torch::Tensor target_n = (target_m - out.centroid_m.unsqueeze(1)) / out.scale_m.view({-1, 1, 1});
-  auto cd = [&](const torch::Tensor& pred) {
-    const ChamferTerms t = Chamfer(pred, target_n);
-    return (options.l1 ? ChamferL1(t) : ChamferL2(t)).mean();
-  };
+  auto cd = [&](const ChamferTerms& t) { return (options.l1 ? ChamferL1(t) : ChamferL2(t)).mean(); };
   LossTerms l;
-  l.coarse = cd(out.coarse_n);
-  l.fine = cd(out.fine_n);
+  l.coarse = cd(Chamfer(out.coarse_n, target_n));
+  const ChamferTerms fine = Chamfer(out.fine_n, target_n);
+  l.fine = cd(fine);
+  l.unseen = torch::zeros({}, target_m.options());
+  if (options.unseen_weight > 0 && input_m.defined()) {
+    torch::Tensor unseen;
+    {
+      torch::NoGradGuard no_grad;
+      const torch::Tensor nearest = SqDistToGathered(target_m, input_m, NearestIndices(target_m, input_m));
+      unseen = (nearest > options.unseen_distance_m * options.unseen_distance_m).to(target_m.scalar_type());
+    }
+    const torch::Tensor d = options.l1 ? (fine.b_to_a_sq + 1e-12).sqrt() : fine.b_to_a_sq;
+    l.unseen = ((d * unseen).sum(1) / unseen.sum(1).clamp_min(1.0)).mean();
+  }
   const torch::Tensor extent_gt = TargetExtent(target_m, out.centroid_m).detach();
   l.scale = torch::nn::functional::huber_loss(
       out.extent_m / kScaleUnitM, extent_gt / kScaleUnitM,
       torch::nn::functional::HuberLossFuncOptions().delta(options.huber_delta));
-  l.total = l.coarse + l.fine + options.scale_weight * l.scale;
+  l.total = l.coarse + l.fine + options.scale_weight * l.scale + options.unseen_weight * l.unseen;
   return l;
 }
 

@@ -47,6 +47,9 @@ ABSL_FLAG(int, max_train_pairs, 0, "use at most this many training pairs (0: all
 ABSL_FLAG(int, max_val_pairs, 200, "validate on at most this many pairs (0: all)");
 ABSL_FLAG(bool, l2, false, "train with Eq. 3's squared CD-L2 instead of CD-L1");
 ABSL_FLAG(double, scale_weight, 1.0, "weight of the scale header's Huber loss");
+ABSL_FLAG(double, unseen_weight, 0.0,
+          "weight of the unseen part's term: the target points farther than 0.2 m from the input, to the fine "
+          "prediction (0: off)");
 ABSL_FLAG(int, threads, 2, "LibTorch threads");
 ABSL_FLAG(int, log_every, 10, "steps between progress lines");
 ABSL_FLAG(std::string, model_id, "", "model id stored in the weights (default: the architecture)");
@@ -184,6 +187,7 @@ int Run() {
   internal::LossOptions loss_options;
   loss_options.l1 = !absl::GetFlag(FLAGS_l2);
   loss_options.scale_weight = absl::GetFlag(FLAGS_scale_weight);
+  loss_options.unseen_weight = absl::GetFlag(FLAGS_unseen_weight);
   const int epochs = absl::GetFlag(FLAGS_epochs), batch = absl::GetFlag(FLAGS_batch);
   const std::size_t steps_per_epoch = (train.size() + batch - 1) / batch;
   const auto t0 = std::chrono::steady_clock::now();
@@ -200,13 +204,13 @@ int Run() {
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::shuffle(order.begin(), order.end(), rng);
     net->train();
-    double sum_loss = 0, sum_coarse = 0, sum_fine = 0, sum_scale = 0;
+    double sum_loss = 0, sum_coarse = 0, sum_fine = 0, sum_scale = 0, sum_unseen = 0;
     int64_t n_loss = 0;
     for (std::size_t step = 0; step < steps_per_epoch; ++step) {
       const std::size_t first = step * batch;
       auto [in, gt] = MakeBatch(train, first, std::min<std::size_t>(batch, train.size() - first), order, rng, device);
       const internal::ForwardOutput fwd = net->Forward(in, absl::GetFlag(FLAGS_fine_points), /*random_seeds=*/true);
-      const internal::LossTerms loss = internal::Loss(fwd, gt, loss_options);
+      const internal::LossTerms loss = internal::Loss(fwd, gt, loss_options, in);
       optimizer.zero_grad();
       loss.total.backward();
       optimizer.step();
@@ -214,17 +218,20 @@ int Run() {
       sum_coarse += loss.coarse.item<double>();
       sum_fine += loss.fine.item<double>();
       sum_scale += loss.scale.item<double>();
+      sum_unseen += loss.unseen.item<double>();
       ++n_loss;
       ++steps_done;
       if ((step + 1) % absl::GetFlag(FLAGS_log_every) == 0 || step + 1 == steps_per_epoch) {
         const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
         const double per_step = elapsed / steps_done;
         const double left = per_step * ((epochs - epoch - 1) * steps_per_epoch + (steps_per_epoch - step - 1));
-        std::printf("epoch %d/%d step %zu/%zu  loss %.5f (coarse %.5f fine %.5f scale %.5f)  lr %.2g  %.2f s/step  ETA %s\n",
-                    epoch + 1, epochs, step + 1, steps_per_epoch, sum_loss / n_loss, sum_coarse / n_loss,
-                    sum_fine / n_loss, sum_scale / n_loss, lr, per_step, Hms(left).c_str());
+        std::printf(
+            "epoch %d/%d step %zu/%zu  loss %.5f (coarse %.5f fine %.5f scale %.5f unseen %.5f)  lr %.2g  %.2f s/step  "
+            "ETA %s\n",
+            epoch + 1, epochs, step + 1, steps_per_epoch, sum_loss / n_loss, sum_coarse / n_loss, sum_fine / n_loss,
+            sum_scale / n_loss, sum_unseen / n_loss, lr, per_step, Hms(left).c_str());
         std::fflush(stdout);
-        sum_loss = sum_coarse = sum_fine = sum_scale = 0;
+        sum_loss = sum_coarse = sum_fine = sum_scale = sum_unseen = 0;
         n_loss = 0;
       }
     }

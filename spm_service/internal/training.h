@@ -38,16 +38,24 @@ struct LossOptions {
   bool l1 = true;             // CD-L1 (else Eq. 3's squared CD-L2)
   double scale_weight = 1.0;  // weight of the Huber loss on the per-axis scale
   double huber_delta = 0.1;   // in units of kScaleUnitM
+  // The unseen part weighted (0: off): plus unseen_weight x the mean CD-L1
+  // term of the target points farther than unseen_distance_m from the input
+  // to the fine prediction (what the input does not show must be predicted).
+  double unseen_weight = 0.0;
+  double unseen_distance_m = 0.2;
 };
 
 struct LossTerms {
   torch::Tensor total, coarse, fine, scale;  // scalars (batch means)
+  torch::Tensor unseen;                      // scalar; zero when unseen_weight is 0
 };
 
 // L = cd(Y_coarse, Y_gt) + cd(Y_fine, Y_gt) (Eq. 4) in the network's
 // normalised frame, plus the scale header's Huber loss per axis against
 // TargetExtent. target_m: (B, M, 3), world frame.
-LossTerms Loss(const ForwardOutput& out, const torch::Tensor& target_m, const LossOptions& options);
+// input_m: (B, N, 3), world frame; needed only with unseen_weight > 0.
+LossTerms Loss(const ForwardOutput& out, const torch::Tensor& target_m, const LossOptions& options,
+               const torch::Tensor& input_m = {});
 
 struct Metrics {
   double cd_l1 = 0.0;       // x 1e-3 reported; here raw, in the ground truth's normalised frame

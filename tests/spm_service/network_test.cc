@@ -137,6 +137,27 @@ TEST(ChamferTest, MatchesDenseReference) {
   EXPECT_TRUE(torch::allclose(internal::ChamferL2(t), l2, 1e-4, 1e-5));
 }
 
+// The unseen term: the target points farther than 0.2 m from the input, each
+// to its nearest fine point, averaged; the seen target point does not count.
+TEST(TrainingTest, TheUnseenTermAveragesOnlyTheTargetTheInputDoesNotShow) {
+  internal::ForwardOutput out;
+  out.centroid_m = torch::zeros({1, 3});
+  out.scale_m = torch::ones({1});
+  out.extent_m = torch::ones({1, 3});
+  out.fine_n = torch::tensor({0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f}).view({1, 2, 3});
+  out.coarse_n = out.fine_n.clone();
+  const torch::Tensor input = torch::tensor({0.0f, 0.0f, 0.1f}).view({1, 1, 3});
+  // Seen (0.1 m from the input), found (on a fine point), missed by 1 m.
+  const torch::Tensor target = torch::tensor({0.0f, 0.0f, 0.0f, 1.0f, 0.0f, 0.0f, 2.0f, 0.0f, 0.0f}).view({1, 3, 3});
+  internal::LossOptions options;
+  EXPECT_EQ(internal::Loss(out, target, options, input).unseen.item<double>(), 0.0);  // off by default
+  options.unseen_weight = 2.0;
+  const internal::LossTerms with = internal::Loss(out, target, options, input);
+  EXPECT_NEAR(with.unseen.item<double>(), 0.5, 1e-5);
+  const internal::LossTerms without = internal::Loss(out, target, internal::LossOptions{}, input);
+  EXPECT_NEAR(with.total.item<double>() - without.total.item<double>(), 1.0, 1e-5);
+}
+
 // Four partial boxes (one side seen) -> their complete surfaces: the loss must fall by a large factor.
 TEST(TrainingTest, TinyOverfitOnFourSamples) {
   // One thread: OpenMP's spinning barriers between the many small ops of a
