@@ -94,7 +94,13 @@ TEST(CompletionMetricsTest, ScaleErrorIsTheRelativeErrorOfTheLargestHalfExtent) 
   for (Eigen::Vector3f& p : longer) p.x() = 1.5f * p.x() - 2.5f;  // 15 m long about the same centre (x = 5)
   // About the input's centroid (5, 0, 2) the truth reaches 6 m (to the north
   // wall), the longer box 7.5 m (along x): 1.5 / 6.
-  EXPECT_NEAR(ScaleError(input, longer, truth), 0.25, 1e-4);
+  EXPECT_NEAR(ScaleError(input, longer, truth, 1.0), 0.25, 1e-4);
+  EXPECT_NEAR(ScaleError(input, longer, truth), 0.25, 0.02);
+  // One stray point 50 m out sets the largest extent, not the 99th percentile.
+  std::vector<Eigen::Vector3f> stray = truth;
+  stray.emplace_back(55.0f, 0.0f, 2.0f);
+  EXPECT_NEAR(ScaleError(input, stray, truth, 1.0), (50.0 - 6.0) / 6.0, 1e-4);
+  EXPECT_LT(ScaleError(input, stray, truth), 0.02);
 }
 
 }  // namespace

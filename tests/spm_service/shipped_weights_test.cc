@@ -2,11 +2,16 @@
 // and give a sane prediction: a guard against a corrupted or mismatched
 // shipped file.
 #include <cmath>
+#include <cstdio>
 #include <random>
 #include <string>
 
 #include <gtest/gtest.h>
 
+#include "spm_service/baselines.h"
+#include "spm_service/completion_metrics.h"
+#include "spm_service/dataset.h"
+#include "spm_service/internal/training.h"
 #include "spm_service/network.h"
 
 namespace predrecon::spm {
@@ -44,6 +49,61 @@ void CheckShipped(const std::string& file, const std::string& arch, uint64_t par
 
 TEST(ShippedWeightsTest, SpmLoadsAndPredicts) { CheckShipped("spm.weights", "spm", 1397001); }
 TEST(ShippedWeightsTest, PcnLoadsAndPredicts) { CheckShipped("pcn.weights", "pcn", 6896713); }
+
+// CD-L1 of `completed` against `truth` in the evaluation's frame (input
+// centroid, twice the truth's largest half-extent about it), as
+// predrecon-eval-spm scores it.
+double CdL1(const std::vector<Eigen::Vector3f>& input, const std::vector<Eigen::Vector3f>& completed,
+            const std::vector<Eigen::Vector3f>& truth) {
+  Eigen::Vector3f c = Eigen::Vector3f::Zero();
+  for (const Eigen::Vector3f& p : input) c += p;
+  c /= static_cast<float>(input.size());
+  float s = 0;
+  for (const Eigen::Vector3f& p : truth) s = std::max(s, (p - c).cwiseAbs().maxCoeff());
+  auto tensor = [&](const std::vector<Eigen::Vector3f>& points) {
+    torch::Tensor t = torch::empty({1, static_cast<int64_t>(points.size()), 3});
+    float* d = t.data_ptr<float>();
+    for (size_t i = 0; i < points.size(); ++i) {
+      for (int k = 0; k < 3; ++k) d[3 * i + k] = (points[i][k] - c[k]) / (2.0f * s);
+    }
+    return t;
+  };
+  return internal::ChamferL1(internal::Chamfer(tensor(completed), tensor(truth))).item<double>();
+}
+
+// The small committed test set (tests/data/spm_small: 6 procedural buildings
+// of seeds 40001-40006, far from the training seeds, one mission-like
+// partial view each; predrecon-spm-data --buildings=6 --views=1 --seed=40001
+// --input_points=4096 --target_points=8192 --val_fraction=0 --test_fraction=1):
+// the shipped SPM completes them closer to the truth than the bounding box.
+TEST(ShippedWeightsTest, SpmBeatsTheBoundingBoxOnTheSmallTestSet) {
+  TuneAllocatorForTensors();
+  auto net = Network::Load(std::string(PREDRECON_MODELS_DIR) + "/spm.weights", "spm");
+  ASSERT_TRUE(net.ok()) << net.status();
+  auto shard = ReadShard(std::string(PREDRECON_SOURCE_DIR) + "/tests/data/spm_small/shard_00000.bin");
+  ASSERT_TRUE(shard.ok()) << shard.status();
+  double spm_cd = 0, box_cd = 0, spm_unseen = 0, box_unseen = 0;
+  int pairs = 0;
+  for (const BuildingRecord& record : *shard) {
+    for (const PartialView& view : record.views) {
+      PointCloud3f input;
+      input.points_m = view.points_m;
+      auto result = (*net)->Predict({&input}, 8192);
+      ASSERT_TRUE(result.ok()) << result.status();
+      const PointCloud3f spm = PredictedSurface(input, result->front());
+      const PointCloud3f box = BoxCompletion(input);
+      spm_cd += CdL1(input.points_m, spm.points_m, record.target_m);
+      box_cd += CdL1(input.points_m, box.points_m, record.target_m);
+      spm_unseen += ScoreUnseenPart(input.points_m, spm.points_m, record.target_m).f_score;
+      box_unseen += ScoreUnseenPart(input.points_m, box.points_m, record.target_m).f_score;
+      ++pairs;
+    }
+  }
+  ASSERT_EQ(pairs, 6);
+  std::printf("CD-L1 x1e-3: SPM %.2f, box %.2f; unseen-part F@0.2 m: SPM %.1f %%, box %.1f %%\n", 1e3 * spm_cd / pairs,
+              1e3 * box_cd / pairs, 100.0 * spm_unseen / pairs, 100.0 * box_unseen / pairs);
+  EXPECT_LT(spm_cd, 0.9 * box_cd);
+}
 
 }  // namespace
 }  // namespace predrecon::spm
