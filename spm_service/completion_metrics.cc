@@ -50,10 +50,16 @@ class RadiusIndex {
   absl::flat_hash_map<int64_t, std::vector<int>> cells_;
 };
 
-double HalfExtent(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3f& centre) {
-  float s = 0.0f;
-  for (const Eigen::Vector3f& p : points) s = std::max(s, (p - centre).cwiseAbs().maxCoeff());
-  return s;
+// The `quantile` of the points' largest per-axis offsets from `centre` (1: the
+// largest half-extent; below 1, a few stray points do not set it).
+double HalfExtent(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector3f& centre, double quantile) {
+  if (points.empty()) return 0.0;
+  std::vector<float> offsets;
+  offsets.reserve(points.size());
+  for (const Eigen::Vector3f& p : points) offsets.push_back((p - centre).cwiseAbs().maxCoeff());
+  const size_t k = std::min(points.size() - 1, static_cast<size_t>(std::floor(quantile * (points.size() - 1))));
+  std::nth_element(offsets.begin(), offsets.begin() + static_cast<std::ptrdiff_t>(k), offsets.end());
+  return offsets[k];
 }
 
 }  // namespace
@@ -86,13 +92,13 @@ UnseenPartScore ScoreUnseenPart(const std::vector<Eigen::Vector3f>& input,
 }
 
 double ScaleError(const std::vector<Eigen::Vector3f>& input, const std::vector<Eigen::Vector3f>& completed,
-                  const std::vector<Eigen::Vector3f>& truth) {
+                  const std::vector<Eigen::Vector3f>& truth, double quantile) {
   Eigen::Vector3f c = Eigen::Vector3f::Zero();
   for (const Eigen::Vector3f& p : input) c += p;
   c /= static_cast<float>(std::max<size_t>(input.size(), 1));
-  const double s_truth = HalfExtent(truth, c);
+  const double s_truth = HalfExtent(truth, c, quantile);
   if (s_truth <= 0) return 0.0;
-  return std::abs(HalfExtent(completed, c) - s_truth) / s_truth;
+  return std::abs(HalfExtent(completed, c, quantile) - s_truth) / s_truth;
 }
 
 }  // namespace predrecon::spm

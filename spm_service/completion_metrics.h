@@ -11,7 +11,8 @@
 // input alone adds nothing and scores 0; a perfect completion (input plus
 // truth) scores 100 %. Scale error: |s(completed) - s(truth)| / s(truth),
 // s the largest per-axis half-extent about the input's centroid (the scale
-// header's s_t, Eq. 2).
+// header's s_t, Eq. 2), taken as the 99th percentile of the points' largest
+// per-axis offsets so that a few stray points do not set it.
 //
 // Frames and units: one frame for all three clouds, metres.
 // Thread-safety: pure functions.
@@ -39,7 +40,8 @@ UnseenPartScore ScoreUnseenPart(const std::vector<Eigen::Vector3f>& input,
                                 const std::vector<Eigen::Vector3f>& truth, const UnseenPartOptions& options = {});
 
 // |s(completed) - s(truth)| / s(truth); 0 when the truth has no extent.
+// quantile 1: the largest offsets themselves.
 double ScaleError(const std::vector<Eigen::Vector3f>& input, const std::vector<Eigen::Vector3f>& completed,
-                  const std::vector<Eigen::Vector3f>& truth);
+                  const std::vector<Eigen::Vector3f>& truth, double quantile = 0.99);
 
 }  // namespace predrecon::spm
