@@ -191,6 +191,12 @@ TEST(OfflinePlanTest, BadInputIsAClearError) {
   EXPECT_EQ(planned.status().code(), absl::StatusCode::kInvalidArgument);
   EXPECT_NE(planned.status().message().find("view_distances_m"), std::string::npos) << planned.status();
 
+  OfflineFlightOptions no_proposals;
+  no_proposals.planner.refine_proposals = 0;
+  planned = PlanOfflineForScene(scene, BoxConfig(scene), no_proposals);
+  EXPECT_EQ(planned.status().code(), absl::StatusCode::kInvalidArgument);
+  EXPECT_NE(planned.status().message().find("refine_proposals"), std::string::npos) << planned.status();
+
   // Flight bounds that leave no room round the building: no admissible view.
   v1::MissionConfig tight = BoxConfig(scene);
   *tight.mutable_flight_bounds() = tight.target_bounds();
