@@ -3,7 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "planner_service/internal/point_grid.h"
+#include "core/point_grid.h"
 
 namespace predrecon::planner {
 
@@ -22,7 +22,7 @@ std::vector<SurfaceClusterInfo> ClusterSurface(const std::vector<UncoveredPoint>
                                                const ClusteringOptions& options) {
   std::vector<Eigen::Vector3f> positions(points.size());
   for (std::size_t i = 0; i < points.size(); ++i) positions[i] = points[i].position_m;
-  const internal::PointGrid grid(positions, static_cast<float>(options.neighbour_radius_m));
+  const PointGrid grid(positions, static_cast<float>(options.neighbour_radius_m));
   const float cos_max = static_cast<float>(std::cos(options.normal_angle_rad));
   const float extent2 = static_cast<float>(options.max_extent_m * options.max_extent_m);
   std::vector<int32_t> label(points.size(), -1);

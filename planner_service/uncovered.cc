@@ -7,7 +7,7 @@
 
 #include <Eigen/Eigenvalues>
 
-#include "planner_service/internal/point_grid.h"
+#include "core/point_grid.h"
 
 namespace predrecon::planner {
 
@@ -26,7 +26,7 @@ absl::Status UncoveredOptions::Validate() const {
 namespace {
 
 // The PCA normal of points[i] over its neighbours in `grid`.
-Eigen::Vector3f NormalAt(const std::vector<Eigen::Vector3f>& points, const internal::PointGrid& grid, std::size_t i,
+Eigen::Vector3f NormalAt(const std::vector<Eigen::Vector3f>& points, const PointGrid& grid, std::size_t i,
                          float radius_m, const Eigen::Vector3f& interior_m) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   Eigen::Matrix3d sum2 = Eigen::Matrix3d::Zero();
@@ -94,7 +94,7 @@ bool FacesGround(const Eigen::Vector3f& normal, double min_normal_z) {
 std::vector<Eigen::Vector3f> EstimateNormals(const std::vector<Eigen::Vector3f>& points, double radius_m,
                                              const Eigen::Vector3f& interior_m) {
   std::vector<Eigen::Vector3f> normals(points.size(), Eigen::Vector3f::Zero());
-  const internal::PointGrid grid(points, static_cast<float>(radius_m));
+  const PointGrid grid(points, static_cast<float>(radius_m));
   for (std::size_t i = 0; i < points.size(); ++i)
     normals[i] = NormalAt(points, grid, i, static_cast<float>(radius_m), interior_m);
   return normals;
@@ -166,9 +166,9 @@ UncoveredSurface ExtractPredictedUncovered(const VoxelMap& map, const PointCloud
     // Normals (when the prediction has none) only for the points that stay
     // uncovered, from the neighbours among all of M_P: the same normals as
     // EstimateNormals() gives them.
-    std::unique_ptr<internal::PointGrid> grid;
+    std::unique_ptr<PointGrid> grid;
     if (!prediction.has_normals())
-      grid = std::make_unique<internal::PointGrid>(prediction.points_m, static_cast<float>(options.normal_radius_m));
+      grid = std::make_unique<PointGrid>(prediction.points_m, static_cast<float>(options.normal_radius_m));
     const int r_vox = static_cast<int>(std::ceil(options.observed_radius_m / map.resolution()));
     const double r2 = options.observed_radius_m * options.observed_radius_m;
     const std::vector<Eigen::Vector3i> ball = BallOffsets(r_vox, options.observed_radius_m, map.resolution());

@@ -23,7 +23,7 @@ target_link_libraries(predrecon_spm_baselines PUBLIC predrecon_core absl::flat_h
 
 # Scores of a completion on the unseen part (torch-free).
 add_library(predrecon_spm_metrics STATIC completion_metrics.cc)
-target_link_libraries(predrecon_spm_metrics PUBLIC predrecon_core PRIVATE absl::flat_hash_map)
+target_link_libraries(predrecon_spm_metrics PUBLIC predrecon_core absl::flat_hash_map)
 
 # The inference engine (issue 4): loads a network, warms it up, batches
 # concurrent Predict calls. Its header is torch-free; linking it brings Torch.
