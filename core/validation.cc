@@ -312,6 +312,15 @@ absl::Status ValidateMissionState(const v1::MissionState& state, const std::stri
   for (int i = 0; i < state.views_taken_size(); ++i) {
     RETURN_IF_ERROR(ValidatePose(state.views_taken(i), absl::StrCat(Sub(field, "views_taken"), "[", i, "]")));
   }
+  if (state.cover_views_size() > static_cast<int>(kMaxGivenUpRegions)) {
+    return Invalid(Sub(field, "cover_views"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
+  }
+  for (int i = 0; i < state.cover_views_size(); ++i) {
+    const std::string at = absl::StrCat(Sub(field, "cover_views"), "[", i, "]");
+    RETURN_IF_ERROR(ValidatePosition(state.cover_views(i).start_m(), Sub(at, "start_m")));
+    RETURN_IF_ERROR(ValidatePosition(state.cover_views(i).end_m(), Sub(at, "end_m")));
+    RETURN_IF_ERROR(ValidateFinite(state.cover_views(i).yaw_rad(), Sub(at, "yaw_rad")));
+  }
   if (state.recent_coverage_size() > static_cast<int>(kMaxGivenUpRegions)) {
     return Invalid(Sub(field, "recent_coverage"), absl::StrCat("more than ", kMaxGivenUpRegions, " entries"));
   }

@@ -36,7 +36,7 @@ target_link_libraries(predrecon_trajectory PUBLIC
 
 # The whole hierarchical planner (all stages above) behind the Planner interface.
 add_library(predrecon_hierarchical_planner STATIC hierarchical_planner.cc)
-target_link_libraries(predrecon_hierarchical_planner PUBLIC predrecon_planner predrecon_trajectory)
+target_link_libraries(predrecon_hierarchical_planner PUBLIC predrecon_planner predrecon_trajectory predrecon_offline)
 
 # Offline coverage planning with full knowledge (issue 17, docs/offline.md). No gRPC.
 add_library(predrecon_offline STATIC offline_planner.cc)

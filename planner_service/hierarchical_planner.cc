@@ -23,6 +23,7 @@
 #include "planner_service/internal/parallel_for.h"
 #include "planner_service/internal_space.h"
 #include "planner_service/local_planner.h"
+#include "planner_service/offline_planner.h"
 #include "planner_service/trajectory/optimizer.h"
 #include "planner_service/uncovered.h"
 #include "planner_service/viewpoints.h"
@@ -31,6 +32,7 @@ namespace predrecon::planner {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+using ::predrecon::ToProto;  // beside planner::ToProto (offline_planner.h)
 
 // Share of the safety margin a trajectory must keep to be accepted.
 constexpr double kValidationShareOfMargin = 0.6;
@@ -445,6 +447,110 @@ bool Usable(const TrajectorySummary& s) {
 }
 
 
+// The set-cover views (PlannerParams.enable_set_cover_views): the uncovered
+// surface points (not the frontier's) thinned to one sample per
+// kCoverSampleSpacing_m cell, covered by the offline planner's greedy set
+// cover over candidate view pairs (offline_planner.h: CoverSurface) with
+// this plan's admissibility (clearance, bounds, S_I), sight lines (the map
+// and S_I) and the views already taken. Per point, the view whose samples
+// hold it (-1: none covers it, or a frontier point; kSeenByViewsTaken: views
+// taken see it, and it is still uncovered).
+constexpr double kCoverSampleSpacing_m = 0.5;
+constexpr int kSeenByViewsTaken = -2;
+// The last plan's views (MissionState.cover_views) count their gain this
+// many times: the cover, and the tour, change only for a clearly better one.
+constexpr double kCoverStickiness = 1.5;
+
+absl::StatusOr<std::vector<int>> CoverViews(const std::vector<UncoveredPoint>& points, const VoxelMap& map,
+                                            const Esdf& esdf, const v1::MissionConfig& config,
+                                            const ViewpointOptions& vp,
+                                            const std::function<bool(const Eigen::Vector3d&)>& inside,
+                                            const std::function<bool(const Eigen::Vector3d&)>& occluder,
+                                            double distinct_view_distance_m, const v1::MissionState& prev,
+                                            int threads, SurfaceCover* cover, const StopCondition& stop) {
+  std::vector<int> sample_of(points.size(), -1);
+  OfflinePlanProblem problem = ProblemFromConfig(config);
+  problem.map = &map;
+  problem.esdf = &esdf;
+  problem.flight_bounds_m = vp.flight_bounds_m;
+  problem.min_z_m = vp.min_height_m;
+  problem.forbidden = inside;
+  problem.occluder = occluder;
+  // A view within the map's distinct-view distance (and the avoid yaw) of
+  // one taken adds no view the map counts.
+  problem.taken = [&vp, distinct_view_distance_m](const Pose4& v) {
+    for (const Pose4& taken : vp.avoid_poses)
+      if (SameView(v, taken, std::max(vp.avoid_radius_m, distinct_view_distance_m), vp.avoid_yaw_rad)) return true;
+    return false;
+  };
+  for (const v1::CoverPair& pair : prev.cover_views()) {
+    CoverView view;
+    view.pair_start_m = FromProto(pair.start_m());
+    view.pair_end_m = FromProto(pair.end_m());
+    view.pose.position_m = 0.5 * (view.pair_start_m + view.pair_end_m);
+    view.pose.yaw_rad = pair.yaw_rad();
+    problem.preferred.push_back(std::move(view));
+  }
+  problem.preferred_weight = kCoverStickiness;
+  absl::flat_hash_map<int64_t, int> cell_sample;
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (points[i].frontier) continue;
+    const Eigen::Vector3i c = (points[i].position_m / kCoverSampleSpacing_m).array().floor().cast<int>();
+    const int64_t cell = (int64_t{c.x()} + (1 << 20)) | ((int64_t{c.y()} + (1 << 20)) << 21) |
+                         ((int64_t{c.z()} + (1 << 20)) << 42);
+    auto [it, inserted] = cell_sample.try_emplace(cell, static_cast<int>(problem.surface.size()));
+    if (inserted) {
+      problem.surface.points_m.push_back(points[i].position_m);
+      problem.surface.normals.push_back(points[i].normal);
+    }
+    sample_of[i] = it->second;
+  }
+  OfflinePlannerOptions options;
+  options.clearance_m = vp.clearance_m;
+  options.bounds_margin_m = 0.0;  // vp's bounds are the flight bounds already
+  options.occlusion_tolerance_m = vp.occlusion_tolerance_m;
+  // The map counts the pair's two views as two (uncovered.h: covered_views).
+  options.min_pair_baseline_m = distinct_view_distance_m + 0.05;
+  options.threads = threads;
+  // Samples that kViewsBeforeGivingUp of the views already taken see (as
+  // the cover's model has it) and still uncovered: the map does not count
+  // views of them, so none is asked for (as a cluster is given up after as
+  // many views reached). avoid_poses: the drone's pose, then the views taken.
+  const std::vector<Pose4> taken(vp.avoid_poses.empty() ? vp.avoid_poses.end() : vp.avoid_poses.begin() + 1,
+                                 vp.avoid_poses.end());
+  std::vector<uint8_t> seen_twice = ViewsSeeing(problem, options, taken);
+  for (uint8_t& c : seen_twice) c = c >= kViewsBeforeGivingUp;
+  problem.target.assign(problem.surface.size(), 1);
+  for (std::size_t i = 0; i < seen_twice.size(); ++i) problem.target[i] = !seen_twice[i];
+  absl::StatusOr<SurfaceCover> found = CoverSurface(problem, options, stop);
+  if (!found.ok()) return found.status();
+  *cover = *std::move(found);
+  std::vector<int> view_of_sample(problem.surface.size(), -1);
+  for (std::size_t k = 0; k < cover->views.size(); ++k)
+    for (int i : cover->views[k].samples) view_of_sample[i] = static_cast<int>(k);
+  std::vector<int> out(points.size(), -1);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    if (sample_of[i] < 0) continue;
+    out[i] = seen_twice[sample_of[i]] ? kSeenByViewsTaken : view_of_sample[sample_of[i]];
+  }
+  return out;
+}
+
+// The cluster of `members` (indices into `points`): centroid, mean normal, radius.
+SurfaceClusterInfo ClusterOf(const std::vector<UncoveredPoint>& points, std::vector<uint32_t> members) {
+  SurfaceClusterInfo c;
+  Eigen::Vector3f normal = Eigen::Vector3f::Zero();
+  for (uint32_t i : members) {
+    c.centroid_m += points[i].position_m;
+    normal += points[i].normal;
+  }
+  c.centroid_m /= static_cast<float>(members.size());
+  c.normal = normal.norm() > 1e-6f ? Eigen::Vector3f(normal.normalized()) : Eigen::Vector3f::UnitZ();
+  for (uint32_t i : members) c.radius_m = std::max(c.radius_m, (points[i].position_m - c.centroid_m).norm());
+  c.members = std::move(members);
+  return c;
+}
+
 // Splits a cluster into `parts` sub-clusters along its principal direction
 // (the local planner's cls_1 .. cls_NL), in the order seen from `from`.
 std::vector<SurfaceClusterInfo> Subdivide(const SurfaceClusterInfo& cluster, const std::vector<UncoveredPoint>& points,
@@ -722,74 +828,8 @@ class HierarchicalPlanner final : public Planner {
     const InternalSpace& internal = *internal_space;
     timings->set_ghpr_ms(Ms(t, Clock::now()));
 
-    t = Clock::now();
-    ClusteringOptions cluster_options;
-    if (p.has_cluster_size_m()) cluster_options.max_extent_m = p.cluster_size_m();
-    if (p.has_cluster_normal_angle_rad()) cluster_options.normal_angle_rad = p.cluster_normal_angle_rad();
-    if (explore || frontier_pass) {
-      // Frontier points are sparse (one per 0.4 m cell): neighbours lie further apart.
-      cluster_options.neighbour_radius_m = kFrontierNeighbour_m;
-      cluster_options.min_points = frontier_pass ? kFrontierClusterPoints : 4;
-      cluster_options.max_clusters = 60;
-    }
-    if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
-    std::vector<SurfaceClusterInfo> clusters;
-    std::vector<char> frontier_cluster;  // a cluster of frontier points (the rest: surface)
-    if (frontier_in_coverage) {
-      // Surface and frontier apart: the frontier is sparser (one point per
-      // 0.4 m cell) and clusters like the frontier pass's.
-      ClusteringOptions frontier_options = cluster_options;
-      frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
-      frontier_options.min_points = kFrontierClusterPoints;
-      frontier_options.max_clusters = 60;
-      for (const bool frontier : {false, true}) {
-        std::vector<UncoveredPoint> part;
-        std::vector<uint32_t> index;
-        for (std::size_t i = 0; i < uncovered.points.size(); ++i) {
-          if (uncovered.points[i].frontier != frontier) continue;
-          part.push_back(uncovered.points[i]);
-          index.push_back(static_cast<uint32_t>(i));
-        }
-        for (SurfaceClusterInfo& c : ClusterSurface(part, frontier ? frontier_options : cluster_options)) {
-          for (uint32_t& m : c.members) m = index[m];
-          clusters.push_back(std::move(c));
-          frontier_cluster.push_back(frontier);
-        }
-      }
-    } else {
-      clusters = ClusterSurface(uncovered.points, cluster_options);
-      frontier_cluster.assign(clusters.size(), frontier_pass);
-    }
-    timings->set_clustering_ms(Ms(t, Clock::now()));
-    const std::string given_up_note =
-        given_up_points > 0 ? absl::StrCat("; ", GivenUpSummary(prev), ", ", given_up_points, " points in them") : "";
-    if (clusters.empty()) {
-      next.set_has_target(false);
-      response.set_status(v1::PLAN_STATUS_COMPLETE);
-      response.set_complete(true);
-      response.set_message(absl::StrCat(explore         ? "nothing left to explore"
-                                        : frontier_pass ? "no frontier left next to the building"
-                                                        : "no uncovered surface left",
-                                        given_up_note));
-      return response;
-    }
-    // The last target: still uncovered although the drone reached its view?
-    std::vector<char> excluded(clusters.size(), 0);
-    int same_target = -1;
-    if (prev.has_target()) {
-      same_target = NearestCluster(clusters, FromProto(prev.target_centroid_m()), kSameTarget_m);
-      if (same_target >= 0 && Reached(prev.target_view(), in.pose)) {
-        next.set_target_views_reached(prev.target_views_reached() + 1);
-        if (next.target_views_reached() >=
-            (frontier_pass || frontier_cluster[same_target] ? kFrontierViewsBeforeGivingUp : kViewsBeforeGivingUp)) {
-          GiveUp(clusters[same_target], uncovered.points, v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
-          excluded[same_target] = 1;
-        }
-      }
-    }
-
-    // The best viewpoint of every cluster.
-    t = Clock::now();
+    // The viewpoints' options and sampler (the set cover below takes its
+    // admissibility and the views already taken from them too).
     ViewpointOptions vp;
     if (p.has_view_radius_min_m()) vp.radius_min_m = p.view_radius_min_m();
     if (p.has_view_radius_max_m()) vp.radius_max_m = p.view_radius_max_m();
@@ -833,6 +873,141 @@ class HierarchicalPlanner final : public Planner {
     }
     const ViewpointSampler sampler(map, esdf, camera, config.capture_camera().pitch_rad(), vp, inside,
                                    occluder);
+    t = Clock::now();
+    ClusteringOptions cluster_options;
+    if (p.has_cluster_size_m()) cluster_options.max_extent_m = p.cluster_size_m();
+    if (p.has_cluster_normal_angle_rad()) cluster_options.normal_angle_rad = p.cluster_normal_angle_rad();
+    if (explore || frontier_pass) {
+      // Frontier points are sparse (one per 0.4 m cell): neighbours lie further apart.
+      cluster_options.neighbour_radius_m = kFrontierNeighbour_m;
+      cluster_options.min_points = frontier_pass ? kFrontierClusterPoints : 4;
+      cluster_options.max_clusters = 60;
+    }
+    if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
+    std::vector<SurfaceClusterInfo> clusters;
+    std::vector<char> frontier_cluster;  // a cluster of frontier points (the rest: surface)
+    // Per cluster, the set-cover view it is made of (cover.views), -1: none
+    // (the cluster's viewpoint is sampled).
+    std::vector<int> cover_view_of;
+    SurfaceCover cover;
+    int64_t seen_by_views_taken = 0;  // points left out: two views taken see them
+    const bool set_cover = !explore && !frontier_pass && p.has_enable_set_cover_views() && p.enable_set_cover_views();
+    if (set_cover) {
+      // The surface clustered as below (the clustering drops stray points),
+      // then the clusters' points covered together: a cluster per set-cover
+      // view (the points it covers), and what is left of the clusters
+      // without one keeps its own viewpoint. The frontier apart, as below.
+      std::vector<UncoveredPoint> part[2];
+      std::vector<uint32_t> index[2];
+      for (std::size_t i = 0; i < uncovered.points.size(); ++i) {
+        const bool frontier = uncovered.points[i].frontier;
+        if (!frontier_in_coverage && frontier) continue;
+        part[frontier].push_back(uncovered.points[i]);
+        index[frontier].push_back(static_cast<uint32_t>(i));
+      }
+      std::vector<SurfaceClusterInfo> surface_clusters = ClusterSurface(part[0], cluster_options);
+      std::vector<UncoveredPoint> clustered;
+      for (const SurfaceClusterInfo& c : surface_clusters)
+        for (uint32_t m : c.members) clustered.push_back(part[0][m]);
+      absl::StatusOr<std::vector<int>> covered_by =
+          CoverViews(clustered, *map, *esdf, config, vp, inside, occluder,
+                     map->options().distinct_view_distance_m, prev, threads_, &cover, stop);
+      if (!covered_by.ok()) return covered_by.status();
+      std::vector<std::vector<uint32_t>> view_members(cover.views.size());
+      std::size_t at = 0;
+      std::vector<SurfaceClusterInfo> rest;
+      for (const SurfaceClusterInfo& c : surface_clusters) {
+        std::vector<uint32_t> left;
+        for (uint32_t m : c.members) {
+          const int k = (*covered_by)[at++];
+          if (k == kSeenByViewsTaken) {
+            ++seen_by_views_taken;
+            continue;
+          }
+          (k >= 0 ? view_members[k] : left).push_back(index[0][m]);
+        }
+        if (static_cast<int>(left.size()) >= cluster_options.min_points) rest.push_back(ClusterOf(uncovered.points, std::move(left)));
+      }
+      for (std::size_t k = 0; k < cover.views.size(); ++k) {
+        if (view_members[k].empty()) continue;
+        clusters.push_back(ClusterOf(uncovered.points, std::move(view_members[k])));
+        frontier_cluster.push_back(false);
+        cover_view_of.push_back(static_cast<int>(k));
+      }
+      for (SurfaceClusterInfo& c : rest) {
+        clusters.push_back(std::move(c));
+        frontier_cluster.push_back(false);
+        cover_view_of.push_back(-1);
+      }
+      if (frontier_in_coverage) {
+        ClusteringOptions frontier_options = cluster_options;
+        frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
+        frontier_options.min_points = kFrontierClusterPoints;
+        frontier_options.max_clusters = 60;
+        for (SurfaceClusterInfo& c : ClusterSurface(part[1], frontier_options)) {
+          for (uint32_t& m : c.members) m = index[1][m];
+          clusters.push_back(std::move(c));
+          frontier_cluster.push_back(true);
+          cover_view_of.push_back(-1);
+        }
+      }
+    } else if (frontier_in_coverage) {
+      // Surface and frontier apart: the frontier is sparser (one point per
+      // 0.4 m cell) and clusters like the frontier pass's.
+      ClusteringOptions frontier_options = cluster_options;
+      frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
+      frontier_options.min_points = kFrontierClusterPoints;
+      frontier_options.max_clusters = 60;
+      for (const bool frontier : {false, true}) {
+        std::vector<UncoveredPoint> part;
+        std::vector<uint32_t> index;
+        for (std::size_t i = 0; i < uncovered.points.size(); ++i) {
+          if (uncovered.points[i].frontier != frontier) continue;
+          part.push_back(uncovered.points[i]);
+          index.push_back(static_cast<uint32_t>(i));
+        }
+        for (SurfaceClusterInfo& c : ClusterSurface(part, frontier ? frontier_options : cluster_options)) {
+          for (uint32_t& m : c.members) m = index[m];
+          clusters.push_back(std::move(c));
+          frontier_cluster.push_back(frontier);
+          cover_view_of.push_back(-1);
+        }
+      }
+    } else {
+      clusters = ClusterSurface(uncovered.points, cluster_options);
+      frontier_cluster.assign(clusters.size(), frontier_pass);
+      cover_view_of.assign(clusters.size(), -1);
+    }
+    timings->set_clustering_ms(Ms(t, Clock::now()));
+    const std::string given_up_note =
+        given_up_points > 0 ? absl::StrCat("; ", GivenUpSummary(prev), ", ", given_up_points, " points in them") : "";
+    if (clusters.empty()) {
+      next.set_has_target(false);
+      response.set_status(v1::PLAN_STATUS_COMPLETE);
+      response.set_complete(true);
+      response.set_message(absl::StrCat(explore         ? "nothing left to explore"
+                                        : frontier_pass ? "no frontier left next to the building"
+                                                        : "no uncovered surface left",
+                                        given_up_note));
+      return response;
+    }
+    // The last target: still uncovered although the drone reached its view?
+    std::vector<char> excluded(clusters.size(), 0);
+    int same_target = -1;
+    if (prev.has_target()) {
+      same_target = NearestCluster(clusters, FromProto(prev.target_centroid_m()), kSameTarget_m);
+      if (same_target >= 0 && Reached(prev.target_view(), in.pose)) {
+        next.set_target_views_reached(prev.target_views_reached() + 1);
+        if (next.target_views_reached() >=
+            (frontier_pass || frontier_cluster[same_target] ? kFrontierViewsBeforeGivingUp : kViewsBeforeGivingUp)) {
+          GiveUp(clusters[same_target], uncovered.points, v1::GIVE_UP_REASON_UNVIEWABLE, in.time_s, &next);
+          excluded[same_target] = 1;
+        }
+      }
+    }
+
+    // The best viewpoint of every cluster.
+    t = Clock::now();
     std::vector<Pose4> viewpoints;
     std::vector<int> viewpoint_cluster;
     std::vector<std::vector<Eigen::Vector3f>> cluster_points(clusters.size());
@@ -845,6 +1020,12 @@ class HierarchicalPlanner final : public Planner {
     std::atomic<bool> stopped{false};
     internal::ParallelFor(static_cast<int>(clusters.size()), threads_, [&](int c) {
       if (stopped.load(std::memory_order_relaxed) || excluded[c]) return;
+      if (cover_view_of[c] >= 0) {  // the set cover's view: it sees the cluster's points
+        best[c].pose = cover.views[cover_view_of[c]].pose;
+        best[c].visibility_ratio = 1.0;
+        found[c] = 1;
+        return;
+      }
       found[c] = sampler.Best(clusters[c], cluster_points[c], &best[c]);
       if (stop.ShouldStop()) stopped = true;
     });
@@ -940,9 +1121,16 @@ class HierarchicalPlanner final : public Planner {
       }
     }
     next.clear_tour_m();
+    next.clear_cover_views();
     for (int i : tour->order) {
       response.add_global_tour(i);
       ToProto(viewpoint_centroids[i], next.add_tour_m());
+      if (const int k = cover_view_of[viewpoint_cluster[i]]; k >= 0) {
+        v1::CoverPair* pair = next.add_cover_views();
+        ToProto(cover.views[k].pair_start_m, pair->mutable_start_m());
+        ToProto(cover.views[k].pair_end_m, pair->mutable_end_m());
+        pair->set_yaw_rad(cover.views[k].pose.yaw_rad);
+      }
     }
     // The local path and the trajectory to the next best view; when no
     // trajectory gets there, to the tour's next targets (a few), so one
@@ -955,8 +1143,41 @@ class HierarchicalPlanner final : public Planner {
     const bool local_mvs = !p.has_enable_local_mvs() || p.enable_local_mvs();
     double local_ms = 0.0, trajectory_ms = 0.0;
     // The local path to viewpoint `nbv`.
+    // The straight line to `goal`, or A*'s waypoints where it is not free,
+    // turning toward the goal's yaw along the way.
+    const auto route_to = [&](const Pose4& from, const Pose4& goal) {
+      std::vector<Pose4> route = {from, goal};
+      if (paths.SegmentFree(from.position_m, goal.position_m)) return route;
+      const PathResult found = paths.FindPath(from.position_m, goal.position_m, stop);
+      if (!found.found() || found.waypoints_m.size() <= 2) return route;
+      route.clear();
+      const double total_yaw = NormalizeAngle(goal.yaw_rad - from.yaw_rad);
+      double along = 0.0;
+      for (std::size_t w = 0; w < found.waypoints_m.size(); ++w) {
+        if (w > 0) along += (found.waypoints_m[w] - found.waypoints_m[w - 1]).norm();
+        Pose4 pose;
+        pose.position_m = found.waypoints_m[w];
+        pose.yaw_rad = NormalizeAngle(from.yaw_rad + total_yaw * along / std::max(found.length_m, 1e-9));
+        route.push_back(pose);
+      }
+      return route;
+    };
     const auto local_path_to = [&](int nbv) -> absl::StatusOr<std::vector<Pose4>> {
       const Pose4& goal = viewpoints[nbv];
+      if (const int k = cover_view_of[viewpoint_cluster[nbv]]; k >= 0) {
+        // A set-cover view: its pair's segment, entered from the nearer end
+        // (the two images the cover counted on).
+        const CoverView& view = cover.views[k];
+        Pose4 near = goal, far = goal;
+        near.position_m = view.pair_start_m;
+        far.position_m = view.pair_end_m;
+        if ((far.position_m - in.pose.position_m).norm() < (near.position_m - in.pose.position_m).norm()) {
+          std::swap(near, far);
+        }
+        std::vector<Pose4> local = route_to(in.pose, near);
+        local.push_back(far);
+        return local;
+      }
       std::vector<Pose4> local = {in.pose, goal};
       if (local_mvs) {
         const SurfaceClusterInfo& target = clusters[viewpoint_cluster[nbv]];
@@ -973,23 +1194,8 @@ class HierarchicalPlanner final : public Planner {
           return path.status();
         }
       }
-      if (local.size() == 2 && !paths.SegmentFree(in.pose.position_m, goal.position_m)) {
-        // No free straight line to the next best view: go by A*'s waypoints,
-        // turning toward the view's yaw along the way.
-        const PathResult route = paths.FindPath(in.pose.position_m, goal.position_m, stop);
-        if (route.found() && route.waypoints_m.size() > 2) {
-          local.clear();
-          const double total_yaw = NormalizeAngle(goal.yaw_rad - in.pose.yaw_rad);
-          double along = 0.0;
-          for (std::size_t w = 0; w < route.waypoints_m.size(); ++w) {
-            if (w > 0) along += (route.waypoints_m[w] - route.waypoints_m[w - 1]).norm();
-            Pose4 pose;
-            pose.position_m = route.waypoints_m[w];
-            pose.yaw_rad = NormalizeAngle(in.pose.yaw_rad + total_yaw * along / std::max(route.length_m, 1e-9));
-            local.push_back(pose);
-          }
-        }
-      }
+      // No free straight line to the next best view: go by A*'s waypoints.
+      if (local.size() == 2) local = route_to(in.pose, goal);
       return local;
     };
     // The trajectory: a minimum-time B-spline through the local path, checked
@@ -1077,7 +1283,10 @@ class HierarchicalPlanner final : public Planner {
                         [&paths](const Eigen::Vector3d& a, const Eigen::Vector3d& b) { return paths.SegmentFree(a, b); });
     timings->set_local_ms(local_ms);
     timings->set_trajectory_ms(trajectory_ms);
-    const Pose4& target_view = viewpoints[nbv];
+    // A set-cover view is reached at the end of its pair, where its local
+    // path ends (the middle is half the baseline, 0.5 m or more, away).
+    const Pose4 target_view =
+        cover_view_of[viewpoint_cluster[nbv]] >= 0 && !local.empty() ? local.back() : viewpoints[nbv];
     ToProto((target_view.position_m - in.pose.position_m).normalized(), response.mutable_global_direction());
     for (const Pose4& pose : local) {
       auto* v = response.add_local_path();
@@ -1159,7 +1368,15 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.unviewable_points, " facing the ground left out",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           "), ", viewpoints.size(),
-                                          " viewpoints", carried ? " in the committed tour's order" : "",
+                                          " viewpoints",
+                                          set_cover ? absl::StrCat(" (", cover.views.size(), " by set cover",
+                                                                   seen_by_views_taken > 0
+                                                                       ? absl::StrCat("; ", seen_by_views_taken,
+                                                                                      " points two views taken see left out")
+                                                                       : "",
+                                                                   ")")
+                                                    : "",
+                                          carried ? " in the committed tour's order" : "",
                                           "; trajectory ", TrajectoryStatusName(ts.status), " (",
                                           ts.duration_s, " s",
                                           tried <= 1                                  ? ""

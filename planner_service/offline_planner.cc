@@ -34,6 +34,7 @@ struct Candidate {
   Pose4 mid;
   Eigen::Vector3d a, b;
   std::vector<int> covers;  // surface samples the pair covers
+  double weight = 1.0;      // of its gain in the greedy's choice
 };
 
 // The coverage model shared by candidates and by CoveredByViews.
@@ -55,7 +56,8 @@ class Visibility {
     vo.flight_bounds_m = Bounds3d(problem.flight_bounds_m.min() + margin,
                                   problem.flight_bounds_m.max() - margin - Eigen::Vector3d(0, 0, options.bounds_margin_m));
     vo.min_height_m = problem.min_z_m;
-    sampler_ = std::make_unique<ViewpointSampler>(problem.map, problem.esdf, camera, problem.camera_pitch_rad, vo);
+    sampler_ = std::make_unique<ViewpointSampler>(problem.map, problem.esdf, camera, problem.camera_pitch_rad, vo,
+                                                  problem.forbidden, problem.occluder);
   }
 
   bool Admissible(const Eigen::Vector3d& p) const { return sampler_->Admissible(p) && (!reachable_ || reachable_(p)); }
@@ -254,8 +256,9 @@ void SeedCandidates(const OfflinePlanProblem& problem, const OfflinePlannerOptio
         Pose4 mid;
         mid.position_m = s + d * u;
         mid.yaw_rad = NormalizeAngle(az + M_PI);
-        if (!visibility.Admissible(mid.position_m)) continue;
-        const double baseline = 2.3 * d * std::tan(0.5 * options.min_triangulation_angle_rad);
+        if (!visibility.Admissible(mid.position_m) || (problem.taken && problem.taken(mid))) continue;
+        const double baseline =
+            std::max(2.3 * d * std::tan(0.5 * options.min_triangulation_angle_rad), options.min_pair_baseline_m);
         const Eigen::Vector3d side = 0.5 * baseline * Sideways(mid.yaw_rad);
         Candidate c;
         c.mid = mid;
@@ -362,9 +365,145 @@ std::vector<uint8_t> ReachableVoxels(const VoxelMap& map, const PathFinder& path
   return seen;
 }
 
+// Steps 1-3 of the header: the candidates around the target samples, what
+// each pair covers, and the greedy set cover with redundant picks dropped.
+struct CoverChoice {
+  std::vector<Candidate> candidates;
+  std::vector<int> chosen, gains;  // picked candidates in greedy order, and what each added
+  std::vector<uint8_t> coverable;  // per sample: some candidate covers it
+  int candidate_count = 0, coverable_count = 0;
+};
+
+absl::StatusOr<CoverChoice> ChooseByCover(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                                          const Visibility& visibility, const SegmentFreeFn& segment_free,
+                                          const StopCondition& stop, Clock::time_point t0) {
+  auto log = [&](const std::string& line) {
+    if (options.log) options.log(line);
+  };
+  const int n = static_cast<int>(problem.surface.size());
+  auto is_target = [&](int i) { return problem.target.empty() || problem.target[i] != 0; };
+  int target_samples = 0;
+  for (int i = 0; i < n; ++i) target_samples += is_target(i);
+  CoverChoice out;
+  // 1. Candidates around the seeds (target samples only), deduplicated.
+  std::vector<int> seeds;
+  {
+    absl::flat_hash_set<int64_t> taken;
+    for (int i = 0; i < n; ++i) {
+      if (is_target(i) && taken.insert(CellKey(problem.surface.points_m[i].cast<double>(), options.seed_spacing_m)).second) {
+        seeds.push_back(i);
+      }
+    }
+  }
+  std::vector<std::vector<Candidate>> per_seed(seeds.size());
+  internal::ParallelFor(static_cast<int>(seeds.size()), options.threads, [&](int k) {
+    if (!stop.ShouldStop()) SeedCandidates(problem, options, visibility, segment_free, seeds[k], &per_seed[k]);
+  });
+  if (absl::Status s = stop.Check("offline planning (candidate views)"); !s.ok()) return s;
+  std::vector<Candidate>& candidates = out.candidates;
+  {
+    absl::flat_hash_set<std::pair<int64_t, int>> taken;
+    for (auto& list : per_seed) {
+      for (Candidate& c : list) {
+        const int yaw_bin = static_cast<int>(std::floor((c.mid.yaw_rad + M_PI) / (15.0 * M_PI / 180.0)));
+        if (taken.insert({CellKey(c.mid.position_m, 0.4), yaw_bin}).second) candidates.push_back(std::move(c));
+      }
+    }
+  }
+  for (const CoverView& view : problem.preferred) {
+    Candidate c;
+    c.mid = view.pose;
+    c.a = view.pair_start_m;
+    c.b = view.pair_end_m;
+    c.weight = problem.preferred_weight;
+    if (!visibility.Admissible(c.mid.position_m) || !visibility.Admissible(c.a) || !visibility.Admissible(c.b) ||
+        (problem.taken && problem.taken(c.mid)) || !segment_free(c.a, c.b)) {
+      continue;
+    }
+    candidates.push_back(std::move(c));
+  }
+  out.candidate_count = static_cast<int>(candidates.size());
+  log(absl::StrFormat("offline: %d surface samples (%d to cover), %zu seeds, %d admissible candidate views", n,
+                      target_samples, seeds.size(), out.candidate_count));
+  if (candidates.empty()) return absl::FailedPreconditionError("no admissible candidate view (bounds, clearance)");
+
+  // 2. What each pair covers.
+  internal::ParallelFor(static_cast<int>(candidates.size()), options.threads, [&](int k) {
+    if (stop.ShouldStop()) return;
+    Candidate& c = candidates[k];
+    Pose4 a = c.mid, b = c.mid;
+    a.position_m = c.a;
+    b.position_m = c.b;
+    std::vector<int> all = visibility.PairCovers(a, b);
+    for (int i : all) {
+      if (is_target(i)) c.covers.push_back(i);
+    }
+  });
+  if (absl::Status s = stop.Check("offline planning (visibility)"); !s.ok()) return s;
+  std::vector<uint8_t>& coverable = out.coverable;
+  coverable.assign(n, 0);
+  for (const Candidate& c : candidates) {
+    for (int i : c.covers) coverable[i] = 1;
+  }
+  out.coverable_count = static_cast<int>(std::count(coverable.begin(), coverable.end(), 1));
+  log(absl::StrFormat("offline: visibility done, %d of %d target samples coverable (%.1f s)", out.coverable_count,
+                      target_samples, SecondsSince(t0)));
+
+  // 3. Lazy greedy set cover, then drop redundant picks.
+  std::vector<uint8_t> covered(n, 0);
+  std::vector<int>& chosen = out.chosen;
+  std::vector<int>& gains = out.gains;
+  {
+    std::priority_queue<std::pair<double, int>> heap;  // (weighted gain, -index)
+    for (int k = 0; k < static_cast<int>(candidates.size()); ++k) {
+      heap.push({candidates[k].weight * static_cast<double>(candidates[k].covers.size()), -k});
+    }
+    while (!heap.empty()) {
+      auto [stale, neg] = heap.top();
+      heap.pop();
+      const int k = -neg;
+      int gain = 0;
+      for (int i : candidates[k].covers) gain += !covered[i];
+      if (gain < options.min_gain) continue;
+      const double key = candidates[k].weight * gain;
+      if (!heap.empty() && key < heap.top().first) {
+        heap.push({key, neg});
+        continue;
+      }
+      chosen.push_back(k);
+      gains.push_back(gain);
+      for (int i : candidates[k].covers) covered[i] = 1;
+    }
+    std::vector<int> count(n, 0);
+    for (int k : chosen) {
+      for (int i : candidates[k].covers) ++count[i];
+    }
+    std::vector<uint8_t> keep(chosen.size(), 1);
+    for (int c = static_cast<int>(chosen.size()) - 1; c >= 0; --c) {
+      const auto& covers = candidates[chosen[c]].covers;
+      if (std::all_of(covers.begin(), covers.end(), [&](int i) { return count[i] >= 2; })) {
+        keep[c] = 0;
+        for (int i : covers) --count[i];
+      }
+    }
+    std::vector<int> kept, kept_gains;
+    for (size_t c = 0; c < chosen.size(); ++c) {
+      if (keep[c]) kept.push_back(chosen[c]), kept_gains.push_back(gains[c]);
+    }
+    log(absl::StrFormat("offline: set cover picked %zu views, %zu after dropping redundant ones (%.1f s)",
+                        chosen.size(), kept.size(), SecondsSince(t0)));
+    chosen = std::move(kept);
+    gains = std::move(kept_gains);
+  }
+  return out;
+}
+
 }  // namespace
 
 absl::Status OfflinePlannerOptions::Validate() const {
+  if (!(min_pair_baseline_m >= 0 && min_pair_baseline_m <= 5.0)) {
+    return absl::InvalidArgumentError("min_pair_baseline_m: must be in [0, 5]");
+  }
   if (!(seed_spacing_m > 0.05)) return absl::InvalidArgumentError("seed_spacing_m: must be > 0.05");
   if (view_distances_m.empty()) return absl::InvalidArgumentError("view_distances_m: empty");
   for (double d : view_distances_m) {
@@ -426,6 +565,51 @@ PointCloud3f ThinSurface(const PointCloud3f& cloud, double spacing_m) {
   return out;
 }
 
+absl::StatusOr<SurfaceCover> CoverSurface(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                                          const StopCondition& stop) {
+  const auto t0 = Clock::now();
+  if (absl::Status s = options.Validate(); !s.ok()) return s;
+  if (problem.map == nullptr || problem.esdf == nullptr) return absl::InvalidArgumentError("map, esdf: required");
+  if (problem.surface.normals.size() != problem.surface.size()) {
+    return absl::InvalidArgumentError("surface: every sample needs a normal");
+  }
+  if (!problem.target.empty() && problem.target.size() != problem.surface.size()) {
+    return absl::InvalidArgumentError("target: one flag per surface sample");
+  }
+  SurfaceCover out;
+  out.coverable.assign(problem.surface.size(), 0);
+  if (problem.surface.empty()) return out;
+  PathOptions path_options = options.path;
+  path_options.unknown_is_free = true;
+  path_options.known_free_radius_m = 0.0;
+  path_options.forbidden = problem.forbidden;
+  const PathFinder paths(problem.map, problem.esdf, path_options);
+  const SegmentFreeFn segment_free = [&paths](const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+    return paths.SegmentFree(a, b);
+  };
+  const Visibility visibility(problem, options);
+  absl::StatusOr<CoverChoice> choice = ChooseByCover(problem, options, visibility, segment_free, stop, t0);
+  if (!choice.ok()) {
+    if (absl::IsFailedPrecondition(choice.status())) return out;  // no admissible candidate
+    return choice.status();
+  }
+  out.candidates = choice->candidate_count;
+  out.coverable = std::move(choice->coverable);
+  std::vector<uint8_t> claimed(problem.surface.size(), 0);
+  for (int k : choice->chosen) {
+    const Candidate& c = choice->candidates[k];
+    CoverView view;
+    view.pose = c.mid;
+    view.pair_start_m = c.a;
+    view.pair_end_m = c.b;
+    for (int i : c.covers) {
+      if (!claimed[i]) view.samples.push_back(i), claimed[i] = 1;
+    }
+    if (!view.samples.empty()) out.views.push_back(std::move(view));
+  }
+  return out;
+}
+
 std::vector<uint8_t> CoveredByViews(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
                                     const std::vector<Pose4>& views) {
   const Visibility visibility(problem, options);
@@ -448,6 +632,23 @@ std::vector<uint8_t> CoveredByViews(const OfflinePlanProblem& problem, const Off
     }
   });
   return covered;
+}
+
+std::vector<uint8_t> ViewsSeeing(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                                 const std::vector<Pose4>& views) {
+  const Visibility visibility(problem, options);
+  const int n = static_cast<int>(problem.surface.size());
+  std::vector<Eigen::Isometry3d> T(views.size());
+  for (size_t k = 0; k < views.size(); ++k) T[k] = CameraPoseInWorld(views[k], problem.camera_pitch_rad).inverse();
+  std::vector<uint8_t> count(n, 0);
+  internal::ParallelFor(n, options.threads, [&](int i) {
+    const Eigen::Vector3d s = problem.surface.points_m[i].cast<double>();
+    for (size_t k = 0; k < views.size() && count[i] < 255; ++k) {
+      if ((views[k].position_m - s).norm() > problem.camera.max_range_m) continue;
+      if (visibility.Sees(views[k], T[k], i)) ++count[i];
+    }
+  });
+  return count;
 }
 
 absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& problem,
@@ -497,101 +698,13 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
     return problem.map->InMap(v) && reachable[problem.map->LinearIndex(v)] != 0;
   });
 
-  // 1. Candidates around the seeds (target samples only), deduplicated.
-  std::vector<int> seeds;
-  {
-    absl::flat_hash_set<int64_t> taken;
-    for (int i = 0; i < n; ++i) {
-      if (is_target(i) && taken.insert(CellKey(problem.surface.points_m[i].cast<double>(), options.seed_spacing_m)).second) {
-        seeds.push_back(i);
-      }
-    }
-  }
-  std::vector<std::vector<Candidate>> per_seed(seeds.size());
-  internal::ParallelFor(static_cast<int>(seeds.size()), options.threads, [&](int k) {
-    if (!stop.ShouldStop()) SeedCandidates(problem, options, visibility, segment_free, seeds[k], &per_seed[k]);
-  });
-  if (absl::Status s = stop.Check("offline planning (candidate views)"); !s.ok()) return s;
-  std::vector<Candidate> candidates;
-  {
-    absl::flat_hash_set<std::pair<int64_t, int>> taken;
-    for (auto& list : per_seed) {
-      for (Candidate& c : list) {
-        const int yaw_bin = static_cast<int>(std::floor((c.mid.yaw_rad + M_PI) / (15.0 * M_PI / 180.0)));
-        if (taken.insert({CellKey(c.mid.position_m, 0.4), yaw_bin}).second) candidates.push_back(std::move(c));
-      }
-    }
-  }
-  plan.candidates = static_cast<int>(candidates.size());
-  log(absl::StrFormat("offline: %d surface samples (%d to cover), %zu seeds, %d admissible candidate views", n,
-                      plan.target_samples, seeds.size(), plan.candidates));
-  if (candidates.empty()) return absl::FailedPreconditionError("no admissible candidate view (bounds, clearance)");
-
-  // 2. What each pair covers.
-  internal::ParallelFor(static_cast<int>(candidates.size()), options.threads, [&](int k) {
-    if (stop.ShouldStop()) return;
-    Candidate& c = candidates[k];
-    Pose4 a = c.mid, b = c.mid;
-    a.position_m = c.a;
-    b.position_m = c.b;
-    std::vector<int> all = visibility.PairCovers(a, b);
-    for (int i : all) {
-      if (is_target(i)) c.covers.push_back(i);
-    }
-  });
-  if (absl::Status s = stop.Check("offline planning (visibility)"); !s.ok()) return s;
-  std::vector<uint8_t> coverable(n, 0);
-  for (const Candidate& c : candidates) {
-    for (int i : c.covers) coverable[i] = 1;
-  }
-  plan.coverable_samples = static_cast<int>(std::count(coverable.begin(), coverable.end(), 1));
-  log(absl::StrFormat("offline: visibility done, %d of %d target samples coverable (%.1f s)", plan.coverable_samples,
-                      plan.target_samples, SecondsSince(t0)));
-
-  // 3. Lazy greedy set cover, then drop redundant picks.
-  std::vector<uint8_t> covered(n, 0);
-  std::vector<int> chosen, gains;
-  {
-    std::priority_queue<std::pair<int, int>> heap;  // (gain, -index)
-    for (int k = 0; k < static_cast<int>(candidates.size()); ++k) {
-      heap.push({static_cast<int>(candidates[k].covers.size()), -k});
-    }
-    while (!heap.empty()) {
-      auto [stale, neg] = heap.top();
-      heap.pop();
-      const int k = -neg;
-      int gain = 0;
-      for (int i : candidates[k].covers) gain += !covered[i];
-      if (gain < options.min_gain) continue;
-      if (!heap.empty() && gain < heap.top().first) {
-        heap.push({gain, neg});
-        continue;
-      }
-      chosen.push_back(k);
-      gains.push_back(gain);
-      for (int i : candidates[k].covers) covered[i] = 1;
-    }
-    std::vector<int> count(n, 0);
-    for (int k : chosen) {
-      for (int i : candidates[k].covers) ++count[i];
-    }
-    std::vector<uint8_t> keep(chosen.size(), 1);
-    for (int c = static_cast<int>(chosen.size()) - 1; c >= 0; --c) {
-      const auto& covers = candidates[chosen[c]].covers;
-      if (std::all_of(covers.begin(), covers.end(), [&](int i) { return count[i] >= 2; })) {
-        keep[c] = 0;
-        for (int i : covers) --count[i];
-      }
-    }
-    std::vector<int> kept, kept_gains;
-    for (size_t c = 0; c < chosen.size(); ++c) {
-      if (keep[c]) kept.push_back(chosen[c]), kept_gains.push_back(gains[c]);
-    }
-    log(absl::StrFormat("offline: set cover picked %zu views, %zu after dropping redundant ones (%.1f s)",
-                        chosen.size(), kept.size(), SecondsSince(t0)));
-    chosen = std::move(kept);
-    gains = std::move(kept_gains);
-  }
+  absl::StatusOr<CoverChoice> choice = ChooseByCover(problem, options, visibility, segment_free, stop, t0);
+  if (!choice.ok()) return choice.status();
+  std::vector<Candidate>& candidates = choice->candidates;
+  std::vector<int>& chosen = choice->chosen;
+  std::vector<int>& gains = choice->gains;
+  plan.candidates = choice->candidate_count;
+  plan.coverable_samples = choice->coverable_count;
 
   // Where the tour starts: above the start (the take-off climbs there).
   GlobalTourOptions tour_options = options.tour;

@@ -85,6 +85,10 @@ struct OfflinePlannerOptions {
   double min_range_m = 1.0;
   double range_share = 0.9;  // of the camera's max range
   double occlusion_tolerance_m = 0.3;
+  // A pair's baseline is sized by the triangulation angle (see the header),
+  // and at least this long (0: no floor). The online planner's map counts two
+  // views of a voxel as distinct from 1 m apart (VoxelMapOptions).
+  double min_pair_baseline_m = 0.0;
   // Where a capture pose may be.
   double clearance_m = 0.8;
   double bounds_margin_m = 0.5;  // inside the flight bounds' sides and top
@@ -146,6 +150,14 @@ struct OfflinePlannerOptions {
   absl::Status Validate() const;
 };
 
+// A chosen view pair (CoverSurface): its middle pose, the segment's ends,
+// and the target samples it covers that no view chosen before it does.
+struct CoverView {
+  Pose4 pose;  // middle of the pair's segment
+  Eigen::Vector3d pair_start_m, pair_end_m;
+  std::vector<int> samples;
+};
+
 struct OfflinePlanProblem {
   const VoxelMap* map = nullptr;  // occupancy of the building (full knowledge); unknown counts as free
   const Esdf* esdf = nullptr;
@@ -160,6 +172,18 @@ struct OfflinePlanProblem {
   double min_z_m = 1.0;           // ground height + minimum flight height
   Pose4 start;                    // on the ground; the flight climbs from here
   double takeoff_height_m = 0.0;  // the climb before the tour; 0: 1 m above the minimum height
+  // For planning with partial knowledge (CoverSurface, online): where no
+  // capture pose or pair segment may be besides the map's occupied space
+  // (e.g. the predicted building's inside), what blocks a sight line besides
+  // the map's occupied voxels (e.g. the predicted surface), and views that
+  // add nothing (already taken). Null: none.
+  std::function<bool(const Eigen::Vector3d&)> forbidden, occluder;
+  std::function<bool(const Pose4&)> taken;
+  // Views to keep where they still serve (the last plan's cover, online):
+  // candidates beside the sampled ones, their gain counted preferred_weight
+  // times in the greedy's choice, so the cover holds from plan to plan.
+  std::vector<CoverView> preferred;
+  double preferred_weight = 1.0;
 };
 
 struct OfflineView {
@@ -197,11 +221,34 @@ absl::StatusOr<OfflinePlan> PlanOfflineCoverage(const OfflinePlanProblem& proble
                                                 const OfflinePlannerOptions& options,
                                                 const StopCondition& stop = {});
 
+// Steps 1-3 alone (candidate pairs around the target samples, visibility,
+// the greedy set cover with redundant pairs dropped), without the tour or
+// the flight: the views the online planner's coverage pass tours
+// (hierarchical_planner.cc). The start and limits are not read; no
+// reachability flood (the map's unknown space counts as free). Views come
+// in greedy order, each with the target samples it covers that no earlier
+// view does.
+struct SurfaceCover {
+  std::vector<CoverView> views;
+  std::vector<uint8_t> coverable;  // per surface sample: some admissible pair covers it
+  int candidates = 0;
+};
+// INVALID_ARGUMENT for bad options, no map or samples without normals;
+// DEADLINE_EXCEEDED or CANCELLED when `stop` says so. No admissible
+// candidate is an empty cover, not an error.
+absl::StatusOr<SurfaceCover> CoverSurface(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                                          const StopCondition& stop = {});
+
 // Per surface sample, whether the capture poses `views` (images taken by a
 // first flight) cover it under the planner's coverage model: two views see
 // it, from directions at least the triangulation angle apart. For re-flights.
 std::vector<uint8_t> CoveredByViews(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
                                     const std::vector<Pose4>& views);
+
+// Per surface sample, how many of `views` see it usably (frustum, range,
+// incidence, sight line), at most 255.
+std::vector<uint8_t> ViewsSeeing(const OfflinePlanProblem& problem, const OfflinePlannerOptions& options,
+                                 const std::vector<Pose4>& views);
 
 // One sample per cell of `spacing_m` (the first in input order), normals kept.
 PointCloud3f ThinSurface(const PointCloud3f& cloud, double spacing_m);

@@ -157,6 +157,17 @@ TEST(ValidationTest, MissionStateAttemptsAndFrontierClock) {
   for (int i = 0; i < 100000; ++i) p.mutable_state()->add_views_taken();
   ExpectInvalid(ValidatePlanRequest(p), "state.views_taken");
   p = ValidPlanRequest();
+  p.mutable_state()->add_cover_views()->mutable_end_m()->set_x(1.0);
+  EXPECT_TRUE(ValidatePlanRequest(p).ok());
+  p.mutable_state()->add_cover_views()->mutable_start_m()->set_y(4.6e11);  // far away, as the crash's point
+  ExpectInvalid(ValidatePlanRequest(p), "state.cover_views[1].start_m.y");
+  p.mutable_state()->mutable_cover_views(1)->mutable_start_m()->set_y(0.0);
+  p.mutable_state()->mutable_cover_views(1)->set_yaw_rad(std::nan(""));
+  ExpectInvalid(ValidatePlanRequest(p), "state.cover_views[1].yaw_rad");
+  p = ValidPlanRequest();
+  for (int i = 0; i < 100000; ++i) p.mutable_state()->add_cover_views();
+  ExpectInvalid(ValidatePlanRequest(p), "state.cover_views");
+  p = ValidPlanRequest();
   p.mutable_state()->add_recent_coverage()->set_time_s(40.0);
   EXPECT_TRUE(ValidatePlanRequest(p).ok());
   p.mutable_state()->add_recent_coverage()->set_time_s(std::nan(""));

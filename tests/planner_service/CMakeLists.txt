@@ -21,3 +21,4 @@ predrecon_add_test(hierarchical_planner_test hierarchical_planner_test.cc predre
 predrecon_add_test(internal_space_test internal_space_test.cc predrecon_planner)
 predrecon_add_test(drone_cache_test drone_cache_test.cc predrecon_planner predrecon_sim)
 predrecon_add_test(parallel_for_test parallel_for_test.cc predrecon_planner)
+predrecon_add_test(offline_planner_test offline_planner_test.cc predrecon_offline)

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include <gmock/gmock.h>
+#include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 
 #include "core/depth_integrator.h"
@@ -128,6 +129,55 @@ TEST_F(HierarchicalPlannerTest, PlansATourAroundTheHouseAndALocalPathToTheFirstV
   EXPECT_NEAR(traj.sample_positions_m(3 * last), nbv.position_m().x(), 0.05);
   EXPECT_NEAR(traj.sample_positions_m(3 * last + 1), nbv.position_m().y(), 0.05);
   EXPECT_GT(plan->timings().trajectory_ms(), 0);
+}
+
+// PlannerParams.enable_set_cover_views: the views of the surface chosen
+// together by a set cover need fewer viewpoints than one per cluster; the
+// local path ends with the first view's pair (two poses at one yaw, 1 m or
+// more apart, so the map counts two views), and the next plan keeps the cover.
+TEST_F(HierarchicalPlannerTest, SetCoverViewsNeedFewerViewpointsAndHoldFromPlanToPlan) {
+  input_.params.set_enable_frontier_in_coverage(false);  // the surface alone: every target a view of it
+  auto planner = UncachedPlanner();
+  auto per_cluster = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(per_cluster.ok()) << per_cluster.status();
+  input_.params.set_enable_set_cover_views(true);
+  auto covered = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(covered.ok()) << covered.status();
+  EXPECT_EQ(covered->status(), v1::PLAN_STATUS_OK) << covered->message();
+  EXPECT_THAT(covered->message(), ::testing::HasSubstr("by set cover"));
+  ASSERT_GE(covered->global_viewpoints_size(), 4);
+  EXPECT_LT(covered->global_viewpoints_size(), per_cluster->global_viewpoints_size());
+  const v1::MissionState& state = covered->state();
+  ASSERT_GE(state.cover_views_size(), 4);
+  EXPECT_LE(state.cover_views_size(), covered->global_viewpoints_size());
+  for (const v1::CoverPair& pair : state.cover_views()) {
+    const Eigen::Vector3d a = FromProto(pair.start_m()), b = FromProto(pair.end_m());
+    EXPECT_GE((a - b).norm(), 1.0);
+    EXPECT_NEAR(a.z(), b.z(), 1e-9);
+    const bool inside = std::abs(a.x()) < 3.15 + 0.4 && std::abs(a.y()) < 2.6 + 0.4 && a.z() < 4.9 + 0.4;
+    EXPECT_FALSE(inside) << a.transpose();
+  }
+  // The local path ends with a pair of the cover, flown at its yaw.
+  ASSERT_GE(covered->local_path_size(), 3) << covered->message();
+  const v1::Pose& last = covered->local_path(covered->local_path_size() - 1).pose();
+  const v1::Pose& before = covered->local_path(covered->local_path_size() - 2).pose();
+  EXPECT_NEAR(last.yaw_rad(), before.yaw_rad(), 1e-9);
+  bool a_pair = false;
+  for (const v1::CoverPair& pair : state.cover_views()) {
+    const Eigen::Vector3d e = FromProto(last.position_m()), f = FromProto(before.position_m());
+    const Eigen::Vector3d a = FromProto(pair.start_m()), b = FromProto(pair.end_m());
+    a_pair = a_pair || ((e - a).norm() < 1e-6 && (f - b).norm() < 1e-6) || ((e - b).norm() < 1e-6 && (f - a).norm() < 1e-6);
+  }
+  EXPECT_TRUE(a_pair);
+  // The same map again, with the state: the same views in the same order.
+  input_.state = state;
+  auto again = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(again.ok()) << again.status();
+  ASSERT_EQ(again->state().cover_views_size(), state.cover_views_size());
+  for (int i = 0; i < state.cover_views_size(); ++i) {
+    EXPECT_TRUE(google::protobuf::util::MessageDifferencer::Equals(again->state().cover_views(i), state.cover_views(i)))
+        << i;
+  }
 }
 
 TEST_F(HierarchicalPlannerTest, ExploresWithoutAPrediction) {
