@@ -3,6 +3,7 @@
 #include "planner_service/hierarchical_planner.h"
 
 #include <atomic>
+#include <iostream>
 #include <regex>
 #include <thread>
 #include <vector>
@@ -147,6 +148,8 @@ TEST_F(HierarchicalPlannerTest, SetCoverViewsNeedFewerViewpointsAndHoldFromPlanT
   EXPECT_THAT(covered->message(), ::testing::HasSubstr("by set cover"));
   ASSERT_GE(covered->global_viewpoints_size(), 4);
   EXPECT_LT(covered->global_viewpoints_size(), per_cluster->global_viewpoints_size());
+  std::cout << "[ info ] " << per_cluster->global_viewpoints_size() << " per-cluster viewpoints, "
+            << covered->global_viewpoints_size() << " with the set cover\n";
   const v1::MissionState& state = covered->state();
   ASSERT_GE(state.cover_views_size(), 4);
   EXPECT_LE(state.cover_views_size(), covered->global_viewpoints_size());
