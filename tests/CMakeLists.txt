@@ -1,5 +1,5 @@
 # Tests mirror the source tree: tests/<component>/<module>_test.cc.
-add_library(predrecon_test_support STATIC support/requests.cc support/child_process.cc support/http.cc)
+add_library(predrecon_test_support STATIC support/requests.cc support/child_process.cc support/http.cc support/box_world.cc)
 target_link_libraries(predrecon_test_support PUBLIC predrecon_core)
 
 # predrecon_add_test(<name> <source> <libraries...>)

@@ -8,39 +8,20 @@
 #include <gtest/gtest.h>
 
 #include "planner_service/viewpoints.h"
+#include "tests/support/box_world.h"
 
 namespace predrecon::planner {
 namespace {
 
-// A 16 x 16 x 8 m map, observed free, with a 6 x 4 x 3 m box building
-// (occupied shell, unknown inside) at [5, 11] x [6, 10] x [0, 3].
+// The box world (tests/support/box_world.h) and its walls and roof to cover.
 class CoverSurfaceTest : public ::testing::Test {
  protected:
-  static constexpr float kX0 = 5, kX1 = 11, kY0 = 6, kY1 = 10, kZ1 = 3;
+  static constexpr float kX0 = testing::BoxWorld::kX0, kX1 = testing::BoxWorld::kX1, kY0 = testing::BoxWorld::kY0,
+                         kY1 = testing::BoxWorld::kY1, kZ1 = testing::BoxWorld::kZ1;
   void SetUp() override {
-    VoxelMapOptions o;
-    o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(16, 16, 8));
-    map_ = std::make_unique<VoxelMap>(VoxelMap::Create(o).value());
-    std::vector<Eigen::Vector3i> occupied;
-    VoxelState before, after;
-    for (int z = 0; z < 80; ++z)
-      for (int y = 0; y < 160; ++y)
-        for (int x = 0; x < 160; ++x) {
-          const Eigen::Vector3d c = map_->VoxelCenter({x, y, z});
-          if (!Inside(c)) {
-            for (int k = 0; k < 3; ++k) map_->Update({x, y, z}, false, &before, &after);
-            continue;
-          }
-          const bool shell = c.x() < kX0 + 0.1 || c.x() > kX1 - 0.1 || c.y() < kY0 + 0.1 || c.y() > kY1 - 0.1 ||
-                             c.z() > kZ1 - 0.1;
-          if (!shell) continue;
-          for (int k = 0; k < 3; ++k) map_->Update({x, y, z}, true, &before, &after);
-          occupied.push_back({x, y, z});
-        }
-    esdf_ = Esdf::Create(map_.get()).value();
-    esdf_->Update(occupied, {});
-    problem_.map = map_.get();
-    problem_.esdf = esdf_.get();
+    world_ = testing::MakeBoxWorld();
+    problem_.map = world_.map.get();
+    problem_.esdf = world_.esdf.get();
     problem_.camera = PinholeCamera::FromFov(320, 180, 80 * M_PI / 180, 50 * M_PI / 180, 0.25, 11.0);
     problem_.camera_pitch_rad = -17.0 * M_PI / 180;
     problem_.flight_bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(16, 16, 8));
@@ -63,11 +44,8 @@ class CoverSurfaceTest : public ::testing::Test {
     options_.clearance_m = 0.5;
     options_.min_pair_baseline_m = 1.05;
   }
-  static bool Inside(const Eigen::Vector3d& p) {
-    return p.x() > kX0 && p.x() < kX1 && p.y() > kY0 && p.y() < kY1 && p.z() < kZ1;
-  }
-  std::unique_ptr<VoxelMap> map_;
-  std::unique_ptr<Esdf> esdf_;
+  static bool Inside(const Eigen::Vector3d& p) { return testing::BoxWorld::Inside(p); }
+  testing::BoxWorld world_;
   OfflinePlanProblem problem_;
   OfflinePlannerOptions options_;
 };
@@ -86,7 +64,7 @@ TEST_F(CoverSurfaceTest, CoversTheBoxWithAdmissiblePairsEachSampleOnce) {
     }
     for (const Eigen::Vector3d& p : {view.pose.position_m, view.pair_start_m, view.pair_end_m}) {
       EXPECT_FALSE(Inside(p)) << p.transpose();
-      EXPECT_GE(esdf_->Distance(p), options_.clearance_m - 1e-6) << p.transpose();
+      EXPECT_GE(world_.esdf->Distance(p), options_.clearance_m - 1e-6) << p.transpose();
       EXPECT_GE(p.z(), problem_.min_z_m);
     }
     EXPECT_GE((view.pair_end_m - view.pair_start_m).norm(), options_.min_pair_baseline_m - 1e-9);

@@ -3,38 +3,21 @@
 #include <gtest/gtest.h>
 
 #include "planner_service/clustering.h"
+#include "tests/support/box_world.h"
 
 namespace predrecon::planner {
 namespace {
 
-// A 16 x 16 x 8 m map, observed free, with a 6 x 4 x 3 m box building
-// (occupied shell, unknown inside) at [5, 11] x [6, 10] x [0, 3].
+// The box world (tests/support/box_world.h): a 6 x 4 x 3 m box building at
+// [5, 11] x [6, 10] x [0, 3] in a 16 x 16 x 8 m map observed free.
 class ViewpointTest : public ::testing::Test {
  protected:
-  static constexpr float kX0 = 5, kX1 = 11, kY0 = 6, kY1 = 10, kZ1 = 3;
+  static constexpr float kX0 = testing::BoxWorld::kX0, kX1 = testing::BoxWorld::kX1, kY0 = testing::BoxWorld::kY0,
+                         kY1 = testing::BoxWorld::kY1, kZ1 = testing::BoxWorld::kZ1;
   void SetUp() override {
-    VoxelMapOptions o;
-    o.bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(16, 16, 8));
-    map_ = std::make_unique<VoxelMap>(VoxelMap::Create(o).value());
-    std::vector<Eigen::Vector3i> occupied;
-    VoxelState before, after;
-    for (int z = 0; z < 80; ++z)
-      for (int y = 0; y < 160; ++y)
-        for (int x = 0; x < 160; ++x) {
-          const Eigen::Vector3d c = map_->VoxelCenter({x, y, z});
-          const bool in_box = c.x() > kX0 && c.x() < kX1 && c.y() > kY0 && c.y() < kY1 && c.z() < kZ1;
-          if (!in_box) {
-            for (int k = 0; k < 3; ++k) map_->Update({x, y, z}, false, &before, &after);
-            continue;
-          }
-          const bool shell = c.x() < kX0 + 0.1 || c.x() > kX1 - 0.1 || c.y() < kY0 + 0.1 || c.y() > kY1 - 0.1 ||
-                             c.z() > kZ1 - 0.1;
-          if (!shell) continue;
-          for (int k = 0; k < 3; ++k) map_->Update({x, y, z}, true, &before, &after);
-          occupied.push_back({x, y, z});
-        }
-    esdf_ = Esdf::Create(map_.get()).value();
-    esdf_->Update(occupied, {});
+    testing::BoxWorld world = testing::MakeBoxWorld();
+    map_ = std::move(world.map);
+    esdf_ = std::move(world.esdf);
     camera_ = PinholeCamera::FromFov(1280, 720, 80 * M_PI / 180, 60 * M_PI / 180, 0.25, 11.0);
     options_.flight_bounds_m = Bounds3d(Eigen::Vector3d(0, 0, 0), Eigen::Vector3d(16, 16, 8));
     options_.radius_min_m = 2.5;
@@ -42,9 +25,7 @@ class ViewpointTest : public ::testing::Test {
     options_.clearance_m = 0.5;
     options_.height_max_m = 3.0;
   }
-  static bool Inside(const Eigen::Vector3d& p) {
-    return p.x() > kX0 && p.x() < kX1 && p.y() > kY0 && p.y() < kY1 && p.z() < kZ1;
-  }
+  static bool Inside(const Eigen::Vector3d& p) { return testing::BoxWorld::Inside(p); }
   // The box's surface, just outside the shell, with outward normals.
   std::vector<UncoveredPoint> Surface() const {
     std::vector<UncoveredPoint> pts;
