@@ -460,6 +460,7 @@ constexpr int kSeenByViewsTaken = -2;
 // The last plan's views (MissionState.cover_views) count their gain this
 // many times: the cover, and the tour, change only for a clearly better one.
 constexpr double kCoverStickiness = 1.5;
+constexpr std::size_t kMaxPreferredCoverViews = 256;
 
 absl::StatusOr<std::vector<int>> CoverViews(const std::vector<UncoveredPoint>& points, const VoxelMap& map,
                                             const Esdf& esdf, const v1::MissionConfig& config,
@@ -484,6 +485,9 @@ absl::StatusOr<std::vector<int>> CoverViews(const std::vector<UncoveredPoint>& p
     return false;
   };
   for (const v1::CoverPair& pair : prev.cover_views()) {
+    // (A plan writes one per set-cover view of its tour; more come only from
+    // a client that made them up, and each costs a candidate's visibility.)
+    if (problem.preferred.size() >= kMaxPreferredCoverViews) break;
     CoverView view;
     view.pair_start_m = FromProto(pair.start_m());
     view.pair_end_m = FromProto(pair.end_m());
