@@ -16,8 +16,7 @@ namespace {
 // The box world (tests/support/box_world.h) and its walls and roof to cover.
 class CoverSurfaceTest : public ::testing::Test {
  protected:
-  static constexpr float kX0 = testing::BoxWorld::kX0, kX1 = testing::BoxWorld::kX1, kY0 = testing::BoxWorld::kY0,
-                         kY1 = testing::BoxWorld::kY1, kZ1 = testing::BoxWorld::kZ1;
+  using Box = testing::BoxWorld;
   void SetUp() override {
     world_ = testing::MakeBoxWorld();
     problem_.map = world_.map.get();
@@ -35,17 +34,17 @@ class CoverSurfaceTest : public ::testing::Test {
           problem_.surface.normals.push_back(n);
         }
     };
-    face({kX0, kY0, 0}, {1, 0, 0}, {0, 0, 1}, 6, 3, {0, -1, 0});
-    face({kX0, kY1, 0}, {1, 0, 0}, {0, 0, 1}, 6, 3, {0, 1, 0});
-    face({kX0, kY0, 0}, {0, 1, 0}, {0, 0, 1}, 4, 3, {-1, 0, 0});
-    face({kX1, kY0, 0}, {0, 1, 0}, {0, 0, 1}, 4, 3, {1, 0, 0});
-    face({kX0, kY0, kZ1}, {1, 0, 0}, {0, 1, 0}, 6, 4, {0, 0, 1});
+    face({Box::kX0, Box::kY0, 0}, {1, 0, 0}, {0, 0, 1}, 6, 3, {0, -1, 0});
+    face({Box::kX0, Box::kY1, 0}, {1, 0, 0}, {0, 0, 1}, 6, 3, {0, 1, 0});
+    face({Box::kX0, Box::kY0, 0}, {0, 1, 0}, {0, 0, 1}, 4, 3, {-1, 0, 0});
+    face({Box::kX1, Box::kY0, 0}, {0, 1, 0}, {0, 0, 1}, 4, 3, {1, 0, 0});
+    face({Box::kX0, Box::kY0, Box::kZ1}, {1, 0, 0}, {0, 1, 0}, 6, 4, {0, 0, 1});
     options_.view_distances_m = {3.0, 4.5};
     options_.clearance_m = 0.5;
     options_.min_pair_baseline_m = 1.05;
   }
-  static bool Inside(const Eigen::Vector3d& p) { return testing::BoxWorld::Inside(p); }
-  testing::BoxWorld world_;
+  static bool Inside(const Eigen::Vector3d& p) { return Box::Inside(p); }
+  Box world_;
   OfflinePlanProblem problem_;
   OfflinePlannerOptions options_;
 };
