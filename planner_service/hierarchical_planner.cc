@@ -467,8 +467,9 @@ absl::StatusOr<std::vector<int>> CoverViews(const std::vector<UncoveredPoint>& p
                                             const ViewpointOptions& vp,
                                             const std::function<bool(const Eigen::Vector3d&)>& inside,
                                             const std::function<bool(const Eigen::Vector3d&)>& occluder,
-                                            double distinct_view_distance_m, const v1::MissionState& prev,
+                                            const v1::MissionState& prev,
                                             int threads, SurfaceCover* cover, const StopCondition& stop) {
+  const double distinct_view_distance_m = map.options().distinct_view_distance_m;
   std::vector<int> sample_of(points.size(), -1);
   OfflinePlanProblem problem = ProblemFromConfig(config);
   problem.map = &map;
@@ -523,9 +524,11 @@ absl::StatusOr<std::vector<int>> CoverViews(const std::vector<UncoveredPoint>& p
   const std::vector<Pose4> taken(vp.avoid_poses.empty() ? vp.avoid_poses.end() : vp.avoid_poses.begin() + 1,
                                  vp.avoid_poses.end());
   std::vector<uint8_t> seen_twice = ViewsSeeing(problem, options, taken);
-  for (uint8_t& c : seen_twice) c = c >= kViewsBeforeGivingUp;
-  problem.target.assign(problem.surface.size(), 1);
-  for (std::size_t i = 0; i < seen_twice.size(); ++i) problem.target[i] = !seen_twice[i];
+  problem.target.resize(seen_twice.size());
+  for (std::size_t i = 0; i < seen_twice.size(); ++i) {
+    seen_twice[i] = seen_twice[i] >= kViewsBeforeGivingUp;
+    problem.target[i] = !seen_twice[i];
+  }
   absl::StatusOr<SurfaceCover> found = CoverSurface(problem, options, stop);
   if (!found.ok()) return found.status();
   *cover = *std::move(found);
@@ -890,6 +893,12 @@ class HierarchicalPlanner final : public Planner {
     if (p.has_max_global_clusters()) cluster_options.max_clusters = static_cast<int>(p.max_global_clusters());
     std::vector<SurfaceClusterInfo> clusters;
     std::vector<char> frontier_cluster;  // a cluster of frontier points (the rest: surface)
+    // The frontier in coverage plans is sparser (one point per 0.4 m cell)
+    // and is clustered like the frontier pass's.
+    ClusteringOptions frontier_options = cluster_options;
+    frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
+    frontier_options.min_points = kFrontierClusterPoints;
+    frontier_options.max_clusters = 60;
     // Per cluster, the set-cover view it is made of (cover.views), -1: none
     // (the cluster's viewpoint is sampled).
     std::vector<int> cover_view_of;
@@ -914,8 +923,7 @@ class HierarchicalPlanner final : public Planner {
       for (const SurfaceClusterInfo& c : surface_clusters)
         for (uint32_t m : c.members) clustered.push_back(part[0][m]);
       absl::StatusOr<std::vector<int>> covered_by =
-          CoverViews(clustered, *map, *esdf, config, vp, inside, occluder,
-                     map->options().distinct_view_distance_m, prev, threads_, &cover, stop);
+          CoverViews(clustered, *map, *esdf, config, vp, inside, occluder, prev, threads_, &cover, stop);
       if (!covered_by.ok()) return covered_by.status();
       std::vector<std::vector<uint32_t>> view_members(cover.views.size());
       std::size_t at = 0;
@@ -944,10 +952,6 @@ class HierarchicalPlanner final : public Planner {
         cover_view_of.push_back(-1);
       }
       if (frontier_in_coverage) {
-        ClusteringOptions frontier_options = cluster_options;
-        frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
-        frontier_options.min_points = kFrontierClusterPoints;
-        frontier_options.max_clusters = 60;
         for (SurfaceClusterInfo& c : ClusterSurface(part[1], frontier_options)) {
           for (uint32_t& m : c.members) m = index[1][m];
           clusters.push_back(std::move(c));
@@ -956,12 +960,7 @@ class HierarchicalPlanner final : public Planner {
         }
       }
     } else if (frontier_in_coverage) {
-      // Surface and frontier apart: the frontier is sparser (one point per
-      // 0.4 m cell) and clusters like the frontier pass's.
-      ClusteringOptions frontier_options = cluster_options;
-      frontier_options.neighbour_radius_m = kFrontierNeighbour_m;
-      frontier_options.min_points = kFrontierClusterPoints;
-      frontier_options.max_clusters = 60;
+      // Surface and frontier apart (frontier_options above).
       for (const bool frontier : {false, true}) {
         std::vector<UncoveredPoint> part;
         std::vector<uint32_t> index;
