@@ -56,10 +56,13 @@ using Bounds3d = Eigen::AlignedBox3d;
 struct PointCloud3f {
   std::vector<Eigen::Vector3f> points_m;
   std::vector<Eigen::Vector3f> normals;
+  // Empty, or one per point in [0, 1] (v1::PointCloud.confidence_f32le).
+  std::vector<float> confidence;
 
   std::size_t size() const { return points_m.size(); }
   bool empty() const { return points_m.empty(); }
   bool has_normals() const { return !normals.empty(); }
+  bool has_confidence() const { return !confidence.empty(); }
 };
 
 // Maps any finite angle to (-pi, pi]. Non-finite input is returned unchanged

@@ -106,6 +106,27 @@ std::string EncodePoints(const std::vector<Eigen::Vector3f>& points) {
   return bytes;
 }
 
+absl::StatusOr<std::vector<float>> DecodeFloats(const std::string& bytes, const std::string& field) {
+  if (bytes.size() % sizeof(float) != 0) {
+    return absl::InvalidArgumentError(
+        absl::StrCat(field, ": ", bytes.size(), " bytes is not a multiple of 4 (float32 per point)"));
+  }
+  std::vector<float> values(bytes.size() / sizeof(float));
+  const auto* p = reinterpret_cast<const unsigned char*>(bytes.data());
+  for (std::size_t i = 0; i < values.size(); ++i, p += sizeof(float)) values[i] = LoadF32Le(p);
+  return values;
+}
+
+std::string EncodeFloats(const std::vector<float>& values) {
+  std::string bytes(values.size() * sizeof(float), '\0');
+  auto* p = reinterpret_cast<unsigned char*>(bytes.data());
+  for (float v : values) {
+    StoreF32Le(v, p);
+    p += sizeof(float);
+  }
+  return bytes;
+}
+
 absl::StatusOr<PointCloud3f> FromProto(const v1::PointCloud& cloud, const std::string& field) {
   PointCloud3f out;
   auto points = DecodePoints(cloud.xyz_f32le(), field + ".xyz_f32le");
@@ -120,6 +141,22 @@ absl::StatusOr<PointCloud3f> FromProto(const v1::PointCloud& cloud, const std::s
     }
     out.normals = std::move(*normals);
   }
+  if (!cloud.confidence_f32le().empty()) {
+    auto confidence = DecodeFloats(cloud.confidence_f32le(), field + ".confidence_f32le");
+    if (!confidence.ok()) return confidence.status();
+    if (confidence->size() != out.points_m.size()) {
+      return absl::InvalidArgumentError(absl::StrCat(field, ".confidence_f32le: ", confidence->size(),
+                                                     " values for ", out.points_m.size(), " points"));
+    }
+    for (std::size_t i = 0; i < confidence->size(); ++i) {
+      const float c = (*confidence)[i];
+      if (!(c >= 0.0f && c <= 1.0f)) {
+        return absl::InvalidArgumentError(
+            absl::StrCat(field, ".confidence_f32le: value ", i, " is ", c, ", not in [0, 1]"));
+      }
+    }
+    out.confidence = std::move(*confidence);
+  }
   return out;
 }
 
@@ -127,6 +164,7 @@ v1::PointCloud ToProto(const PointCloud3f& cloud) {
   v1::PointCloud out;
   out.set_xyz_f32le(EncodePoints(cloud.points_m));
   if (!cloud.normals.empty()) out.set_normals_f32le(EncodePoints(cloud.normals));
+  if (!cloud.confidence.empty()) out.set_confidence_f32le(EncodeFloats(cloud.confidence));
   return out;
 }
 

@@ -27,9 +27,14 @@ v1::Bounds ToProto(const Bounds3d& b);
 absl::StatusOr<std::vector<Eigen::Vector3f>> DecodePoints(const std::string& bytes,
                                                           const std::string& field = "points");
 std::string EncodePoints(const std::vector<Eigen::Vector3f>& points);
+// Packed float32 scalars (PointCloud.confidence_f32le). Decoding fails with
+// INVALID_ARGUMENT naming `field` when the length is not a multiple of 4.
+absl::StatusOr<std::vector<float>> DecodeFloats(const std::string& bytes, const std::string& field);
+std::string EncodeFloats(const std::vector<float>& values);
 
-// Whole cloud, with normals when present. Fails like DecodePoints, and when
-// the normals' count differs from the points'.
+// Whole cloud, with normals and confidences when present. Fails like
+// DecodePoints, and when the normals' or confidences' count differs from the
+// points', or a confidence is outside [0, 1].
 absl::StatusOr<PointCloud3f> FromProto(const v1::PointCloud& cloud,
                                        const std::string& field = "cloud");
 v1::PointCloud ToProto(const PointCloud3f& cloud);

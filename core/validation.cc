@@ -144,6 +144,19 @@ absl::Status ValidatePointCloud(const v1::PointCloud& cloud, const std::string& 
       }
     }
   }
+  if (!cloud.confidence_f32le().empty()) {
+    const std::string cf = Sub(field, "confidence_f32le");
+    if (cloud.confidence_f32le().size() != n * sizeof(float)) {
+      return Invalid(cf, absl::StrCat(cloud.confidence_f32le().size(), " bytes, expected ", n * sizeof(float),
+                                      " (one float32 per point)"));
+    }
+    auto confidence = DecodeFloats(cloud.confidence_f32le(), cf);
+    if (!confidence.ok()) return confidence.status();
+    for (std::size_t i = 0; i < confidence->size(); ++i) {
+      const float c = (*confidence)[i];
+      if (!(c >= 0.0f && c <= 1.0f)) return Invalid(cf, absl::StrCat("value ", i, " is ", c, ", not in [0, 1]"));
+    }
+  }
   return absl::OkStatus();
 }
 
@@ -260,6 +273,9 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
   if (p.has_known_free_radius_m()) {
     RETURN_IF_ERROR(ValidateInRange(p.known_free_radius_m(), 0.0, kMaxParamDistance_m, Sub(field, "known_free_radius_m")));
   }
+  if (p.has_min_prediction_confidence()) {
+    RETURN_IF_ERROR(ValidateInRange(p.min_prediction_confidence(), 0.0, 1.0, Sub(field, "min_prediction_confidence")));
+  }
   if (p.has_atsp_time_budget_ms()) {
     RETURN_IF_ERROR(ValidatePositive(p.atsp_time_budget_ms(), Sub(field, "atsp_time_budget_ms")));
   }
@@ -352,6 +368,9 @@ absl::Status ValidatePlanRequest(const v1::PlanRequest& request, const RequestLi
     RETURN_IF_ERROR(ValidatePointCloud(request.predicted_surface(), "predicted_surface", {1, limits.max_points}));
   } else if (request.predicted_surface().xyz_f32le().empty() && !request.predicted_surface().normals_f32le().empty()) {
     return Invalid("predicted_surface.normals_f32le", "given without points");
+  } else if (request.predicted_surface().xyz_f32le().empty() &&
+             !request.predicted_surface().confidence_f32le().empty()) {
+    return Invalid("predicted_surface.confidence_f32le", "given without points");
   }
   if (!request.has_pose()) return Invalid("pose", "is required");
   RETURN_IF_ERROR(ValidatePose(request.pose(), "pose"));

@@ -158,12 +158,33 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
   // Normals only when there is one per point (PointCloud3f's invariant; a
   // cloud that breaks it keeps its points, never reads past its normals).
   const bool normals = cloud.has_normals() && cloud.normals.size() == cloud.size();
+  const bool confidence = cloud.has_confidence() && cloud.confidence.size() == cloud.size();
   if (normals) out.normals.reserve(cloud.size());
+  if (confidence) out.confidence.reserve(cloud.size());
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     const Eigen::Vector3f& p = cloud.points_m[i];
     if ((p.array() < lo.array()).any() || (p.array() >= hi.array()).any()) continue;
     out.points_m.push_back(p);
     if (normals) out.normals.push_back(cloud.normals[i]);
+    if (confidence) out.confidence.push_back(cloud.confidence[i]);
+  }
+  *dropped = static_cast<int64_t>(cloud.size() - out.size());
+  return out;
+}
+
+// The points of M_P at least `min_confidence` confident
+// (PlannerParams.min_prediction_confidence): what a plan asks to cover. A
+// cloud without confidences, or min_confidence 0, is kept whole.
+PointCloud3f Confident(const PointCloud3f& cloud, double min_confidence, int64_t* dropped) {
+  *dropped = 0;
+  if (min_confidence <= 0.0 || cloud.confidence.size() != cloud.size()) return cloud;
+  PointCloud3f out;
+  const bool normals = cloud.has_normals() && cloud.normals.size() == cloud.size();
+  for (std::size_t i = 0; i < cloud.size(); ++i) {
+    if (cloud.confidence[i] < min_confidence) continue;
+    out.points_m.push_back(cloud.points_m[i]);
+    if (normals) out.normals.push_back(cloud.normals[i]);
+    out.confidence.push_back(cloud.confidence[i]);
   }
   *dropped = static_cast<int64_t>(cloud.size() - out.size());
   return out;
@@ -703,7 +724,7 @@ class HierarchicalPlanner final : public Planner {
     InternalSpaceOptions internal_options;
     internal_options.clearance_m = config.safety_margin_m();
     std::vector<Eigen::Vector3f> credible;
-    int64_t seen_free = 0;
+    int64_t seen_free = 0, unconfident = 0;
     const InternalSpace* cached_internal = nullptr;
     std::optional<absl::StatusOr<InternalSpace>> built_internal;
     const auto build_internal = [&] {
@@ -724,7 +745,9 @@ class HierarchicalPlanner final : public Planner {
       uncovered = ExtractObservedUncovered(*map, occupied, uncovered_options, &state.occupied_counts());
     };
     const auto extract_predicted = [&] {
-      uncovered_predicted = ExtractPredictedUncovered(*map, explore ? PointCloud3f() : predicted, uncovered_options);
+      uncovered_predicted = ExtractPredictedUncovered(
+          *map, explore ? PointCloud3f() : Confident(predicted, p.min_prediction_confidence(), &unconfident),
+          uncovered_options);
     };
     // The frontier, S_I and the two parts of the surface are independent
     // reads of the map and M_P, each into its own result. With more threads
@@ -1370,6 +1393,9 @@ class HierarchicalPlanner final : public Planner {
                                           " predicted points hidden behind the map's surface and ",
                                           uncovered.unviewable_points, " facing the ground left out",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
+                                          unconfident > 0 ? absl::StrCat(", ", unconfident, " predicted points below ",
+                                                                         p.min_prediction_confidence(), " confidence")
+                                                          : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints",
                                           set_cover ? absl::StrCat(" (", cover.views.size(), " by set cover",

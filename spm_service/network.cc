@@ -59,6 +59,14 @@ absl::Status NetworkOptions::Validate() const {
   if (!(fold_seed_radius > 0.0 && fold_seed_radius <= 1.0)) {
     return absl::InvalidArgumentError(absl::StrCat("fold_seed_radius must be in (0, 1], got ", fold_seed_radius));
   }
+  if (confidence_hidden != 0) {
+    absl::Status s = width("confidence_hidden", confidence_hidden, false);
+    if (!s.ok()) return absl::InvalidArgumentError(absl::StrCat(s.message(), " (or 0: no confidence head)"));
+  }
+  if (!(confidence_distance_m > 0.0 && confidence_distance_m <= 10.0)) {
+    return absl::InvalidArgumentError(
+        absl::StrCat("confidence_distance_m must be in (0, 10], got ", confidence_distance_m));
+  }
   return absl::OkStatus();
 }
 
@@ -134,6 +142,29 @@ CompletionNetImpl::CompletionNetImpl(const NetworkOptions& options)
   fold_point_ = register_module("fold_point", nn::Linear(nn::LinearOptions(5, fh).bias(false)));
   fold2_ = register_module("fold2", nn::Linear(fh, fh));
   fold3_ = register_module("fold3", nn::Linear(fh, 3));
+  if (options.confidence_hidden > 0) {
+    const int pillar_in = options.architecture == Architecture::kSpm ? options.point_width : 0;
+    conf1_ = register_module("conf1", nn::Linear(fh + 3 + pillar_in, options.confidence_hidden));
+    conf2_ = register_module("conf2", nn::Linear(options.confidence_hidden, 1));
+  }
+}
+
+torch::Tensor CompletionNetImpl::ConfidenceLogit(const ForwardOutput& out) {
+  TORCH_CHECK(conf1_, "the network has no confidence head");
+  std::vector<torch::Tensor> inputs = {out.fold_features, out.fine_n};
+  if (out.pillar_features.defined()) {
+    const torch::Tensor index = PillarIndex(out.fine_n, nullptr);  // (B, Nf)
+    const int64_t width = out.pillar_features.size(2);
+    inputs.push_back(out.pillar_features.gather(1, index.unsqueeze(2).expand({index.size(0), index.size(1), width})));
+  }
+  return conf2_(torch::relu(conf1_(torch::cat(inputs, 2)))).squeeze(2);
+}
+
+std::vector<torch::Tensor> CompletionNetImpl::ConfidenceParameters() const {
+  if (!conf1_) return {};
+  std::vector<torch::Tensor> params = conf1_->parameters();
+  for (const torch::Tensor& p : conf2_->parameters()) params.push_back(p);
+  return params;
 }
 
 torch::Tensor CompletionNetImpl::ScaleHeader(const torch::Tensor& centred_m, torch::Tensor* extent_m) {
@@ -147,15 +178,22 @@ torch::Tensor CompletionNetImpl::ScaleHeader(const torch::Tensor& centred_m, tor
   return std::get<0>(extent_m->max(1));                                 // s_t, Eq. (2)
 }
 
-torch::Tensor CompletionNetImpl::SpmGlobalFeature(const torch::Tensor& points_n) {
+torch::Tensor CompletionNetImpl::PillarIndex(const torch::Tensor& points_n, torch::Tensor* centre) const {
+  const int64_t grid = options_.pillar_grid;
+  const torch::Tensor xy = points_n.index({Slice(), Slice(), Slice(0, 2)});
+  const torch::Tensor cell = ((xy + 1.0) * (0.5 * grid)).floor().clamp(0, grid - 1);  // (B, N, 2)
+  if (centre != nullptr) *centre = (cell + 0.5) * (2.0 / grid) - 1.0;
+  return (cell.select(2, 1) * grid + cell.select(2, 0)).to(torch::kLong);  // (B, N)
+}
+
+torch::Tensor CompletionNetImpl::SpmGlobalFeature(const torch::Tensor& points_n, torch::Tensor* pillar_features) {
   const int64_t batch = points_n.size(0), n = points_n.size(1);
   const int64_t grid = options_.pillar_grid;
   const int64_t pw = options_.point_width;
   // Pillar of each point over [-1, 1]^2 (border pillars take the outside).
   const torch::Tensor xy = points_n.index({Slice(), Slice(), Slice(0, 2)});
-  const torch::Tensor cell = ((xy + 1.0) * (0.5 * grid)).floor().clamp(0, grid - 1);  // (B, N, 2)
-  const torch::Tensor centre = (cell + 0.5) * (2.0 / grid) - 1.0;
-  const torch::Tensor index = (cell.select(2, 1) * grid + cell.select(2, 0)).to(torch::kLong);  // (B, N)
+  torch::Tensor centre;
+  const torch::Tensor index = PillarIndex(points_n, &centre);
   // Shared per-point MLP on (x, y, z, x - x_pillar, y - y_pillar).
   const torch::Tensor features =
       torch::relu(p2_(torch::relu(p1_(torch::cat({points_n, xy - centre}, 2)))));  // (B, N, pw), >= 0
@@ -163,6 +201,7 @@ torch::Tensor CompletionNetImpl::SpmGlobalFeature(const torch::Tensor& points_n)
   torch::Tensor pillars = torch::zeros({batch, grid * grid, pw}, features.options());
   pillars = pillars.scatter_reduce(1, index.unsqueeze(2).expand({batch, n, pw}), features, "amax",
                                    /*include_self=*/true);
+  *pillar_features = pillars;
   torch::Tensor image = pillars.view({batch, grid, grid, pw}).permute({0, 3, 1, 2}).contiguous();
   image = torch::relu(c1b_(torch::relu(c1a_(image))));
   image = torch::relu(c2b_(torch::relu(c2a_(image))));
@@ -178,7 +217,7 @@ torch::Tensor CompletionNetImpl::PcnGlobalFeature(const torch::Tensor& points_n)
 }
 
 torch::Tensor CompletionNetImpl::Decode(const torch::Tensor& global, int64_t fine_points, bool random_seeds,
-                                        torch::Tensor* coarse_n) {
+                                        torch::Tensor* coarse_n, torch::Tensor* fold_features) {
   const int64_t batch = global.size(0);
   torch::Tensor hidden = torch::relu(d1_(global));
   if (d2_) hidden = torch::relu(d2_(hidden));
@@ -197,8 +236,9 @@ torch::Tensor CompletionNetImpl::Decode(const torch::Tensor& global, int64_t fin
   }
   const torch::Tensor centres = coarse_n->unsqueeze(2).expand({batch, coarse_points_, up, 3});
   torch::Tensor f = fold_point_(torch::cat({seeds, centres}, 3)) + fold_global_(global).view({batch, 1, 1, -1});
-  f = fold3_(torch::relu(fold2_(torch::relu(f))));
-  return (centres + f).reshape({batch, fine_points, 3});
+  const torch::Tensor hidden2 = torch::relu(fold2_(torch::relu(f)));
+  if (fold_features != nullptr) *fold_features = hidden2.reshape({batch, fine_points, -1});
+  return (centres + fold3_(hidden2)).reshape({batch, fine_points, 3});
 }
 
 ForwardOutput CompletionNetImpl::Forward(const torch::Tensor& points_m, int64_t fine_points, bool random_seeds) {
@@ -210,9 +250,11 @@ ForwardOutput CompletionNetImpl::Forward(const torch::Tensor& points_m, int64_t 
   const torch::Tensor centred_m = points_m - out.centroid_m.unsqueeze(1);  // T_p, Eq. (1)
   out.scale_m = ScaleHeader(centred_m, &out.extent_m).detach().clamp_min(kMinScaleM);
   const torch::Tensor points_n = centred_m / out.scale_m.view({-1, 1, 1});
-  const torch::Tensor global = options_.architecture == Architecture::kSpm ? SpmGlobalFeature(points_n)
-                                                                           : PcnGlobalFeature(points_n);
-  out.fine_n = Decode(global, fine_points, random_seeds, &out.coarse_n);
+  const torch::Tensor global = options_.architecture == Architecture::kSpm
+                                   ? SpmGlobalFeature(points_n, &out.pillar_features)
+                                   : PcnGlobalFeature(points_n);
+  out.fine_n = Decode(global, fine_points, random_seeds, &out.coarse_n, &out.fold_features);
+  if (conf1_) out.confidence_logit = ConfidenceLogit(out);
   return out;
 }
 
@@ -238,6 +280,10 @@ uint64_t CompletionNetImpl::ForwardMacs(int64_t n, int64_t fine) const {
     fh = 512;
   }
   macs += global_in * fh + fine * (5 * fh + fh * fh + fh * 3);
+  if (options_.confidence_hidden > 0) {
+    const int64_t in = fh + 3 + (options_.architecture == Architecture::kSpm ? options_.point_width : 0);
+    macs += fine * (in * options_.confidence_hidden + options_.confidence_hidden);
+  }
   return macs;
 }
 
@@ -280,6 +326,28 @@ struct Network::Impl {
 
 namespace internal {
 CompletionNet& TorchModule(Network& network) { return network.impl().net; }
+
+absl::StatusOr<std::unique_ptr<Network>> WithConfidenceHead(const Network& base, int hidden, double distance_m,
+                                                            uint64_t seed) {
+  if (hidden <= 0) return absl::InvalidArgumentError(absl::StrCat("confidence_hidden must be positive, got ", hidden));
+  NetworkOptions options = base.options();
+  options.confidence_hidden = hidden;
+  options.confidence_distance_m = distance_m;
+  auto network = Network::Create(options, seed);
+  if (!network.ok()) return network.status();
+  torch::NoGradGuard no_grad;
+  const auto from = base.impl().net->named_parameters();
+  for (auto& item : (*network)->impl().net->named_parameters()) {
+    if (item.key().rfind("conf", 0) == 0) continue;  // the new head
+    const torch::Tensor* source = from.find(item.key());
+    if (source == nullptr || source->sizes() != item.value().sizes()) {
+      return absl::InternalError(absl::StrCat("parameter ", item.key(), " does not carry over"));
+    }
+    item.value().copy_(source->to(torch::kCPU));
+  }
+  (*network)->impl().metadata = base.metadata();
+  return network;
+}
 }  // namespace internal
 
 Network::Network(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -373,6 +441,8 @@ absl::StatusOr<std::vector<CompletionResult>> Network::Predict(const std::vector
     const torch::Tensor extent = out.extent_m.to(torch::kCPU).contiguous();
     const torch::Tensor c = out.centroid_m.to(torch::kCPU).contiguous();
     const torch::Tensor scales = out.scale_m.to(torch::kCPU).contiguous();
+    torch::Tensor confidence;
+    if (out.confidence_logit.defined()) confidence = torch::sigmoid(out.confidence_logit).to(torch::kCPU).contiguous();
     std::vector<CompletionResult> results(batch.size());
     for (std::size_t b = 0; b < batch.size(); ++b) {
       CompletionResult& r = results[b];
@@ -389,6 +459,11 @@ absl::StatusOr<std::vector<CompletionResult>> Network::Predict(const std::vector
       r.extent_m = Eigen::Vector3d(e[0], e[1], e[2]);
       r.centroid_m = Eigen::Vector3d(cc[0], cc[1], cc[2]);
       r.scale_m = scales.data_ptr<float>()[b];
+      if (confidence.defined()) {
+        const int64_t m = confidence.size(1);
+        const float* src = confidence.data_ptr<float>() + b * m;
+        r.confidence.assign(src, src + m);
+      }
     }
     return results;
   } catch (const c10::Error& e) {
@@ -408,8 +483,13 @@ PointCloud3f PredictedSurface(const PointCloud3f& input_m, const CompletionResul
   out.points_m.reserve(input_m.size() + result.fine_m.size());
   out.points_m = input_m.points_m;
   out.points_m.insert(out.points_m.end(), result.fine_m.points_m.begin(), result.fine_m.points_m.end());
+  if (result.confidence.size() == result.fine_m.size() && !result.confidence.empty()) {
+    out.confidence.assign(input_m.size(), 1.0f);  // observed
+    out.confidence.insert(out.confidence.end(), result.confidence.begin(), result.confidence.end());
+  }
   return out;
 }
+
 
 // --- Weights file -------------------------------------------------------------------------------------------
 //
@@ -499,7 +579,13 @@ absl::Status Network::Save(const std::string& path, const WeightsMetadata& metad
   NetworkOptions o = impl_->options;
   std::string header = absl::StrCat("architecture=", ArchitectureName(o.architecture), "\n");
   for (auto& [key, value] : IntFields(&o)) absl::StrAppend(&header, key, "=", *value, "\n");
-  absl::StrAppend(&header, "fold_seed_radius=", o.fold_seed_radius, "\n", "parameters=", ParameterCount(), "\n",
+  absl::StrAppend(&header, "fold_seed_radius=", o.fold_seed_radius, "\n");
+  // Written only with a head, so files without one stay byte-identical.
+  if (o.confidence_hidden > 0) {
+    absl::StrAppend(&header, "confidence_hidden=", o.confidence_hidden, "\n", "confidence_distance_m=",
+                    o.confidence_distance_m, "\n");
+  }
+  absl::StrAppend(&header, "parameters=", ParameterCount(), "\n",
                   "model_id=", Escape(metadata.model_id), "\n", "model_version=", Escape(metadata.model_version),
                   "\n", "notes=", Escape(metadata.notes), "\n");
   std::string file(kMagic, sizeof(kMagic));
@@ -566,6 +652,11 @@ absl::StatusOr<std::unique_ptr<Network>> Network::Load(const std::string& path, 
   if (!absl::SimpleAtod(kv["fold_seed_radius"], &options.fold_seed_radius) ||
       !absl::SimpleAtoi(kv["parameters"], &parameters)) {
     return absl::DataLossError(absl::StrCat(where, "missing fold_seed_radius or parameters"));
+  }
+  // Optional (files without a confidence head do not have them).
+  if (kv.count("confidence_hidden") && (!absl::SimpleAtoi(kv["confidence_hidden"], &options.confidence_hidden) ||
+                                        !absl::SimpleAtod(kv["confidence_distance_m"], &options.confidence_distance_m))) {
+    return absl::DataLossError(absl::StrCat(where, "bad confidence_hidden or confidence_distance_m"));
   }
   absl::Status valid = options.Validate();
   if (!valid.ok()) return absl::InvalidArgumentError(absl::StrCat(where, valid.message()));

@@ -66,10 +66,20 @@ struct NetworkOptions {
   // Half side of the folding seed square, normalised units: each fine point
   // is its coarse point's folding of a 2-D seed in [-r, r]^2.
   double fold_seed_radius = 0.05;
+  // Both architectures: the confidence head's hidden width, 0 for none. The
+  // head reads each fine point's folding features (after the second folding
+  // layer) and its normalised position, through one hidden layer, and gives
+  // the logit of the point lying within confidence_distance_m of the true
+  // surface (trained with a binary cross-entropy, internal/training.h).
+  int confidence_hidden = 0;
+  // What the confidence means: a fine point this near the true surface
+  // counts as right (metres; stored with the weights, read by nothing else).
+  double confidence_distance_m = 0.25;
 
   // OK, or INVALID_ARGUMENT naming the field: widths in [4, 4096] (even
   // where halved), pillar_grid a multiple of 8 in [8, 256], coarse counts in
-  // [16, 16384], seed radius in (0, 1].
+  // [16, 16384], seed radius in (0, 1], confidence_hidden 0 or in [4, 4096],
+  // confidence_distance_m in (0, 10].
   absl::Status Validate() const;
   // Coarse points of the configured architecture.
   int CoarsePoints() const;
@@ -82,6 +92,10 @@ struct CompletionResult {
   Eigen::Vector3d centroid_m = Eigen::Vector3d::Zero();  // C_C
   Eigen::Vector3d extent_m = Eigen::Vector3d::Zero();    // (x_s + dx_s, ...), half-extents about C_C
   double scale_m = 0.0;                                  // s_t (Eq. 2)
+  // One per fine point, in [0, 1]: the confidence head's probability that
+  // the point lies within NetworkOptions::confidence_distance_m of the true
+  // surface. Empty when the network has no head.
+  std::vector<float> confidence;
 };
 
 // Free-text metadata stored with the weights (model card fields).
@@ -159,7 +173,9 @@ class Network {
 // engine); not thread-safe against concurrent allocation tuning.
 void TuneAllocatorForTensors();
 
-// M_P: the input cloud followed by the fine prediction (Section IV-B).
+// M_P: the input cloud followed by the fine prediction (Section IV-B), with
+// per-point confidences when the network has a head: 1 for the input's
+// points (observed), then the fine points' (result.confidence).
 PointCloud3f PredictedSurface(const PointCloud3f& input_m, const CompletionResult& result);
 
 }  // namespace predrecon::spm

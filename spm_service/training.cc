@@ -87,6 +87,46 @@ void AccumulateMetrics(const ForwardOutput& out, const torch::Tensor& target_m, 
   sum->clouds += out.scale_m.size(0);
 }
 
+torch::Tensor ConfidenceLabels(const ForwardOutput& out, const torch::Tensor& target_m, double distance_m) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor fine_m = out.fine_n * out.scale_m.view({-1, 1, 1}) + out.centroid_m.unsqueeze(1);
+  // Small chunks: the targets are dense (all 16 384 samples), the distance block stays ~10 MB.
+  const torch::Tensor d_sq = SqDistToGathered(fine_m, target_m, NearestIndices(fine_m, target_m, 128));
+  return (d_sq < distance_m * distance_m).to(torch::kFloat);
+}
+
+torch::Tensor ConfidenceLoss(const torch::Tensor& logit, const torch::Tensor& labels) {
+  return torch::nn::functional::binary_cross_entropy_with_logits(logit, labels);
+}
+
+double RocAuc(const torch::Tensor& scores, const torch::Tensor& labels) {
+  const torch::Tensor s = scores.detach().flatten().to(torch::kCPU, torch::kDouble).contiguous();
+  const torch::Tensor l = labels.detach().flatten().to(torch::kCPU, torch::kDouble).contiguous();
+  const int64_t n = s.numel();
+  std::vector<int64_t> order(n);
+  std::iota(order.begin(), order.end(), 0);
+  const double* sv = s.data_ptr<double>();
+  const double* lv = l.data_ptr<double>();
+  std::sort(order.begin(), order.end(), [sv](int64_t a, int64_t b) { return sv[a] < sv[b]; });
+  // Mann-Whitney U: the positives' mid-ranks.
+  double positives = 0, rank_sum = 0;
+  for (int64_t i = 0; i < n;) {
+    int64_t j = i;
+    while (j < n && sv[order[j]] == sv[order[i]]) ++j;
+    const double mid_rank = 0.5 * (i + 1 + j);  // ranks i+1 .. j
+    for (int64_t k = i; k < j; ++k) {
+      if (lv[order[k]] > 0.5) {
+        positives += 1;
+        rank_sum += mid_rank;
+      }
+    }
+    i = j;
+  }
+  const double negatives = n - positives;
+  if (positives == 0 || negatives == 0) return 0.5;
+  return (rank_sum - positives * (positives + 1) / 2) / (positives * negatives);
+}
+
 torch::Tensor ResamplePoints(const std::vector<Eigen::Vector3f>& points, int64_t n, std::mt19937_64& rng) {
   std::vector<int64_t> idx(points.size());
   std::iota(idx.begin(), idx.end(), 0);

@@ -50,6 +50,8 @@ ABSL_FLAG(std::string, spm_weights, "", "SPM weights (empty: the SPM row is left
 ABSL_FLAG(std::string, pcn_weights, "", "PCN weights (empty: the PCN row is left out)");
 ABSL_FLAG(std::string, more_weights, "",
           "further networks as comma-separated LABEL=PATH (e.g. an earlier checkpoint), each a row");
+ABSL_FLAG(double, confidence_threshold, 0.5,
+          "networks with a confidence head get a second row: their predicted points at least this confident (0: none)");
 ABSL_FLAG(int, max_pairs, 0, "evaluate at most this many pairs (0: all)");
 ABSL_FLAG(int, input_points, 8192, "N_C: network inputs are resampled to this many points");
 ABSL_FLAG(int, eval_points, 8192, "M_P and the ground truth are subsampled to this many points for the metrics");
@@ -122,12 +124,14 @@ std::pair<Eigen::Vector3f, float> Frame(const std::vector<Eigen::Vector3f>& inpu
   return {c, std::max(2.0f * s, 1e-3f)};
 }
 
-// A learned method: the input resampled to N_C, the fine prediction N_C points.
-Method Learned(const std::string& name, std::shared_ptr<spm::Network> net) {
+// A learned method: the input resampled to N_C, the fine prediction N_C
+// points; with min_confidence > 0, only the predicted points the network's
+// confidence head gives at least that (the input is kept whole).
+Method Learned(const std::string& name, std::shared_ptr<spm::Network> net, double min_confidence = 0.0) {
   Method m;
   m.name = name;
   m.parameters = net->ParameterCount();
-  m.complete = [net](const PointCloud3f& input) {
+  m.complete = [net, min_confidence](const PointCloud3f& input) {
     const int n = absl::GetFlag(FLAGS_input_points);
     PointCloud3f fed;
     if (static_cast<int>(input.size()) >= n) {
@@ -143,7 +147,13 @@ Method Learned(const std::string& name, std::shared_ptr<spm::Network> net) {
       std::fprintf(stderr, "predrecon-eval-spm: %s\n", result.status().ToString().c_str());
       std::exit(1);
     }
-    return spm::PredictedSurface(input, result->front());
+    PointCloud3f surface = spm::PredictedSurface(input, result->front());
+    if (min_confidence <= 0.0 || surface.confidence.size() != surface.size()) return surface;
+    PointCloud3f kept;
+    for (std::size_t i = 0; i < surface.size(); ++i) {
+      if (surface.confidence[i] >= min_confidence) kept.points_m.push_back(surface.points_m[i]);
+    }
+    return kept;
   };
   return m;
 }
@@ -291,7 +301,12 @@ int Run() {
       std::fprintf(stderr, "predrecon-eval-spm: %s: %s\n", path.c_str(), net.status().ToString().c_str());
       return 1;
     }
-    methods.push_back(Learned(name, std::shared_ptr<spm::Network>(std::move(*net))));
+    std::shared_ptr<spm::Network> shared(std::move(*net));
+    methods.push_back(Learned(name, shared));
+    const double threshold = absl::GetFlag(FLAGS_confidence_threshold);
+    if (shared->options().confidence_hidden > 0 && threshold > 0.0) {
+      methods.push_back(Learned(absl::StrCat(name, ", confidence >= ", threshold), shared, threshold));
+    }
   }
 
   if (!absl::GetFlag(FLAGS_pictures).empty() && !absl::GetFlag(FLAGS_picture_data).empty()) {

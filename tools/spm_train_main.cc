@@ -50,6 +50,14 @@ ABSL_FLAG(double, scale_weight, 1.0, "weight of the scale header's Huber loss");
 ABSL_FLAG(double, unseen_weight, 0.0,
           "weight of the unseen part's term: the target points farther than 0.2 m from the input, to the fine "
           "prediction (0: off)");
+ABSL_FLAG(std::string, init_weights, "",
+          "start a new run from these weights instead of a fresh network (e.g. to train a confidence head on them)");
+ABSL_FLAG(int, confidence_hidden, 0,
+          "add a confidence head of this width to a network that has none (0: keep the network's own)");
+ABSL_FLAG(double, confidence_distance_m, 0.25, "a fine point this near the true surface counts as right (metres)");
+ABSL_FLAG(double, confidence_weight, 1.0, "weight of the confidence head's cross-entropy (with a head)");
+ABSL_FLAG(std::string, train, "all",
+          "all: every parameter; confidence: the confidence head only, on the frozen network's fixed-seed output");
 ABSL_FLAG(int, threads, 2, "LibTorch threads");
 ABSL_FLAG(int, log_every, 10, "steps between progress lines");
 ABSL_FLAG(std::string, model_id, "", "model id stored in the weights (default: the architecture)");
@@ -82,7 +90,13 @@ std::pair<torch::Tensor, torch::Tensor> MakeBatch(const std::vector<Pair>& pairs
   return {torch::stack(in).to(device), torch::stack(gt).to(device)};
 }
 
-internal::Metrics Validate(internal::CompletionNet& net, const std::vector<Pair>& val, torch::Device device) {
+struct ConfidenceMetrics {
+  double bce = 0.0, auc = 0.0, right = 0.0;  // means over batches; right: share of fine points labelled 1
+  int64_t batches = 0;
+};
+
+internal::Metrics Validate(internal::CompletionNet& net, const std::vector<Pair>& val, torch::Device device,
+                           ConfidenceMetrics* confidence) {
   internal::Metrics sum;
   torch::NoGradGuard no_grad;
   std::mt19937_64 rng(12345);  // the same validation clouds every epoch
@@ -93,6 +107,13 @@ internal::Metrics Validate(internal::CompletionNet& net, const std::vector<Pair>
     auto [in, gt] = MakeBatch(val, s, std::min(b, val.size() - s), order, rng, device);
     const internal::ForwardOutput out = net->Forward(in, absl::GetFlag(FLAGS_fine_points), /*random_seeds=*/false);
     internal::AccumulateMetrics(out, gt, 0.01, &sum);
+    if (out.confidence_logit.defined()) {
+      const torch::Tensor labels = internal::ConfidenceLabels(out, gt, net->options().confidence_distance_m);
+      confidence->bce += internal::ConfidenceLoss(out.confidence_logit, labels).item<double>();
+      confidence->auc += internal::RocAuc(out.confidence_logit, labels);
+      confidence->right += labels.mean().item<double>();
+      ++confidence->batches;
+    }
   }
   return sum;
 }
@@ -164,7 +185,15 @@ int Run() {
     network = std::move(*loaded);
     std::ifstream state(ckpt_state);
     state >> start_epoch >> best_cd;
-    std::printf("resuming %s after epoch %d (best val CD-L1 %.3f x1e-3)\n", out.c_str(), start_epoch, best_cd * 1e3);
+    std::printf("resuming %s after epoch %d (best val criterion %.5f)\n", out.c_str(), start_epoch, best_cd);
+  } else if (!absl::GetFlag(FLAGS_init_weights).empty()) {
+    auto loaded = spm::Network::Load(absl::GetFlag(FLAGS_init_weights), spm::ArchitectureName(*arch));
+    if (!loaded.ok()) {
+      std::fprintf(stderr, "predrecon-train-spm: --init_weights: %s\n", loaded.status().ToString().c_str());
+      return 1;
+    }
+    network = std::move(*loaded);
+    std::printf("starting from %s\n", absl::GetFlag(FLAGS_init_weights).c_str());
   } else {
     spm::NetworkOptions options;
     options.architecture = *arch;
@@ -175,13 +204,39 @@ int Run() {
     }
     network = std::move(*created);
   }
+  if (!resume && absl::GetFlag(FLAGS_confidence_hidden) > 0 && network->options().confidence_hidden == 0) {
+    auto headed = internal::WithConfidenceHead(*network, absl::GetFlag(FLAGS_confidence_hidden),
+                                               absl::GetFlag(FLAGS_confidence_distance_m), absl::GetFlag(FLAGS_seed));
+    if (!headed.ok()) {
+      std::fprintf(stderr, "predrecon-train-spm: %s\n", headed.status().ToString().c_str());
+      return 1;
+    }
+    network = std::move(*headed);
+  }
+  const std::string train_what = absl::GetFlag(FLAGS_train);
+  const bool confidence_only = train_what == "confidence";
+  if (train_what != "all" && !confidence_only) {
+    std::fprintf(stderr, "predrecon-train-spm: --train must be all or confidence, got \"%s\"\n", train_what.c_str());
+    return 2;
+  }
+  if (confidence_only && network->options().confidence_hidden == 0) {
+    std::fprintf(stderr, "predrecon-train-spm: --train=confidence needs a confidence head (--confidence_hidden)\n");
+    return 2;
+  }
   internal::CompletionNet& net = internal::TorchModule(*network);
   net->to(device);
   std::printf("%s: %llu parameters (scale header %llu), %.3f GFLOP per cloud at 8192 -> 8192\n",
               spm::ArchitectureName(*arch).c_str(), static_cast<unsigned long long>(network->ParameterCount()),
               static_cast<unsigned long long>(network->ScaleHeaderParameterCount()),
               2e-9 * network->ForwardMacs(8192, 8192));
-  torch::optim::Adam optimizer(net->parameters(), torch::optim::AdamOptions(absl::GetFlag(FLAGS_lr)));
+  torch::optim::Adam optimizer(confidence_only ? net->ConfidenceParameters() : net->parameters(),
+                               torch::optim::AdamOptions(absl::GetFlag(FLAGS_lr)));
+  const bool has_head = network->options().confidence_hidden > 0;
+  const double confidence_distance_m = network->options().confidence_distance_m;
+  if (has_head) {
+    std::printf("confidence head: %d hidden, right = within %.2f m of the truth; training %s\n",
+                network->options().confidence_hidden, confidence_distance_m, confidence_only ? "it alone" : "everything");
+  }
   if (resume && std::filesystem::exists(ckpt_optim)) torch::load(optimizer, ckpt_optim);
 
   internal::LossOptions loss_options;
@@ -204,16 +259,37 @@ int Run() {
     for (std::size_t i = 0; i < order.size(); ++i) order[i] = i;
     std::shuffle(order.begin(), order.end(), rng);
     net->train();
-    double sum_loss = 0, sum_coarse = 0, sum_fine = 0, sum_scale = 0, sum_unseen = 0;
+    double sum_loss = 0, sum_coarse = 0, sum_fine = 0, sum_scale = 0, sum_unseen = 0, sum_confidence = 0;
     int64_t n_loss = 0;
     for (std::size_t step = 0; step < steps_per_epoch; ++step) {
       const std::size_t first = step * batch;
       auto [in, gt] = MakeBatch(train, first, std::min<std::size_t>(batch, train.size() - first), order, rng, device);
-      const internal::ForwardOutput fwd = net->Forward(in, absl::GetFlag(FLAGS_fine_points), /*random_seeds=*/true);
-      const internal::LossTerms loss = internal::Loss(fwd, gt, loss_options, in);
+      internal::LossTerms loss;
+      torch::Tensor confidence_loss;
+      if (confidence_only) {
+        // The frozen network's inference output (fixed folding seeds), the head on it.
+        internal::ForwardOutput fwd;
+        {
+          torch::NoGradGuard no_grad;
+          fwd = net->Forward(in, absl::GetFlag(FLAGS_fine_points), /*random_seeds=*/false);
+        }
+        const torch::Tensor labels = internal::ConfidenceLabels(fwd, gt, confidence_distance_m);
+        confidence_loss = internal::ConfidenceLoss(net->ConfidenceLogit(fwd), labels);
+        loss.total = confidence_loss;
+        loss.coarse = loss.fine = loss.scale = loss.unseen = torch::zeros({});
+      } else {
+        const internal::ForwardOutput fwd = net->Forward(in, absl::GetFlag(FLAGS_fine_points), /*random_seeds=*/true);
+        loss = internal::Loss(fwd, gt, loss_options, in);
+        if (has_head) {
+          confidence_loss =
+              internal::ConfidenceLoss(fwd.confidence_logit, internal::ConfidenceLabels(fwd, gt, confidence_distance_m));
+          loss.total = loss.total + absl::GetFlag(FLAGS_confidence_weight) * confidence_loss;
+        }
+      }
       optimizer.zero_grad();
       loss.total.backward();
       optimizer.step();
+      if (confidence_loss.defined()) sum_confidence += confidence_loss.item<double>();
       sum_loss += loss.total.item<double>();
       sum_coarse += loss.coarse.item<double>();
       sum_fine += loss.fine.item<double>();
@@ -226,28 +302,40 @@ int Run() {
         const double per_step = elapsed / steps_done;
         const double left = per_step * ((epochs - epoch - 1) * steps_per_epoch + (steps_per_epoch - step - 1));
         std::printf(
-            "epoch %d/%d step %zu/%zu  loss %.5f (coarse %.5f fine %.5f scale %.5f unseen %.5f)  lr %.2g  %.2f s/step  "
-            "ETA %s\n",
+            "epoch %d/%d step %zu/%zu  loss %.5f (coarse %.5f fine %.5f scale %.5f unseen %.5f confidence %.5f)  "
+            "lr %.2g  %.2f s/step  ETA %s\n",
             epoch + 1, epochs, step + 1, steps_per_epoch, sum_loss / n_loss, sum_coarse / n_loss, sum_fine / n_loss,
-            sum_scale / n_loss, sum_unseen / n_loss, lr, per_step, Hms(left).c_str());
+            sum_scale / n_loss, sum_unseen / n_loss, sum_confidence / n_loss, lr, per_step, Hms(left).c_str());
         std::fflush(stdout);
-        sum_loss = sum_coarse = sum_fine = sum_scale = sum_unseen = 0;
+        sum_loss = sum_coarse = sum_fine = sum_scale = sum_unseen = sum_confidence = 0;
         n_loss = 0;
       }
     }
     net->eval();
-    const internal::Metrics m = val.empty() ? internal::Metrics{} : Validate(net, val, device);
+    ConfidenceMetrics cm;
+    const internal::Metrics m = val.empty() ? internal::Metrics{} : Validate(net, val, device, &cm);
     const double n = std::max<int64_t>(m.clouds, 1);
+    // The run's criterion: CD-L1, or the head's cross-entropy when only the head trains.
     const double cd = m.clouds > 0 ? m.cd_l1 / n : 0.0;
+    const double criterion = confidence_only ? cm.bce / std::max<int64_t>(cm.batches, 1) : cd;
+    if (cm.batches > 0) {
+      std::printf("epoch %d/%d val confidence: cross-entropy %.4f  ROC AUC %.3f  right %.1f %% of fine points\n",
+                  epoch + 1, epochs, cm.bce / cm.batches, cm.auc / cm.batches, 100.0 * cm.right / cm.batches);
+    }
     std::printf("epoch %d/%d val (%lld pairs): CD-L1 %.3f x1e-3  CD-L2 %.3f x1e-4  F@1%% %.1f %%  scale error %.1f %%\n",
                 epoch + 1, epochs, static_cast<long long>(m.clouds), cd * 1e3, m.cd_l2 / n * 1e4,
                 100.0 * m.f_score / n, 100.0 * m.scale_error / n);
     // Checkpoint: weights (CPU copy through the Network), optimiser, state.
     net->to(torch::kCPU);
     metadata.notes = absl::StrCat("epoch ", epoch + 1, "; val CD-L1 ", cd * 1e3, " x1e-3; data ", data);
+    if (cm.batches > 0) {
+      absl::StrAppend(&metadata.notes, "; confidence head (", confidence_only ? "trained alone" : "trained with the rest",
+                      ") val cross-entropy ", cm.bce / cm.batches, ", ROC AUC ", cm.auc / cm.batches);
+      if (!absl::GetFlag(FLAGS_init_weights).empty()) absl::StrAppend(&metadata.notes, "; from ", absl::GetFlag(FLAGS_init_weights));
+    }
     absl::Status saved = network->Save(ckpt_weights, metadata);
-    if (saved.ok() && m.clouds > 0 && cd < best_cd) {
-      best_cd = cd;
+    if (saved.ok() && m.clouds > 0 && criterion < best_cd) {
+      best_cd = criterion;
       saved = network->Save(out + "/best.weights", metadata);
     }
     net->to(device);
@@ -263,8 +351,8 @@ int Run() {
     std::filesystem::rename(ckpt_state + ".tmp", ckpt_state);
     std::fflush(stdout);
   }
-  std::printf("done: %s/checkpoint.weights (best: %s/best.weights, val CD-L1 %.3f x1e-3)\n", out.c_str(), out.c_str(),
-              best_cd * 1e3);
+  std::printf("done: %s/checkpoint.weights (best: %s/best.weights, val %s %.5f)\n", out.c_str(), out.c_str(),
+              confidence_only ? "confidence cross-entropy" : "CD-L1", best_cd);
   return 0;
 }
 

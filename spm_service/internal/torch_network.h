@@ -23,6 +23,11 @@ struct ForwardOutput {
   torch::Tensor scale_m;     // (B), s_t = max over axes (Eq. 2), clamped, detached
   torch::Tensor coarse_n;    // (B, Nc, 3), normalised frame (p - C_C) / s_t
   torch::Tensor fine_n;      // (B, Nf, 3), normalised frame
+  // The confidence head's inputs besides fine_n: the folding features of
+  // each fine point, and (kSpm) the pillar features of the pseudo-image.
+  torch::Tensor fold_features;    // (B, Nf, fold hidden)
+  torch::Tensor pillar_features;  // (B, grid^2, point width); kSpm only
+  torch::Tensor confidence_logit; // (B, Nf); undefined without a confidence head
 };
 
 // Both architectures in one module (only the chosen one's layers are built
@@ -36,6 +41,14 @@ class CompletionNetImpl : public torch::nn::Module {
   // of the coarse count. random_seeds: folding seeds drawn uniformly in the
   // seed square (training); otherwise a fixed stratified grid (inference).
   ForwardOutput Forward(const torch::Tensor& points_m, int64_t fine_points, bool random_seeds);
+  // The confidence head on Forward's output: (B, Nf) logits. Its input per
+  // fine point: the folding features, the normalised position and (kSpm) the
+  // features of the pillar the point falls in (empty pillars: zeros), so it
+  // knows what the input showed there. Precondition: the network has a head
+  // (options().confidence_hidden > 0).
+  torch::Tensor ConfidenceLogit(const ForwardOutput& out);
+  // The confidence head's parameters (empty without one).
+  std::vector<torch::Tensor> ConfidenceParameters() const;
 
   uint64_t ForwardMacs(int64_t input_points, int64_t fine_points) const;
   uint64_t ParameterCount() const;
@@ -44,9 +57,13 @@ class CompletionNetImpl : public torch::nn::Module {
 
  private:
   torch::Tensor ScaleHeader(const torch::Tensor& centred_m, torch::Tensor* extent_m);
-  torch::Tensor SpmGlobalFeature(const torch::Tensor& points_n);
+  torch::Tensor SpmGlobalFeature(const torch::Tensor& points_n, torch::Tensor* pillar_features);
+  // Pillar index of normalised points (B, N, 3) over [-1, 1]^2 (border pillars
+  // take the outside): (B, N) long; `centre` (optional) the pillar centres.
+  torch::Tensor PillarIndex(const torch::Tensor& points_n, torch::Tensor* centre) const;
   torch::Tensor PcnGlobalFeature(const torch::Tensor& points_n);
-  torch::Tensor Decode(const torch::Tensor& global, int64_t fine_points, bool random_seeds, torch::Tensor* coarse_n);
+  torch::Tensor Decode(const torch::Tensor& global, int64_t fine_points, bool random_seeds, torch::Tensor* coarse_n,
+                       torch::Tensor* fold_features);
 
   NetworkOptions options_;
   int64_t coarse_points_ = 0;
@@ -62,11 +79,19 @@ class CompletionNetImpl : public torch::nn::Module {
   // Decoders (both): coarse MLP, folding.
   torch::nn::Linear d1_{nullptr}, d2_{nullptr}, d3_{nullptr};
   torch::nn::Linear fold_global_{nullptr}, fold_point_{nullptr}, fold2_{nullptr}, fold3_{nullptr};
+  // Confidence head (optional).
+  torch::nn::Linear conf1_{nullptr}, conf2_{nullptr};
 };
 TORCH_MODULE(CompletionNet);
 
 // The module inside a Network (the same parameters: training updates them).
 CompletionNet& TorchModule(Network& network);
+
+// A copy of `base` with a freshly initialised confidence head of `hidden`
+// units (deterministic from `seed`) and every other parameter as in base
+// (replacing a head base has). Errors: INVALID_ARGUMENT for a bad width.
+absl::StatusOr<std::unique_ptr<Network>> WithConfidenceHead(const Network& base, int hidden, double distance_m,
+                                                            uint64_t seed);
 
 // (B, N, 3) float tensor of equally sized clouds. Precondition: all have
 // clouds[0]->size() points.

@@ -69,6 +69,19 @@ struct Metrics {
 // one unit, so F-score@1% uses threshold 0.01.
 void AccumulateMetrics(const ForwardOutput& out, const torch::Tensor& target_m, double threshold, Metrics* sum);
 
+// The confidence head's targets: 1 for each fine point (B, Nf) within
+// distance_m of the target cloud target_m (B, M, 3, world frame), else 0.
+// No gradient.
+torch::Tensor ConfidenceLabels(const ForwardOutput& out, const torch::Tensor& target_m, double distance_m);
+// Mean binary cross-entropy of out.confidence_logit against labels (B, Nf).
+torch::Tensor ConfidenceLoss(const torch::Tensor& logit, const torch::Tensor& labels);
+
+// How well confidences rank the points: the area under the ROC curve of
+// scores (any shape) against 0/1 labels (the probability that a random
+// right point scores above a random wrong one; ties count half). 0.5 when
+// one class is empty.
+double RocAuc(const torch::Tensor& scores, const torch::Tensor& labels);
+
 // Exactly n points of `points` as an (n, 3) float tensor: a random subset
 // without replacement when there are enough, else all of them plus random
 // repeats (in random order either way).

@@ -67,6 +67,25 @@ TEST(ProtoConvertTest, NormalsRoundTrip) {
   EXPECT_EQ(back->normals, cloud.normals);
 }
 
+TEST(ProtoConvertTest, ConfidencesRoundTripAndAreChecked) {
+  PointCloud3f cloud;
+  cloud.points_m = {{1, 2, 3}, {4, 5, 6}};
+  cloud.confidence = {0.25f, 1.0f};
+  const v1::PointCloud wire = ToProto(cloud);
+  EXPECT_EQ(wire.confidence_f32le().size(), 8u);
+  auto back = FromProto(wire);
+  ASSERT_TRUE(back.ok()) << back.status();
+  EXPECT_EQ(back->confidence, cloud.confidence);
+  EXPECT_TRUE(ToProto(PointCloud3f{cloud.points_m, {}, {}}).confidence_f32le().empty());
+  v1::PointCloud bad = wire;
+  bad.set_confidence_f32le(EncodeFloats({0.5f}));
+  EXPECT_THAT(FromProto(bad, "c").status().message(), HasSubstr("c.confidence_f32le: 1 values for 2 points"));
+  bad.set_confidence_f32le(EncodeFloats({0.5f, -0.1f}));
+  EXPECT_THAT(FromProto(bad, "c").status().message(), HasSubstr("not in [0, 1]"));
+  bad.set_confidence_f32le(std::string(7, '\0'));
+  EXPECT_THAT(FromProto(bad, "c").status().message(), HasSubstr("multiple of 4"));
+}
+
 TEST(ProtoConvertTest, RejectsLengthNotMultipleOf12) {
   v1::PointCloud wire;
   wire.set_xyz_f32le(std::string(13, '\0'));

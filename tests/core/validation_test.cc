@@ -189,6 +189,23 @@ TEST(ValidationTest, NormalsMustBeUnitAndOnePerPoint) {
   ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.normals_f32le");
 }
 
+TEST(ValidationTest, ConfidencesInUnitRangeAndOnePerPoint) {
+  auto r = ValidPlanRequest();
+  const std::size_t n = PointCount(r.predicted_surface());
+  ASSERT_GT(n, 0u);
+  r.mutable_predicted_surface()->set_confidence_f32le(EncodeFloats(std::vector<float>(n, 0.5f)));
+  EXPECT_TRUE(ValidatePlanRequest(r).ok()) << ValidatePlanRequest(r);
+  SetFloat(r.mutable_predicted_surface()->mutable_confidence_f32le(), n - 1, 1.5f);
+  ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.confidence_f32le");
+  SetFloat(r.mutable_predicted_surface()->mutable_confidence_f32le(), n - 1, std::nanf(""));
+  ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.confidence_f32le");
+  r.mutable_predicted_surface()->mutable_confidence_f32le()->resize(4 * (n - 1));
+  ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.confidence_f32le");
+  r.mutable_predicted_surface()->clear_xyz_f32le();
+  r.mutable_predicted_surface()->clear_normals_f32le();
+  ExpectInvalid(ValidatePlanRequest(r), "predicted_surface.confidence_f32le");
+}
+
 TEST(ValidationTest, EmptyAndOversizedClouds) {
   auto r = ValidPredictRequest();
   r.mutable_partial_surface()->clear_xyz_f32le();
@@ -327,6 +344,11 @@ TEST(ValidationTest, ParamOverridesInRange) {
   r = ValidPlanRequest();
   r.mutable_params()->set_max_global_clusters(0);
   ExpectInvalid(ValidatePlanRequest(r), "params.max_global_clusters");
+  r = ValidPlanRequest();
+  r.mutable_params()->set_min_prediction_confidence(0.5);
+  EXPECT_TRUE(ValidatePlanRequest(r).ok());
+  r.mutable_params()->set_min_prediction_confidence(1.5);
+  ExpectInvalid(ValidatePlanRequest(r), "params.min_prediction_confidence");
 }
 
 TEST(ValidationTest, RequiredPoseAndDirection) {

@@ -12,6 +12,7 @@
 #include <google/protobuf/util/message_differencer.h>
 #include <gtest/gtest.h>
 
+#include "absl/strings/str_cat.h"
 #include "core/depth_integrator.h"
 #include "core/mission_config.h"
 #include "core/proto_convert.h"
@@ -212,6 +213,33 @@ TEST_F(HierarchicalPlannerTest, PredictedPointsOutsideTheMapAreIgnored) {
     EXPECT_EQ(plan->status(), reference->status());
     ASSERT_GT(plan->global_viewpoints_size(), 0);
   }
+}
+
+// PlannerParams.min_prediction_confidence: predicted points less confident
+// than it are not asked for (the roof here), the plan says how many; without
+// the parameter, or with confidences at 1, the plan is the plain one.
+TEST_F(HierarchicalPlannerTest, UnconfidentPredictedPointsAreNotAskedFor) {
+  auto planner = UncachedPlanner();
+  auto reference = planner->Plan(input_, Budget(60));
+  ASSERT_TRUE(reference.ok()) << reference.status();
+  PlanInput in = input_;
+  const float roof_z = 3.0f;
+  int roof = 0;
+  for (const Eigen::Vector3f& p : in.predicted_surface.points_m) {
+    in.predicted_surface.confidence.push_back(p.z() > roof_z ? 0.2f : 0.9f);
+    roof += p.z() > roof_z;
+  }
+  ASSERT_GT(roof, 100);
+  auto plain = planner->Plan(in, Budget(60));  // confidences, no threshold
+  ASSERT_TRUE(plain.ok()) << plain.status();
+  EXPECT_EQ(plain->uncovered().predicted_points(), reference->uncovered().predicted_points());
+  in.params.set_min_prediction_confidence(0.5);
+  auto plan = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(plan.ok()) << plan.status();
+  EXPECT_THAT(plan->message(), ::testing::HasSubstr(absl::StrCat(roof, " predicted points below 0.5 confidence")));
+  EXPECT_LT(plan->uncovered().predicted_points(), reference->uncovered().predicted_points());
+  EXPECT_GT(plan->uncovered().predicted_points(), 0u);  // the walls are still asked for
+  ASSERT_GT(plan->global_viewpoints_size(), 0);
 }
 
 // Each plan says how the per-drone cache served it (PlannerTimings.map_cache,

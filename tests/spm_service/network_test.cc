@@ -347,6 +347,119 @@ TEST_F(WeightsTest, RoundTripGivesIdenticalOutputs) {
   }
 }
 
+// The confidence head: one probability per fine point, the rest of the
+// network untouched by adding it, saved and loaded with the weights.
+TEST_F(WeightsTest, ConfidenceHeadKeepsThePredictionAndRoundTrips) {
+  for (Architecture arch : {Architecture::kSpm, Architecture::kPcn}) {
+    auto base = MakeNet(arch, 5);
+    auto headed = internal::WithConfidenceHead(*base, 16, 0.4, 9);
+    ASSERT_TRUE(headed.ok()) << headed.status();
+    EXPECT_EQ((*headed)->options().confidence_hidden, 16);
+    EXPECT_GT((*headed)->ParameterCount(), base->ParameterCount());
+    const PointCloud3f a = BoxSurface({8, 6, 5}, 200, 3, 0.0f);
+    auto x = base->Predict({&a}, 128), y = (*headed)->Predict({&a}, 128);
+    ASSERT_TRUE(x.ok() && y.ok());
+    EXPECT_TRUE((*x)[0].confidence.empty());
+    ASSERT_EQ((*y)[0].confidence.size(), 128u);
+    for (std::size_t i = 0; i < 128; ++i) {
+      EXPECT_EQ((*x)[0].fine_m.points_m[i], (*y)[0].fine_m.points_m[i]);
+      EXPECT_GE((*y)[0].confidence[i], 0.0f);
+      EXPECT_LE((*y)[0].confidence[i], 1.0f);
+    }
+    // M_P carries the confidences: 1 for the input, the head's for the rest.
+    const PointCloud3f surface = PredictedSurface(a, (*y)[0]);
+    ASSERT_EQ(surface.confidence.size(), surface.size());
+    EXPECT_EQ(surface.confidence.front(), 1.0f);
+    EXPECT_EQ(surface.confidence.back(), (*y)[0].confidence.back());
+    EXPECT_TRUE(PredictedSurface(a, (*x)[0]).confidence.empty());
+
+    const std::string path = Path("conf_" + ArchitectureName(arch));
+    ASSERT_TRUE((*headed)->Save(path).ok());
+    auto loaded = Network::Load(path);
+    ASSERT_TRUE(loaded.ok()) << loaded.status();
+    EXPECT_EQ((*loaded)->options().confidence_hidden, 16);
+    EXPECT_DOUBLE_EQ((*loaded)->options().confidence_distance_m, 0.4);
+    auto z = (*loaded)->Predict({&a}, 128);
+    ASSERT_TRUE(z.ok());
+    EXPECT_EQ((*z)[0].confidence, (*y)[0].confidence);
+    std::filesystem::remove(path);
+  }
+  NetworkOptions bad = SmallOptions(Architecture::kSpm);
+  bad.confidence_hidden = 2;
+  EXPECT_NE(bad.Validate().message().find("confidence_hidden"), std::string::npos);
+  bad.confidence_hidden = 0;
+  bad.confidence_distance_m = 0.0;
+  EXPECT_NE(bad.Validate().message().find("confidence_distance_m"), std::string::npos);
+}
+
+TEST(TrainingTest, RocAucRanksAndCountsTiesHalf) {
+  const torch::Tensor labels = torch::tensor({0.f, 0.f, 1.f, 1.f});
+  EXPECT_DOUBLE_EQ(internal::RocAuc(torch::tensor({0.1f, 0.2f, 0.8f, 0.9f}), labels), 1.0);
+  EXPECT_DOUBLE_EQ(internal::RocAuc(torch::tensor({0.9f, 0.8f, 0.2f, 0.1f}), labels), 0.0);
+  EXPECT_DOUBLE_EQ(internal::RocAuc(torch::tensor({0.5f, 0.5f, 0.5f, 0.5f}), labels), 0.5);
+  // One positive above both negatives, one tied with one of them: (1 + 0.75) / 2.
+  EXPECT_DOUBLE_EQ(internal::RocAuc(torch::tensor({0.1f, 0.5f, 0.5f, 0.9f}), labels), 0.875);
+  EXPECT_DOUBLE_EQ(internal::RocAuc(torch::tensor({0.1f, 0.2f}), torch::tensor({1.f, 1.f})), 0.5);
+}
+
+// Labels: a fine point within the distance of the target is right. Then the
+// head alone, trained on a frozen network whose prediction is partly right
+// (the seen side) and partly wrong, learns to rank them: its ROC AUC on the
+// training clouds rises well above chance.
+TEST(TrainingTest, ConfidenceHeadLearnsWhichPredictedPointsAreRight) {
+  torch::set_num_threads(1);
+  internal::ForwardOutput fake;
+  fake.centroid_m = torch::zeros({1, 3});
+  fake.scale_m = torch::ones({1});
+  fake.fine_n = torch::tensor({0.f, 0.f, 0.f, 2.f, 0.f, 0.f}).view({1, 2, 3});
+  const torch::Tensor target = torch::tensor({0.1f, 0.f, 0.f, 5.f, 5.f, 5.f}).view({1, 2, 3});
+  const torch::Tensor labels = internal::ConfidenceLabels(fake, target, 0.25);
+  EXPECT_EQ(labels[0][0].item<float>(), 1.0f);
+  EXPECT_EQ(labels[0][1].item<float>(), 0.0f);
+
+  NetworkOptions options = SmallOptions(Architecture::kSpm);
+  options.confidence_hidden = 16;
+  options.confidence_distance_m = 1.0;
+  auto created = Network::Create(options, 4);
+  ASSERT_TRUE(created.ok());
+  internal::CompletionNet& net = internal::TorchModule(**created);
+  std::vector<torch::Tensor> in, gt;
+  const Eigen::Vector3f sizes[4] = {{6, 4, 5}, {12, 8, 6}, {9, 9, 12}, {20, 10, 8}};
+  for (int i = 0; i < 4; ++i) {
+    const PointCloud3f partial = BoxSurface(sizes[i], 256, 30 + i, 0.0f), complete = BoxSurface(sizes[i], 1024, 40 + i);
+    in.push_back(internal::CloudsToTensor({&partial})[0]);
+    gt.push_back(internal::CloudsToTensor({&complete})[0]);
+  }
+  const torch::Tensor input = torch::stack(in), truth = torch::stack(gt);
+  internal::ForwardOutput out;
+  {
+    torch::NoGradGuard no_grad;
+    out = net->Forward(input, 256, false);
+  }
+  const torch::Tensor right = internal::ConfidenceLabels(out, truth, options.confidence_distance_m);
+  const double share = right.mean().item<double>();
+  ASSERT_GT(share, 0.02);
+  ASSERT_LT(share, 0.98);
+  torch::optim::Adam adam(net->ConfidenceParameters(), torch::optim::AdamOptions(1e-2));
+  const std::vector<torch::Tensor> frozen_before = {net->parameters()[0].clone()};
+  const double auc_before = internal::RocAuc(net->ConfidenceLogit(out), right);
+  double first = 0, last = 0;
+  for (int step = 0; step < 200; ++step) {
+    const torch::Tensor loss = internal::ConfidenceLoss(net->ConfidenceLogit(out), right);
+    if (step == 0) first = loss.item<double>();
+    last = loss.item<double>();
+    adam.zero_grad();
+    loss.backward();
+    adam.step();
+  }
+  const double auc_after = internal::RocAuc(net->ConfidenceLogit(out), right);
+  std::printf("confidence head: %.0f %% right; cross-entropy %.3f -> %.3f, ROC AUC %.2f -> %.2f\n", 100 * share, first,
+              last, auc_before, auc_after);
+  EXPECT_LT(last, first);
+  EXPECT_GT(auc_after, 0.8);
+  EXPECT_TRUE(torch::equal(net->parameters()[0], frozen_before[0]));  // only the head trained
+}
+
 TEST_F(WeightsTest, RejectsCorruptedAndMismatchedFiles) {
   auto net = MakeNet(Architecture::kSpm);
   const std::string path = Path("good"), bad = Path("bad");
