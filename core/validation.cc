@@ -276,6 +276,10 @@ absl::Status ValidatePlannerParams(const v1::PlannerParams& p, const std::string
   if (p.has_min_prediction_confidence()) {
     RETURN_IF_ERROR(ValidateInRange(p.min_prediction_confidence(), 0.0, 1.0, Sub(field, "min_prediction_confidence")));
   }
+  if (p.has_tail_min_prediction_confidence()) {
+    RETURN_IF_ERROR(ValidateInRange(p.tail_min_prediction_confidence(), 0.0, 1.0,
+                                    Sub(field, "tail_min_prediction_confidence")));
+  }
   if (p.has_atsp_time_budget_ms()) {
     RETURN_IF_ERROR(ValidatePositive(p.atsp_time_budget_ms(), Sub(field, "atsp_time_budget_ms")));
   }

@@ -266,6 +266,17 @@ constexpr int kFrontierClusterPoints = 15;             // frontier cells (0.4 m)
 constexpr uint32_t kFrontierViewsBeforeGivingUp = 1;   // one view reached: what it shows is mapped or never will be
 constexpr uint32_t kFrontierViewsWithoutGain = 3;      // its views reached in a row that add under 1 % to the surface
 constexpr double kFrontierTimeWithoutGain_s = 50.0;    // or its flight (mission time) that does
+// The tail of a mission: after this much flight (mission time) without a
+// coverage gain (MissionState.coverage_gain_time_s), predicted points less
+// confident than PlannerParams.tail_min_prediction_confidence are not asked
+// for. They are where the prediction is likely wrong; asked for, each new
+// prediction moved them and they drew the drone from one side of the building
+// to the other until the no-gain rule ended the mission (box_house: 160.4 m
+// flown for 99.4 %, 110.4 m for 99.3 % without them). After 30 s the rule
+// also fired on plateaus in mid-flight: munich_l_footprint ended at 94.2 %
+// instead of 99.8 % (docs/planner.md).
+constexpr double kUnconfidentAfter_s = 60.0;
+constexpr double kTailMinPredictionConfidence = 0.5;
 
 // The coverage progress of MissionState (best_*, coverage_gain_time_s,
 // recent_coverage) after a plan at `time_s` whose map holds `covered` and
@@ -725,6 +736,7 @@ class HierarchicalPlanner final : public Planner {
     internal_options.clearance_m = config.safety_margin_m();
     std::vector<Eigen::Vector3f> credible;
     int64_t seen_free = 0, unconfident = 0;
+    double min_confidence_used = p.min_prediction_confidence();
     const InternalSpace* cached_internal = nullptr;
     std::optional<absl::StatusOr<InternalSpace>> built_internal;
     const auto build_internal = [&] {
@@ -745,9 +757,17 @@ class HierarchicalPlanner final : public Planner {
       uncovered = ExtractObservedUncovered(*map, occupied, uncovered_options, &state.occupied_counts());
     };
     const auto extract_predicted = [&] {
+      // In the tail of a mission (kUnconfidentAfter_s without coverage gain)
+      // the predicted points the SPM is not confident of are not asked for.
+      double min_confidence = p.min_prediction_confidence();
+      if (prev.best_covered_voxels() > 0 && in.time_s - prev.coverage_gain_time_s() >= kUnconfidentAfter_s) {
+        min_confidence = std::max(min_confidence, p.has_tail_min_prediction_confidence()
+                                                      ? p.tail_min_prediction_confidence()
+                                                      : kTailMinPredictionConfidence);
+      }
       uncovered_predicted = ExtractPredictedUncovered(
-          *map, explore ? PointCloud3f() : Confident(predicted, p.min_prediction_confidence(), &unconfident),
-          uncovered_options);
+          *map, explore ? PointCloud3f() : Confident(predicted, min_confidence, &unconfident), uncovered_options);
+      min_confidence_used = min_confidence;
     };
     // The frontier, S_I and the two parts of the surface are independent
     // reads of the map and M_P, each into its own result. With more threads
@@ -1394,7 +1414,7 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.unviewable_points, " facing the ground left out",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           unconfident > 0 ? absl::StrCat(", ", unconfident, " predicted points below ",
-                                                                         p.min_prediction_confidence(), " confidence")
+                                                                         min_confidence_used, " confidence")
                                                           : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints",

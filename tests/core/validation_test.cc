@@ -349,6 +349,9 @@ TEST(ValidationTest, ParamOverridesInRange) {
   EXPECT_TRUE(ValidatePlanRequest(r).ok());
   r.mutable_params()->set_min_prediction_confidence(1.5);
   ExpectInvalid(ValidatePlanRequest(r), "params.min_prediction_confidence");
+  r = ValidPlanRequest();
+  r.mutable_params()->set_tail_min_prediction_confidence(-0.1);
+  ExpectInvalid(ValidatePlanRequest(r), "params.tail_min_prediction_confidence");
 }
 
 TEST(ValidationTest, RequiredPoseAndDirection) {

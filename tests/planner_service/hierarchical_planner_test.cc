@@ -242,6 +242,32 @@ TEST_F(HierarchicalPlannerTest, UnconfidentPredictedPointsAreNotAskedFor) {
   ASSERT_GT(plan->global_viewpoints_size(), 0);
 }
 
+// In a mission's tail (60 s of flight without a coverage gain) the predicted
+// points below PlannerParams.tail_min_prediction_confidence (0.5 by default)
+// are not asked for; 40 s after a gain, or with the parameter at 0, they are.
+TEST_F(HierarchicalPlannerTest, UnconfidentPredictedPointsAreLeftOutInTheTail) {
+  auto planner = UncachedPlanner();
+  PlanInput in = input_;
+  for (const Eigen::Vector3f& p : in.predicted_surface.points_m) in.predicted_surface.confidence.push_back(p.z() > 3.0f ? 0.2f : 0.9f);
+  in.time_s = 100.0;
+  in.state.set_cycle(10);
+  in.state.set_best_covered_voxels(1);
+  in.state.set_best_observed_voxels(1);
+  in.state.set_coverage_gain_time_s(60.0);  // 40 s ago
+  auto recent = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(recent.ok()) << recent.status();
+  EXPECT_THAT(recent->message(), ::testing::Not(::testing::HasSubstr("below 0.5 confidence")));
+  in.state.set_coverage_gain_time_s(20.0);  // 80 s ago
+  auto tail = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(tail.ok()) << tail.status();
+  EXPECT_THAT(tail->message(), ::testing::HasSubstr("predicted points below 0.5 confidence"));
+  EXPECT_LT(tail->uncovered().predicted_points(), recent->uncovered().predicted_points());
+  in.params.set_tail_min_prediction_confidence(0.0);
+  auto off = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(off.ok()) << off.status();
+  EXPECT_EQ(off->uncovered().predicted_points(), recent->uncovered().predicted_points());
+}
+
 // Each plan says how the per-drone cache served it (PlannerTimings.map_cache,
 // counted by the server's metrics): a drone's first request builds the map and
 // ESDF, the same snapshot again reuses them, a newer one updates them; without

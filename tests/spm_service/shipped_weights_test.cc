@@ -47,7 +47,7 @@ void CheckShipped(const std::string& file, const std::string& arch, uint64_t par
   EXPECT_LT(r.scale_m, 26.0) << file;
 }
 
-TEST(ShippedWeightsTest, SpmLoadsAndPredicts) { CheckShipped("spm.weights", "spm", 1397001); }
+TEST(ShippedWeightsTest, SpmLoadsAndPredicts) { CheckShipped("spm.weights", "spm", 1401258); }
 TEST(ShippedWeightsTest, PcnLoadsAndPredicts) { CheckShipped("pcn.weights", "pcn", 6896713); }
 
 // CD-L1 of `completed` against `truth` in the evaluation's frame (input
@@ -75,7 +75,8 @@ double CdL1(const std::vector<Eigen::Vector3f>& input, const std::vector<Eigen::
 // of seeds 40001-40006, far from the training seeds, one mission-like
 // partial view each; predrecon-spm-data --buildings=6 --views=1 --seed=40001
 // --input_points=4096 --target_points=8192 --val_fraction=0 --test_fraction=1):
-// the shipped SPM completes them closer to the truth than the bounding box.
+// the shipped SPM completes them closer to the truth than the bounding box,
+// and the points its confidence head is confident of are the better ones.
 TEST(ShippedWeightsTest, SpmBeatsTheBoundingBoxOnTheSmallTestSet) {
   TuneAllocatorForTensors();
   auto net = Network::Load(std::string(PREDRECON_MODELS_DIR) + "/spm.weights", "spm");
@@ -83,6 +84,11 @@ TEST(ShippedWeightsTest, SpmBeatsTheBoundingBoxOnTheSmallTestSet) {
   auto shard = ReadShard(std::string(PREDRECON_SOURCE_DIR) + "/tests/data/spm_small/shard_00000.bin");
   ASSERT_TRUE(shard.ok()) << shard.status();
   double spm_cd = 0, box_cd = 0, spm_unseen = 0, box_unseen = 0;
+  // The confidence head: the unseen part's precision of the points it is
+  // confident of (>= 0.5) against that of all the SPM added.
+  double all_precision = 0, confident_precision = 0;
+  int64_t confident_added = 0, all_added = 0;
+  ASSERT_GT((*net)->options().confidence_hidden, 0);
   int pairs = 0;
   for (const BuildingRecord& record : *shard) {
     for (const PartialView& view : record.views) {
@@ -96,10 +102,27 @@ TEST(ShippedWeightsTest, SpmBeatsTheBoundingBoxOnTheSmallTestSet) {
       box_cd += CdL1(input.points_m, box.points_m, record.target_m);
       spm_unseen += ScoreUnseenPart(input.points_m, spm.points_m, record.target_m).f_score;
       box_unseen += ScoreUnseenPart(input.points_m, box.points_m, record.target_m).f_score;
+      ASSERT_EQ(spm.confidence.size(), spm.size());
+      PointCloud3f confident;
+      for (std::size_t i = 0; i < spm.size(); ++i) {
+        if (spm.confidence[i] >= 0.5f) confident.points_m.push_back(spm.points_m[i]);
+      }
+      const UnseenPartScore all = ScoreUnseenPart(input.points_m, spm.points_m, record.target_m);
+      const UnseenPartScore kept = ScoreUnseenPart(input.points_m, confident.points_m, record.target_m);
+      all_precision += all.precision * all.added;
+      all_added += all.added;
+      confident_precision += kept.precision * kept.added;
+      confident_added += kept.added;
       ++pairs;
     }
   }
   ASSERT_EQ(pairs, 6);
+  ASSERT_GT(confident_added, 100);
+  ASSERT_LT(confident_added, all_added);
+  std::printf("unseen-part precision@0.2 m: all %lld added points %.1f %%, the %lld at confidence >= 0.5 %.1f %%\n",
+              static_cast<long long>(all_added), 100.0 * all_precision / all_added,
+              static_cast<long long>(confident_added), 100.0 * confident_precision / confident_added);
+  EXPECT_GT(confident_precision / confident_added, 1.5 * all_precision / all_added);
   std::printf("CD-L1 x1e-3: SPM %.2f, box %.2f; unseen-part F@0.2 m: SPM %.1f %%, box %.1f %%\n", 1e3 * spm_cd / pairs,
               1e3 * box_cd / pairs, 100.0 * spm_unseen / pairs, 100.0 * box_unseen / pairs);
   EXPECT_LT(spm_cd, 0.9 * box_cd);
