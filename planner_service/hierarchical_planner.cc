@@ -174,11 +174,14 @@ PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* 
 
 // The points of M_P at least `min_confidence` confident
 // (PlannerParams.min_prediction_confidence): what a plan asks to cover. A
-// cloud without confidences, or min_confidence 0, is kept whole.
-PointCloud3f Confident(const PointCloud3f& cloud, double min_confidence, int64_t* dropped) {
+// cloud without confidences, or min_confidence 0, is kept whole (`cloud`
+// itself is returned); otherwise the kept points go to *storage.
+const PointCloud3f& Confident(const PointCloud3f& cloud, double min_confidence, PointCloud3f* storage,
+                              int64_t* dropped) {
   *dropped = 0;
   if (min_confidence <= 0.0 || cloud.confidence.size() != cloud.size()) return cloud;
-  PointCloud3f out;
+  PointCloud3f& out = *storage;
+  out = PointCloud3f();
   const bool normals = cloud.has_normals() && cloud.normals.size() == cloud.size();
   for (std::size_t i = 0; i < cloud.size(); ++i) {
     if (cloud.confidence[i] < min_confidence) continue;
@@ -765,8 +768,10 @@ class HierarchicalPlanner final : public Planner {
                                                       ? p.tail_min_prediction_confidence()
                                                       : kTailMinPredictionConfidence);
       }
+      static const PointCloud3f kNone;
+      PointCloud3f confident;
       uncovered_predicted = ExtractPredictedUncovered(
-          *map, explore ? PointCloud3f() : Confident(predicted, min_confidence, &unconfident), uncovered_options);
+          *map, explore ? kNone : Confident(predicted, min_confidence, &confident, &unconfident), uncovered_options);
       min_confidence_used = min_confidence;
     };
     // The frontier, S_I and the two parts of the surface are independent
