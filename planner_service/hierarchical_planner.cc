@@ -129,11 +129,6 @@ std::vector<UncoveredPoint> Frontier(const VoxelMap& map, const std::vector<Eige
   return out;
 }
 
-// The points of `cloud` (and their normals) inside the map's grid. The map
-// is the whole world the planner knows: a predicted point outside it could
-// never be seen as covered, and a far-away one would stretch every grid sized
-// by the prediction's extent (a single point at x = -4.6e11 m crashed the
-// server; validation now also bounds coordinates by kWorldLimit_m).
 // The points of M_P the map does not contradict: not in a voxel it has seen
 // free. S_I is built from these: a prediction that reaches past the real
 // walls (a blurred shell, or a building predicted larger than it is) would
@@ -150,26 +145,36 @@ std::vector<Eigen::Vector3f> NotSeenFree(const PointCloud3f& cloud, const VoxelM
   return out;
 }
 
-PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* dropped) {
-  const Eigen::Vector3f lo = map.origin().cast<float>();
-  const Eigen::Vector3f hi = (map.origin() + map.dims_vox().cast<double>() * map.resolution()).cast<float>();
+// The points of `cloud` for whose index `keep` holds, with their normals and
+// confidences (each only when there is one per point: PointCloud3f's
+// invariant; a cloud that breaks it keeps its points, never reads past them).
+template <typename Keep>
+PointCloud3f KeepPoints(const PointCloud3f& cloud, Keep keep, int64_t* dropped) {
   PointCloud3f out;
-  out.points_m.reserve(cloud.size());
-  // Normals only when there is one per point (PointCloud3f's invariant; a
-  // cloud that breaks it keeps its points, never reads past its normals).
   const bool normals = cloud.has_normals() && cloud.normals.size() == cloud.size();
   const bool confidence = cloud.has_confidence() && cloud.confidence.size() == cloud.size();
-  if (normals) out.normals.reserve(cloud.size());
-  if (confidence) out.confidence.reserve(cloud.size());
   for (std::size_t i = 0; i < cloud.size(); ++i) {
-    const Eigen::Vector3f& p = cloud.points_m[i];
-    if ((p.array() < lo.array()).any() || (p.array() >= hi.array()).any()) continue;
-    out.points_m.push_back(p);
+    if (!keep(i)) continue;
+    out.points_m.push_back(cloud.points_m[i]);
     if (normals) out.normals.push_back(cloud.normals[i]);
     if (confidence) out.confidence.push_back(cloud.confidence[i]);
   }
   *dropped = static_cast<int64_t>(cloud.size() - out.size());
   return out;
+}
+
+// The points of `cloud` (with their normals and confidences) inside the map's grid. The map
+// is the whole world the planner knows: a predicted point outside it could
+// never be seen as covered, and a far-away one would stretch every grid sized
+// by the prediction's extent (a single point at x = -4.6e11 m crashed the
+// server; validation now also bounds coordinates by kWorldLimit_m).
+PointCloud3f WithinMap(const PointCloud3f& cloud, const VoxelMap& map, int64_t* dropped) {
+  const Eigen::Vector3f lo = map.origin().cast<float>();
+  const Eigen::Vector3f hi = (map.origin() + map.dims_vox().cast<double>() * map.resolution()).cast<float>();
+  return KeepPoints(cloud, [&](std::size_t i) {
+    const Eigen::Vector3f& p = cloud.points_m[i];
+    return !(p.array() < lo.array()).any() && !(p.array() >= hi.array()).any();
+  }, dropped);
 }
 
 // The points of M_P at least `min_confidence` confident
@@ -180,17 +185,8 @@ const PointCloud3f& Confident(const PointCloud3f& cloud, double min_confidence, 
                               int64_t* dropped) {
   *dropped = 0;
   if (min_confidence <= 0.0 || cloud.confidence.size() != cloud.size()) return cloud;
-  PointCloud3f& out = *storage;
-  out = PointCloud3f();
-  const bool normals = cloud.has_normals() && cloud.normals.size() == cloud.size();
-  for (std::size_t i = 0; i < cloud.size(); ++i) {
-    if (cloud.confidence[i] < min_confidence) continue;
-    out.points_m.push_back(cloud.points_m[i]);
-    if (normals) out.normals.push_back(cloud.normals[i]);
-    out.confidence.push_back(cloud.confidence[i]);
-  }
-  *dropped = static_cast<int64_t>(cloud.size() - out.size());
-  return out;
+  *storage = KeepPoints(cloud, [&](std::size_t i) { return cloud.confidence[i] >= min_confidence; }, dropped);
+  return *storage;
 }
 
 // Look where you fly: where a leg of the local path crosses unknown space
@@ -739,7 +735,14 @@ class HierarchicalPlanner final : public Planner {
     internal_options.clearance_m = config.safety_margin_m();
     std::vector<Eigen::Vector3f> credible;
     int64_t seen_free = 0, unconfident = 0;
-    double min_confidence_used = p.min_prediction_confidence();
+    // In the tail of a mission (kUnconfidentAfter_s without coverage gain)
+    // the predicted points the SPM is not confident of are not asked for.
+    double min_confidence = p.min_prediction_confidence();
+    if (prev.best_covered_voxels() > 0 && in.time_s - prev.coverage_gain_time_s() >= kUnconfidentAfter_s) {
+      min_confidence = std::max(min_confidence, p.has_tail_min_prediction_confidence()
+                                                    ? p.tail_min_prediction_confidence()
+                                                    : kTailMinPredictionConfidence);
+    }
     const InternalSpace* cached_internal = nullptr;
     std::optional<absl::StatusOr<InternalSpace>> built_internal;
     const auto build_internal = [&] {
@@ -760,19 +763,10 @@ class HierarchicalPlanner final : public Planner {
       uncovered = ExtractObservedUncovered(*map, occupied, uncovered_options, &state.occupied_counts());
     };
     const auto extract_predicted = [&] {
-      // In the tail of a mission (kUnconfidentAfter_s without coverage gain)
-      // the predicted points the SPM is not confident of are not asked for.
-      double min_confidence = p.min_prediction_confidence();
-      if (prev.best_covered_voxels() > 0 && in.time_s - prev.coverage_gain_time_s() >= kUnconfidentAfter_s) {
-        min_confidence = std::max(min_confidence, p.has_tail_min_prediction_confidence()
-                                                      ? p.tail_min_prediction_confidence()
-                                                      : kTailMinPredictionConfidence);
-      }
       static const PointCloud3f kNone;
       PointCloud3f confident;
       uncovered_predicted = ExtractPredictedUncovered(
           *map, explore ? kNone : Confident(predicted, min_confidence, &confident, &unconfident), uncovered_options);
-      min_confidence_used = min_confidence;
     };
     // The frontier, S_I and the two parts of the surface are independent
     // reads of the map and M_P, each into its own result. With more threads
@@ -1419,7 +1413,7 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.unviewable_points, " facing the ground left out",
                                           outside_map > 0 ? absl::StrCat(", ", outside_map, " outside the map ignored") : "",
                                           unconfident > 0 ? absl::StrCat(", ", unconfident, " predicted points below ",
-                                                                         min_confidence_used, " confidence")
+                                                                         min_confidence, " confidence")
                                                           : "",
                                           "), ", viewpoints.size(),
                                           " viewpoints",
