@@ -14,6 +14,7 @@ add_library(predrecon_client STATIC
   mission_resume.cc
   motion.cc
   offline_plan.cc
+  path_shape.cc
   report.cc
   safety_monitor.cc
   services.cc

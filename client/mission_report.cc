@@ -12,8 +12,10 @@
 
 #include "absl/strings/str_cat.h"
 #include "absl/strings/str_format.h"
+#include "client/path_shape.h"
 #include "client/services.h"
 #include "core/file_io.h"
+#include "core/proto_convert.h"
 #include "core/point_cloud_io.h"
 #include "core/status_macros.h"
 
@@ -175,6 +177,18 @@ absl::Status Mission::WriteReport(double wall_s) {
   j.Add("planner_outages", result_.planner_outages).Add("planner_outage_s", result_.planner_outage_s);
   j.Add("approximate_cycles", approximate_cycles_).Add("safety_stops", safety_stops_);
   WriteGivenUp(&j);
+  // The path's shape (client/path_shape.h): height changes and turns round
+  // the building, where a long flight's metres go.
+  {
+    const Bounds3d target = FromProto(config_.target_bounds());
+    const PathShape shape = MeasurePathShape(path_points_, target.center().head<2>());
+    j.BeginObject("path_shape");
+    j.Add("horizontal_m", shape.horizontal_m).Add("climb_m", shape.climb_m).Add("descent_m", shape.descent_m);
+    j.Add("vertical_reversals", static_cast<int64_t>(shape.vertical_reversals));
+    j.Add("turns", shape.turns).Add("net_turns", shape.net_turns);
+    j.Add("angular_reversals", static_cast<int64_t>(shape.angular_reversals));
+    j.EndObject();
+  }
   j.Add("predictions", static_cast<int64_t>(predictions_)).Add("spm_errors", spm_errors_);
   j.BeginObject("replan_triggers");
   for (const auto& [name, count] : triggers_) j.Add(name, count);

@@ -31,8 +31,10 @@ for variant in "$@"; do
     python3 - "$r" <<'PY'
 import json, sys
 d = json.load(open(sys.argv[1]))
+s = d.get('path_shape')
+shape = f"  turns {s['turns']:4.1f}  reversals {s['vertical_reversals']:3d} up/down {s['angular_reversals']:3d} round" if s else ""
 print(f"{sys.argv[1].rsplit('/', 2)[-2]:32s} path {d['path_length_m']:7.1f} m  time {d['flight_time_s']:6.1f} s  "
-      f"coverage {100 * d['coverage']:5.1f} %  collisions {d.get('collisions')}  {d.get('stop_reason', '')[:80]}")
+      f"coverage {100 * d['coverage']:5.1f} %  collisions {d.get('collisions')}{shape}  {d.get('stop_reason', '')[:60]}")
 PY
   done
 done

@@ -9,6 +9,7 @@ target_compile_definitions(client_mission_test PRIVATE PREDRECON_SERVER_BIN="$<T
   PREDRECON_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 predrecon_add_test(client_safety_monitor_test safety_monitor_test.cc predrecon_client)
 predrecon_add_test(client_offline_plan_test offline_plan_test.cc predrecon_client)
+predrecon_add_test(client_path_shape_test path_shape_test.cc predrecon_client)
 # The dataset's files survive a full disk (issue 15, item 3); reads the PNGs back with OpenCV.
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
 predrecon_add_test(client_dataset_test dataset_test.cc predrecon_client ${OpenCV_LIBS})
