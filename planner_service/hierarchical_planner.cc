@@ -273,8 +273,19 @@ constexpr double kFrontierTimeWithoutGain_s = 50.0;    // or its flight (mission
 // to the other until the no-gain rule ended the mission (box_house: 160.4 m
 // flown for 99.4 %, 110.4 m for 99.3 % without them). After 30 s the rule
 // also fired on plateaus in mid-flight: munich_l_footprint ended at 94.2 %
-// instead of 99.8 % (docs/planner.md).
+// instead of 99.8 % (docs/planner.md). Those plateaus came while part of the
+// surface the map had seen was still uncovered (covered / observed 0.91-0.96
+// at the levels of the last gain) or the frontier next to the building still
+// made many clusters (7-17); in the real tails the map's own surface was all
+// but covered (0.98-1.0) and a few frontier clusters at most (0-3) were left
+// beside the prediction. So with the observed surface covered to
+// kCoveredShareOfObserved and at most kTailFrontierClusters frontier clusters
+// in the last plan the tail starts after kUnconfidentAfterCovered_s, otherwise
+// after kUnconfidentAfter_s.
 constexpr double kUnconfidentAfter_s = 60.0;
+constexpr double kUnconfidentAfterCovered_s = 30.0;
+constexpr double kCoveredShareOfObserved = 0.98;
+constexpr uint32_t kTailFrontierClusters = 3;
 constexpr double kTailMinPredictionConfidence = 0.5;
 
 // The coverage progress of MissionState (best_*, coverage_gain_time_s,
@@ -735,10 +746,17 @@ class HierarchicalPlanner final : public Planner {
     internal_options.clearance_m = config.safety_margin_m();
     std::vector<Eigen::Vector3f> credible;
     int64_t seen_free = 0, unconfident = 0;
-    // In the tail of a mission (kUnconfidentAfter_s without coverage gain)
-    // the predicted points the SPM is not confident of are not asked for.
+    // In the tail of a mission (kUnconfidentAfter_s without coverage gain, or
+    // kUnconfidentAfterCovered_s with the observed surface covered and few
+    // frontier clusters left) the predicted points the SPM is not confident
+    // of are not asked for.
     double min_confidence = p.min_prediction_confidence();
-    if (prev.best_covered_voxels() > 0 && in.time_s - prev.coverage_gain_time_s() >= kUnconfidentAfter_s) {
+    const double since_gain_s = in.time_s - prev.coverage_gain_time_s();
+    const bool only_prediction_left =
+        prev.best_covered_voxels() >= kCoveredShareOfObserved * prev.best_observed_voxels() &&
+        prev.frontier_clusters() <= kTailFrontierClusters;
+    if (prev.best_covered_voxels() > 0 &&
+        since_gain_s >= (only_prediction_left ? kUnconfidentAfterCovered_s : kUnconfidentAfter_s)) {
       min_confidence = std::max(min_confidence, p.has_tail_min_prediction_confidence()
                                                     ? p.tail_min_prediction_confidence()
                                                     : kTailMinPredictionConfidence);
@@ -1024,6 +1042,7 @@ class HierarchicalPlanner final : public Planner {
       cover_view_of.assign(clusters.size(), -1);
     }
     timings->set_clustering_ms(Ms(t, Clock::now()));
+    next.set_frontier_clusters(static_cast<uint32_t>(std::count(frontier_cluster.begin(), frontier_cluster.end(), 1)));
     const std::string given_up_note =
         given_up_points > 0 ? absl::StrCat("; ", GivenUpSummary(prev), ", ", given_up_points, " points in them") : "";
     if (clusters.empty()) {
@@ -1405,7 +1424,7 @@ class HierarchicalPlanner final : public Planner {
                                           uncovered.points.size(),
                                           " uncovered points in ", clusters.size(), " clusters (",
                                           frontier_in_coverage
-                                              ? absl::StrCat(std::count(frontier_cluster.begin(), frontier_cluster.end(), 1),
+                                              ? absl::StrCat(next.frontier_clusters(),
                                                              " of the frontier next to the building; ")
                                               : "",
                                           uncovered.hidden_points,

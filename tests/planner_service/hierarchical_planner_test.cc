@@ -251,8 +251,9 @@ TEST_F(HierarchicalPlannerTest, UnconfidentPredictedPointsAreLeftOutInTheTail) {
   for (const Eigen::Vector3f& p : in.predicted_surface.points_m) in.predicted_surface.confidence.push_back(p.z() > 3.0f ? 0.2f : 0.9f);
   in.time_s = 100.0;
   in.state.set_cycle(10);
-  in.state.set_best_covered_voxels(1);
-  in.state.set_best_observed_voxels(1);
+  // Half the observed surface covered at the last gain: the tail starts 60 s after it.
+  in.state.set_best_covered_voxels(100);
+  in.state.set_best_observed_voxels(200);
   in.state.set_coverage_gain_time_s(60.0);  // 40 s ago
   auto recent = planner->Plan(in, Budget(60));
   ASSERT_TRUE(recent.ok()) << recent.status();
@@ -262,6 +263,24 @@ TEST_F(HierarchicalPlannerTest, UnconfidentPredictedPointsAreLeftOutInTheTail) {
   ASSERT_TRUE(tail.ok()) << tail.status();
   EXPECT_THAT(tail->message(), ::testing::HasSubstr("predicted points below 0.5 confidence"));
   EXPECT_LT(tail->uncovered().predicted_points(), recent->uncovered().predicted_points());
+  // The observed surface all but covered (99 %) and at most 3 frontier
+  // clusters in the last plan: it starts 30 s after the gain.
+  in.state.set_best_covered_voxels(198);
+  in.state.set_coverage_gain_time_s(60.0);  // 40 s ago
+  in.state.set_frontier_clusters(3);
+  auto covered = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(covered.ok()) << covered.status();
+  EXPECT_THAT(covered->message(), ::testing::HasSubstr("predicted points below 0.5 confidence"));
+  EXPECT_EQ(covered->uncovered().predicted_points(), tail->uncovered().predicted_points());
+  in.state.set_frontier_clusters(4);  // more of the frontier left: 60 s
+  auto frontier_left = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(frontier_left.ok()) << frontier_left.status();
+  EXPECT_EQ(frontier_left->uncovered().predicted_points(), recent->uncovered().predicted_points());
+  in.state.set_frontier_clusters(0);
+  in.state.set_coverage_gain_time_s(80.0);  // 20 s ago
+  auto soon = planner->Plan(in, Budget(60));
+  ASSERT_TRUE(soon.ok()) << soon.status();
+  EXPECT_EQ(soon->uncovered().predicted_points(), recent->uncovered().predicted_points());
   in.params.set_tail_min_prediction_confidence(0.0);
   auto off = planner->Plan(in, Budget(60));
   ASSERT_TRUE(off.ok()) << off.status();
@@ -461,6 +480,9 @@ TEST_F(HierarchicalPlannerTest, TheFrontierNextToTheBuildingIsAskedForBesideTheP
   std::smatch m;
   ASSERT_TRUE(std::regex_search(message, m, std::regex("([0-9]+) of the frontier next to the building"))) << message;
   EXPECT_GE(std::stoi(m[1].str()), 1);
+  // The count goes on in the mission state (the tail rule reads it), and is 0 without the frontier.
+  EXPECT_EQ(with->state().frontier_clusters(), static_cast<uint32_t>(std::stoi(m[1].str())));
+  EXPECT_EQ(without->state().frontier_clusters(), 0u);
   EXPECT_GT(with->clusters_size(), without->clusters_size());
   EXPECT_GT(with->uncovered().total_points(), without->uncovered().total_points());
   // The frontier clusters are next to the house (|x| <= 3.15, |y| <= 2.6, z <= 4.9), not in the open.
