@@ -561,6 +561,23 @@ absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, 
   path_options.forbidden = problem.forbidden;
   path_options.blind = problem.blind;
   const PathFinder finder(problem.map, problem.esdf, path_options);
+  // A drone already nearer an obstacle than check_clearance (the map grew
+  // round it, or it was pushed there) may still leave: until the curve first
+  // reaches check_clearance, within its first kEscapeRun_m, a sample passes at
+  // the start's own clearance less kEscapeSlack_m, never nearer. Without it
+  // every plan failed at t = 0 ("too close to an obstacle") and the mission
+  // stopped there (village_house without the SPM, start 30 deg: 15 plans in a
+  // row at 0.28 m of 0.30 m).
+  constexpr double kEscapeSlack_m = 0.02;
+  constexpr double kEscapeRun_m = 1.0;
+  double run_m = 0.0;
+  const Eigen::Vector3i start_voxel = problem.map->VoxelIndex(traj.Position(0.0));
+  const double start_clearance =
+      problem.map->InMap(start_voxel) ? problem.esdf->VoxelDistance(start_voxel) : check_clearance;
+  bool escaping = start_clearance < check_clearance;
+  PathOptions escape_options = path_options;
+  escape_options.clearance_m = std::max(0.0, start_clearance - kEscapeSlack_m);
+  const PathFinder escape_finder(problem.map, problem.esdf, escape_options);
   const double v_tol = problem.limits.max_velocity_mps * (1 + options.limit_tolerance);
   const double a_tol = problem.limits.max_acceleration_mps2 * (1 + options.limit_tolerance);
   const double w_tol = problem.limits.max_yaw_rate_radps * (1 + options.limit_tolerance);
@@ -600,7 +617,14 @@ absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, 
     if (i > 0) recent.push_back(p);
     while (anchor + 1 < recent.size() && (p - recent[anchor + 1]).norm() >= kBlindBaseline_m) ++anchor;
     const Eigen::Vector3d direction = p - recent[anchor];
-    const bool free = i == 0 ? finder.Traversable(p) : finder.SegmentFree(prev, p, direction);
+    if (i > 0) run_m += (p - prev).norm();
+    escaping = escaping && run_m <= kEscapeRun_m;
+    const PathFinder& check = escaping ? escape_finder : finder;
+    const bool free = i == 0 ? check.Traversable(p) : check.SegmentFree(prev, p, direction);
+    if (escaping && free) {
+      const Eigen::Vector3i v = problem.map->VoxelIndex(p);
+      escaping = !(problem.map->InMap(v) && problem.esdf->VoxelDistance(v) >= check_clearance);
+    }
     if (!collision && !free) {
       // The first point that fails, as SegmentFree samples it.
       const Eigen::Vector3d a_m = i == 0 ? p : prev;
@@ -610,7 +634,7 @@ absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, 
       double frac = 1.0;
       for (int j = 0; j <= steps; ++j) {
         const Eigen::Vector3d q = a_m + (p - a_m) * (static_cast<double>(j) / steps);
-        if (!finder.Traversable(q, direction)) {
+        if (!check.Traversable(q, direction)) {
           bad = q;
           frac = static_cast<double>(j) / steps;
           break;
@@ -621,13 +645,15 @@ absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, 
       summary.failure_time_s = t_prev + frac * (t - t_prev);
       summary.failure_position_m = bad;
       double clearance = -1;
-      const char* why = TraversalFailure(*problem.map, *problem.esdf, problem, finder, bad,
+      const char* why = TraversalFailure(*problem.map, *problem.esdf, problem, check, bad,
                                          problem.blind.enabled() && problem.blind.IsBlind(direction), &clearance);
       summary.unseen_near_start = why == kUnseenNearStart;
       summary.message = absl::StrFormat("not traversable at t = %.2f s (%.2f, %.2f, %.2f): %s", summary.failure_time_s,
                                         bad.x(), bad.y(), bad.z(), why);
       if (clearance >= 0) {
-        absl::StrAppendFormat(&summary.message, " (clearance %.2f m < %.2f m)", clearance, check_clearance);
+        absl::StrAppendFormat(&summary.message, " (clearance %.2f m < %.2f m%s)", clearance,
+                              &check == &escape_finder ? escape_options.clearance_m : check_clearance,
+                              &check == &escape_finder ? ", nearer than the start" : "");
       }
     }
     prev = p;

@@ -583,6 +583,28 @@ TEST(OptimizeTrajectoryTest, ValidationClearanceDecidesWhatIsRejected) {
   EXPECT_FALSE(OptimizeTrajectory(problem, TestOptions()).ok());
 }
 
+// A drone that is already nearer a wall than the validation clearance (here
+// 0.2 m of 0.3 m) may leave it, never go nearer, and only at the start (its
+// first metre): away from the wall the trajectory is accepted; along the wall
+// or into it, it is a collision, and not at its start.
+TEST(OptimizeTrajectoryTest, ADroneTooNearAWallMayLeaveIt) {
+  const World world({9, 4, 2.4}, [](const Eigen::Vector3i& v) { return v.x() == 40; });  // x in [4.0, 4.1)
+  ASSERT_LT(world.TrueClearance({3.85, 2.0, 1.2}), 0.25);
+  TrajectoryProblem away = world.Problem(Poses({{3.85, 2, 1.2, M_PI}, {1.0, 2, 1.2, M_PI}}));
+  away.validation_clearance_m = 0.3;
+  const TrajectoryResult left = OptimizeTrajectory(away, TestOptions()).value();
+  EXPECT_TRUE(left.ok()) << Describe(left);
+  EXPECT_LT(left.summary.min_clearance_m, 0.3);  // it did start too near
+  for (const std::vector<Pose4>& waypoints : {Poses({{3.85, 0.5, 1.2, M_PI / 2}, {3.85, 3.5, 1.2, M_PI / 2}}),
+                                              Poses({{3.85, 2, 1.2, 0}, {4.6, 2, 1.2, 0}})}) {
+    TrajectoryProblem stays = world.Problem(waypoints);
+    stays.validation_clearance_m = 0.3;
+    const TrajectoryResult r = OptimizeTrajectory(stays, TestOptions()).value();
+    EXPECT_EQ(r.summary.status, TrajectoryStatus::kCollision) << Describe(r);
+    EXPECT_GT(r.summary.failure_time_s, 0.0) << r.summary.message;
+  }
+}
+
 TEST(OptimizeTrajectoryTest, YawFollowsTheWaypointYaws) {
   const World world({12, 4, 3}, [](const Eigen::Vector3i&) { return false; });
   const std::vector<Pose4> wps =
