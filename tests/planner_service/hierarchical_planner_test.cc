@@ -393,13 +393,14 @@ TEST_F(HierarchicalPlannerTest, ADroneInUnseenSpaceIsNotHeldThere) {
 }
 
 // MissionState round trip: plans that find no trajectory (here: the drone
-// is about 0.2 m from the mapped wall, inside the safety margin, so every
-// trajectory fails at its start) count up in the state they return; the
-// third gives up the targets it tried, and the next plan leaves their points
-// out.
+// flies at 1 m/s straight at the mapped wall, 0.45 m from it: braking at the
+// config's 1 m/s^2 takes 0.5 m, so every trajectory enters the wall's S_I) count
+// up in the state they return; the third gives up the targets it tried, and
+// the next plan leaves their points out.
 TEST_F(HierarchicalPlannerTest, TargetsWithoutATrajectoryAreGivenUpAfterThreePlans) {
   auto planner = UncachedPlanner();
-  input_.pose.position_m = {0.5, -2.72, 2.5};
+  input_.pose.position_m = {0.5, -2.6 - 0.45, 2.5};
+  input_.velocity_mps = {0.0, 1.0, 0.0};
   v1::MissionState state;
   for (int plan = 1; plan <= 3; ++plan) {
     input_.state = state;
