@@ -2,8 +2,8 @@
 // (issue 12, item 5). An orderly sweep goes round the building once or twice
 // and changes height a few times; a scribble climbs up and down and turns
 // back round the building again and again. MeasurePathShape puts numbers on
-// both, from the positions the flight logged (trajectory.csv's rows), for
-// report.json and the benchmark.
+// both, from the positions the flight logged (trajectory.csv's rows, also
+// after a resume), for report.json (`path_shape`).
 #pragma once
 
 #include <vector>
