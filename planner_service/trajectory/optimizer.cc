@@ -619,7 +619,8 @@ absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, 
     const Eigen::Vector3d direction = p - recent[anchor];
     if (i > 0) run_m += (p - prev).norm();
     escaping = escaping && run_m <= kEscapeRun_m;
-    const PathFinder& check = escaping ? escape_finder : finder;
+    const PathFinder& check = escaping ? escape_finder : finder;  // (escaping changes below)
+    const bool checked_as_escape = escaping;
     const bool free = i == 0 ? check.Traversable(p) : check.SegmentFree(prev, p, direction);
     if (escaping && free) {
       const Eigen::Vector3i v = problem.map->VoxelIndex(p);
@@ -652,8 +653,8 @@ absl::StatusOr<TrajectoryResult> OptimizeOnce(const TrajectoryProblem& problem, 
                                         bad.x(), bad.y(), bad.z(), why);
       if (clearance >= 0) {
         absl::StrAppendFormat(&summary.message, " (clearance %.2f m < %.2f m%s)", clearance,
-                              &check == &escape_finder ? escape_options.clearance_m : check_clearance,
-                              &check == &escape_finder ? ", nearer than the start" : "");
+                              checked_as_escape ? escape_options.clearance_m : check_clearance,
+                              checked_as_escape ? ", nearer than the start" : "");
       }
     }
     prev = p;
